@@ -1,0 +1,149 @@
+//! Second-order sections in foton's convention and their frequency responses.
+//!
+//! Convention (DESIGN.md §2, foton-format.md §2.1), used everywhere inside modalgen:
+//!
+//! `H(z) = gain · Π_k (1 + b1_k z⁻¹ + b2_k z⁻²) / (1 + a1_k z⁻¹ + a2_k z⁻²)`
+//!
+//! Both numerator and denominator of every section are monic; all scaling is in `gain`.
+//! A stable real pole at `z = p` gives `a1 = −p`; a first-order section has `a2 = b2 = 0`.
+
+use num_complex::Complex64;
+
+/// One second-order section, foton's "online" order (a1, a2, b1, b2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sos {
+    pub a1: f64,
+    pub a2: f64,
+    pub b1: f64,
+    pub b2: f64,
+}
+
+impl Sos {
+    /// The pass-through section `1/1` (an unused slot of a bank).
+    pub const IDENTITY: Sos = Sos { a1: 0.0, a2: 0.0, b1: 0.0, b2: 0.0 };
+
+    /// Monic quadratic `1 + c1 x + c2 x²` from up to two roots of `1 − r z⁻¹` factors:
+    /// `(1 − r1 z⁻¹)(1 − r2 z⁻¹) = 1 − (r1 + r2) z⁻¹ + r1 r2 z⁻²`.
+    /// `roots` holds 0, 1 or 2 roots; a complex root must come with its conjugate.
+    pub fn monic_from_roots(roots: &[Complex64]) -> (f64, f64) {
+        match roots {
+            [] => (0.0, 0.0),
+            [r] => (-r.re, 0.0),
+            [r1, r2] => {
+                if r1.im != 0.0 || r2.im != 0.0 {
+                    // Conjugate pair r, r̄: 1 − 2 Re r z⁻¹ + |r|² z⁻².
+                    (-2.0 * r1.re, r1.norm_sqr())
+                } else {
+                    (-(r1.re + r2.re), r1.re * r2.re)
+                }
+            }
+            _ => unreachable!("a second-order section has at most two roots"),
+        }
+    }
+
+    /// Section from its zeros and poles (each 0–2 roots, conjugates paired).
+    pub fn from_roots(zeros: &[Complex64], poles: &[Complex64]) -> Sos {
+        let (b1, b2) = Sos::monic_from_roots(zeros);
+        let (a1, a2) = Sos::monic_from_roots(poles);
+        Sos { a1, a2, b1, b2 }
+    }
+
+    /// Response at `z⁻¹ = 1 + w`, written in powers of `w` so that nothing cancels near
+    /// `z = 1`: `1 + c1 (1+w) + c2 (1+w)² = (1 + c1 + c2) + (c1 + 2 c2) w + c2 w²`.
+    /// For the low-frequency coefficients (c1 ∈ [−2, −0.5], c2 ≈ 1) the sums `(1 + c1) + c2`
+    /// and `c1 + 2 c2` are exact in floating point (Sterbenz), so the only error left is
+    /// that of the stored coefficients themselves.
+    pub fn response_at_w(&self, w: Complex64) -> Complex64 {
+        let quad = |c1: f64, c2: f64| {
+            let c0 = (1.0 + c1) + c2;
+            let d1 = c1 + 2.0 * c2;
+            Complex64::new(c0, 0.0) + w * (d1 + w * c2)
+        };
+        quad(self.b1, self.b2) / quad(self.a1, self.a2)
+    }
+
+    /// True for the pass-through section.
+    pub fn is_identity(&self) -> bool {
+        *self == Sos::IDENTITY
+    }
+}
+
+/// `w = z⁻¹ − 1 = expm1(−jωT)` at frequency `f` (Hz) and sample rate `fs` (Hz), computed
+/// without cancellation: `expm1(jθ) = −2 sin²(θ/2) + j sin θ`.
+pub fn w_at(frequency_hz: f64, sample_rate_hz: f64) -> Complex64 {
+    let theta = -2.0 * std::f64::consts::PI * frequency_hz / sample_rate_hz;
+    let half = (0.5 * theta).sin();
+    Complex64::new(-2.0 * half * half, theta.sin())
+}
+
+/// `z − 1 = expm1(jωT)` at frequency `f` (Hz), cancellation-free (see [`w_at`]).
+pub fn z_minus_one_at(frequency_hz: f64, sample_rate_hz: f64) -> Complex64 {
+    w_at(-frequency_hz, sample_rate_hz)
+}
+
+/// A cascade of sections with an overall gain, as stored in a foton filter section.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cascade {
+    pub gain: f64,
+    pub sections: Vec<Sos>,
+}
+
+impl Cascade {
+    /// Frequency response `H(e^{jωT})` at `frequency_hz`.
+    pub fn response(&self, frequency_hz: f64, sample_rate_hz: f64) -> Complex64 {
+        let w = w_at(frequency_hz, sample_rate_hz);
+        self.sections
+            .iter()
+            .fold(Complex64::new(self.gain, 0.0), |acc, s| acc * s.response_at_w(w))
+    }
+
+    /// Run the cascade on a sequence in the RCG direct-form-II order (foton-format.md §2.2);
+    /// used by tests as an independent time-domain check of the convention.
+    pub fn filter(&self, input: &[f64]) -> Vec<f64> {
+        let mut history = vec![(0.0f64, 0.0f64); self.sections.len()];
+        input
+            .iter()
+            .map(|&x| {
+                let mut out = x * self.gain;
+                for (s, (h1, h2)) in self.sections.iter().zip(history.iter_mut()) {
+                    out -= *h1 * s.a1;
+                    let new = out - *h2 * s.a2;
+                    out = new + *h1 * s.b1;
+                    out += *h2 * s.b2;
+                    *h2 = *h1;
+                    *h1 = new;
+                }
+                out
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn expm1_form_matches_direct_evaluation_far_from_one() {
+        // At fs/8 nothing cancels, so the plain formula is an independent reference.
+        let s = Sos { a1: -0.5, a2: 0.25, b1: 0.3, b2: -0.2 };
+        let fs = 1000.0;
+        let f = 125.0;
+        let zinv = Complex64::from_polar(1.0, -2.0 * std::f64::consts::PI * f / fs);
+        let direct = (1.0 + zinv * s.b1 + zinv * zinv * s.b2) / (1.0 + zinv * s.a1 + zinv * zinv * s.a2);
+        let got = s.response_at_w(w_at(f, fs));
+        assert!((got - direct).norm() < 1e-15 * direct.norm());
+    }
+
+    #[test]
+    fn filter_impulse_matches_response_dc_gain() {
+        // Sum of the impulse response = H(1) = gain · Π (1+b1+b2)/(1+a1+a2).
+        let c = Cascade { gain: 0.5, sections: vec![Sos { a1: -0.9, a2: 0.0, b1: 0.5, b2: 0.0 }] };
+        let mut x = vec![0.0; 2000];
+        x[0] = 1.0;
+        let sum: f64 = c.filter(&x).iter().sum();
+        let dc = c.response(0.0, 1.0).re;
+        assert!((sum - dc).abs() < 1e-12, "{sum} vs {dc}");
+        assert!((dc - 0.5 * 1.5 / 0.1).abs() < 1e-12);
+    }
+}
