@@ -1,14 +1,309 @@
 //! The design file (schema v1, DESIGN.md §5): serde types, validation, typed `Design`.
 //!
-//! OWNED BY HELPER A (in progress): raw serde types (`deny_unknown_fields`), `parse`, `load`,
-//! validation. The typed structs below are the interface the later stages use: keep their
-//! field names and meanings; add fields only if needed.
+//! Validation happens once, here, at the door (STYLE.md habit 2): [`parse`] and [`load`] turn
+//! the JSON text into a [`Design`] whose numbers are finite and in range, whose names are
+//! identifiers and whose references (coordinates, target, sensors, actuators) are resolved to
+//! indices. Later stages trust it and never re-check.
+//!
+//! Every failure is a [`DesignError`] value naming the file, the JSON path of the offending
+//! field, what is allowed and what was found, e.g.
+//! `designs/x.json: control.modes[1].pole_q: must be > 0, found -0.3`; a JSON syntax error
+//! names the line and column instead, e.g. `designs/x.json:3:17: invalid JSON: expected value`.
+//! No input makes these functions panic.
+//!
+//! Code map: `raw` holds the serde types that mirror the file (unknown fields are errors);
+//! `validate` turns them into the typed structs below.
 
 use std::collections::BTreeMap;
+use std::fmt;
+use std::path::Path;
 
 use nalgebra::{DMatrix, DVector};
+use serde_path_to_error::Segment;
+use sha2::{Digest, Sha256};
 
 use crate::zpk::SZpk;
+
+mod raw;
+#[cfg(test)]
+mod tests;
+mod validate;
+
+/// Parse and validate a design given as text. `source` names the text in error messages
+/// (normally the file path); `Design::sha256` is the hash of `text`'s UTF-8 bytes.
+pub fn parse(text: &str, source: &str) -> Result<Design, DesignError> {
+    let raw = deserialize(text, source)?;
+    validate::validate(raw, source, sha256_hex(text.as_bytes()))
+}
+
+/// Read, parse and validate a design file. `Design::sha256` is the hash of the file's bytes
+/// exactly as read; errors name the file as `path.display()` shows it.
+pub fn load(path: &Path) -> Result<Design, DesignError> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| DesignError {
+        file: file.clone(),
+        kind: DesignErrorKind::Io,
+        path: String::new(),
+        message: format!("cannot read the design file: {e}"),
+        line: None,
+        column: None,
+    })?;
+    let text = std::str::from_utf8(&bytes).map_err(|e| encoding_error(&file, &bytes, &e))?;
+    parse(text, &file)
+}
+
+/// What kind of problem a [`DesignError`] reports.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DesignErrorKind {
+    /// The file could not be read; `message` carries the operating-system error.
+    Io,
+    /// The file is not UTF-8; `line`/`column` locate the first bad byte.
+    Encoding,
+    /// The text is not JSON (or has trailing characters, or a number that overflows f64);
+    /// `line`/`column` come from serde_json.
+    Syntax,
+    /// JSON, but not schema v1: an unknown, missing or duplicated field, or a wrong type.
+    Schema,
+    /// Schema v1, but a value is out of range, a length does not match or a name does not
+    /// resolve.
+    Value,
+}
+
+/// A design file that cannot be used, as a value (never a panic).
+///
+/// Display:
+/// * `Syntax`: `<file>:<line>:<column>: invalid JSON: <message>`;
+/// * `Encoding`: `<file>:<line>:<column>: invalid UTF-8: <message>`;
+/// * `Schema`, `Value`: `<file>: <path>: <message>` (`path` is `(top level)` when empty);
+/// * `Io`: `<file>: <message>`.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{}", Rendered(self))]
+pub struct DesignError {
+    /// The file name as given to [`load`] (`path.display()`) or the `source` of [`parse`].
+    pub file: String,
+    pub kind: DesignErrorKind,
+    /// JSON path of the offending field, e.g. `control.modes[1].pole_q`, `noise.sensors.M1_X`;
+    /// empty for the document itself and for I/O and encoding errors.
+    pub path: String,
+    /// What is allowed and what was found, e.g. `must be > 0, found -0.3`.
+    pub message: String,
+    /// 1-based line, when known (always for `Syntax` and `Encoding`; serde errors of kind
+    /// `Schema` carry it too).
+    pub line: Option<usize>,
+    /// 1-based column in bytes, when known (as `line`).
+    pub column: Option<usize>,
+}
+
+struct Rendered<'a>(&'a DesignError);
+
+impl fmt::Display for Rendered<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let e = self.0;
+        let what = match e.kind {
+            DesignErrorKind::Syntax => Some("invalid JSON"),
+            DesignErrorKind::Encoding => Some("invalid UTF-8"),
+            _ => None,
+        };
+        match (e.kind, what, e.line, e.column) {
+            (DesignErrorKind::Io, _, _, _) => write!(f, "{}: {}", e.file, e.message),
+            (_, Some(what), Some(line), Some(column)) => {
+                write!(f, "{}:{line}:{column}: {what}: {}", e.file, e.message)
+            }
+            (_, Some(what), _, _) => write!(f, "{}: {what}: {}", e.file, e.message),
+            (_, None, _, _) => {
+                let path = if e.path.is_empty() {
+                    "(top level)"
+                } else {
+                    e.path.as_str()
+                };
+                write!(f, "{}: {path}: {}", e.file, e.message)
+            }
+        }
+    }
+}
+
+impl DesignError {
+    /// A `Value` error (no line/column: validation works on the parsed values).
+    pub(crate) fn value(file: &str, path: impl Into<String>, message: impl Into<String>) -> Self {
+        DesignError {
+            file: file.to_string(),
+            kind: DesignErrorKind::Value,
+            path: path.into(),
+            message: message.into(),
+            line: None,
+            column: None,
+        }
+    }
+}
+
+/// Lower-case hex SHA-256.
+fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// JSON text → raw serde types, with the JSON path of any failure.
+fn deserialize(text: &str, file: &str) -> Result<raw::RawDesign, DesignError> {
+    let mut de = serde_json::Deserializer::from_str(text);
+    let raw: raw::RawDesign = serde_path_to_error::deserialize(&mut de)
+        .map_err(|e| serde_error(text, file, path_string(e.path()), e.inner()))?;
+    de.end()
+        .map_err(|e| serde_error(text, file, String::new(), &e))?;
+    Ok(raw)
+}
+
+/// Format a serde path as `control.modes[1].pole_q` (empty for the document itself).
+fn path_string(path: &serde_path_to_error::Path) -> String {
+    let mut out = String::new();
+    for segment in path.iter() {
+        match segment {
+            Segment::Seq { index } => out.push_str(&format!("[{index}]")),
+            Segment::Map { key } | Segment::Enum { variant: key } => {
+                if !out.is_empty() {
+                    out.push('.');
+                }
+                out.push_str(key);
+            }
+            Segment::Unknown => {
+                if !out.is_empty() {
+                    out.push('.');
+                }
+                out.push('?');
+            }
+        }
+    }
+    out
+}
+
+fn join(path: &str, field: &str) -> String {
+    if path.is_empty() {
+        field.to_string()
+    } else {
+        format!("{path}.{field}")
+    }
+}
+
+/// A serde_json error → `DesignError`: syntax errors keep line/column, data errors get a
+/// path that points at the field and a message in the schema's words.
+fn serde_error(text: &str, file: &str, path: String, e: &serde_json::Error) -> DesignError {
+    let full = e.to_string();
+    let location = format!(" at line {} column {}", e.line(), e.column());
+    let bare = full.strip_suffix(&location).unwrap_or(&full);
+    let (line, column) = if e.line() == 0 {
+        (None, None)
+    } else {
+        (Some(e.line()), Some(e.column()))
+    };
+    let at = if path.is_empty() {
+        String::new()
+    } else {
+        format!(" (at {path})")
+    };
+    match e.classify() {
+        serde_json::error::Category::Data => {
+            let (path, message) = schema_message(path, bare);
+            DesignError {
+                file: file.to_string(),
+                kind: DesignErrorKind::Schema,
+                path,
+                message,
+                line,
+                column,
+            }
+        }
+        _ => {
+            let message = if bare == "number out of range" {
+                format!(
+                    "number out of range: every number must be a finite 64-bit float (magnitude below 1.8e308){at}"
+                )
+            } else if bare.starts_with("expected value")
+                && non_finite_literal_at(text, e.line(), e.column())
+            {
+                format!("NaN and Infinity are not JSON numbers: every number must be finite{at}")
+            } else {
+                bare.to_string()
+            };
+            DesignError {
+                file: file.to_string(),
+                kind: DesignErrorKind::Syntax,
+                path,
+                message,
+                line,
+                column,
+            }
+        }
+    }
+}
+
+/// Whether a `NaN`/`Infinity` literal starts at (or just before) the 1-based byte column.
+fn non_finite_literal_at(text: &str, line: usize, column: usize) -> bool {
+    let Some(line_text) = text.split('\n').nth(line.saturating_sub(1)) else {
+        return false;
+    };
+    let bytes = line_text.as_bytes();
+    (column.saturating_sub(2)..column).any(|start| {
+        let rest = bytes.get(start..).unwrap_or_default();
+        ["NaN", "nan", "Infinity", "-Infinity", "inf", "-inf"]
+            .iter()
+            .any(|lit| rest.starts_with(lit.as_bytes()))
+    })
+}
+
+/// Rewrite serde's data-error text in the schema's words; missing and duplicated fields get
+/// the field appended to the path.
+fn schema_message(path: String, bare: &str) -> (String, String) {
+    let field = |prefix: &str| {
+        bare.strip_prefix(prefix)
+            .and_then(|rest| rest.strip_suffix('`'))
+            .filter(|f| !f.contains('`'))
+            .map(str::to_string)
+    };
+    if let Some(f) = field("missing field `") {
+        return (join(&path, &f), "required field is missing".to_string());
+    }
+    if let Some(f) = field("duplicate field `") {
+        return (join(&path, &f), "field is given more than once".to_string());
+    }
+    let mut message = bare.to_string();
+    for (from, to) in [
+        ("expected f64", "expected a number"),
+        ("expected u64", "expected a non-negative integer"),
+        ("expected a sequence", "expected an array"),
+        ("invalid type: sequence", "invalid type: array"),
+        ("invalid type: map", "invalid type: object"),
+        ("invalid type: unit value", "invalid type: null"),
+    ] {
+        message = message.replace(from, to);
+    }
+    (path, message)
+}
+
+/// A UTF-8 decoding failure, located by line and 1-based byte column.
+fn encoding_error(file: &str, bytes: &[u8], e: &std::str::Utf8Error) -> DesignError {
+    let offset = e.valid_up_to();
+    let before = &bytes[..offset];
+    let line = 1 + before.iter().filter(|&&b| b == b'\n').count();
+    let line_start = before
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .map_or(0, |p| p + 1);
+    let message = match (e.error_len(), bytes.get(offset)) {
+        (Some(_), Some(b)) => {
+            format!("byte 0x{b:02X} is not part of a UTF-8 character; design files must be UTF-8")
+        }
+        _ => "the file ends inside a UTF-8 character; design files must be UTF-8".to_string(),
+    };
+    DesignError {
+        file: file.to_string(),
+        kind: DesignErrorKind::Encoding,
+        path: String::new(),
+        message,
+        line: Some(line),
+        column: Some(offset - line_start + 1),
+    }
+}
 
 /// A validated design: every number finite and in range, every name a valid identifier,
 /// every reference (sensor/actuator coordinate, target, classic sensor/actuator, noise

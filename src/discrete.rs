@@ -1,14 +1,679 @@
 //! Continuous → discrete: foton's per-root prewarp + bilinear transform (foton-format.md §3.3).
 //!
-//! OWNED BY HELPER B (in progress).
+//! Two steps, each one function:
+//!
+//! 1. [`foton_bilinear`]: s-plane [`SZpk`] (rad/s) → z-plane [`ZZpk`], exactly foton's method:
+//!    per-root prewarp, bilinear map of every root, gain from `|2fs − r|` products, one zero
+//!    at z = −1 per excess pole (foton-format.md §3.3 items 1–3).
+//! 2. [`foton_sections`]: [`ZZpk`] → [`Cascade`] of second-order sections in foton's
+//!    convention (DESIGN.md §2), grouping roots the way foton does (§3.3 item 5).
+//!
+//! [`foton_cascade`] chains both. The test vectors of foton-format.md §3.3 are reproduced
+//! to ≤ 1e-13 relative in `tests/foton_discretisation.rs`.
+//!
+//! # Accuracy near z = 1
+//!
+//! Low-frequency roots map close to z = 1, where `a1 ≈ −2`, `a2 ≈ 1` and the information is
+//! in `1 + a1 + a2 = |z − 1|²`. Choices:
+//!
+//! * [`foton_bilinear`] computes `δ = z − 1 = 2r/(2fs − r)` (no cancellation: it follows from
+//!   `z − 1 = [(2fs + r) − (2fs − r)]/(2fs − r)`) and stores `z = 1 + δ`, one rounding, so the
+//!   stored root is the correctly rounded z (up to δ's own few-ulp relative error, which is
+//!   negligible next to the rounding of 1 + δ). Computing `(2fs + r)/(2fs − r)` directly
+//!   would add the rounding of the numerator, the denominator and the division (≈ 2–3 ulp).
+//! * [`foton_sections`] only has the stored z (the [`ZZpk`] type is shared with other
+//!   stages). For a complex pair it uses `a1 = −2 Re z`, which is exact from the stored z (so
+//!   `a1` is the correctly rounded value of the true `−2 Re z`), and, when `|z − 1| ≤ 1/2`,
+//!   `a2 = 1 + (2 Re δ + |δ|²)` with `δ = z − 1` (exact by Sterbenz's lemma): the small
+//!   bracket is computed to ≈ 1 ulp of itself, so `a2` is the correctly rounded `|z|²` of the
+//!   stored z except in rare near-ties, within 0.5 ulp + |bracket|·2⁻⁵¹. The direct
+//!   `Re² + Im²` has two roundings of size-1 values (≤ 1 ulp). Relative to the true pole, `a2`
+//!   is then within 1.5 ulp (1 ulp from the stored z's rounding). Farther from z = 1 the
+//!   direct form is used (the δ form would cancel there). A pair of real roots uses
+//!   `−(z₁ + z₂)` and `z₁ z₂`, each already one correctly rounded operation on stored values.
+//!
+//! foton itself agrees with this model to 1–2 ulp, not bit for bit (§3.3 item 6).
 
 use num_complex::Complex64;
 
+use crate::sos::{Cascade, Sos};
+use crate::zpk::{CONJUGATE_TOLERANCE, SZpk, pair_conjugates};
+
 /// Discrete-time zpk model: `H(z) = gain · Π (1 − zₖ z⁻¹) / Π (1 − pₖ z⁻¹)` with as many zeros
 /// as poles (foton pads excess poles with zeros at z = −1). Complex roots in conjugate pairs.
+///
+/// [`foton_bilinear`] keeps the design order: `zeros` are the design's zeros in order, then
+/// the z = −1 padding zeros; `poles` are in design order. [`foton_sections`] relies on the
+/// zero order (foton pairs zeros in design order, foton-format.md §3.3 item 5).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ZZpk {
     pub zeros: Vec<Complex64>,
     pub poles: Vec<Complex64>,
     pub gain: f64,
+}
+
+/// Whether a root in an error message is a zero or a pole.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RootKind {
+    Zero,
+    Pole,
+}
+
+impl std::fmt::Display for RootKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            RootKind::Zero => "zero",
+            RootKind::Pole => "pole",
+        })
+    }
+}
+
+/// A filter that foton's discretisation cannot (or, for improper designs, should not) handle.
+/// Root indices are 0-based positions in the design's zero or pole list.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DiscretiseError {
+    #[error("sample rate must be finite and > 0 Hz, found {sample_rate_hz} Hz")]
+    InvalidSampleRate { sample_rate_hz: f64 },
+
+    #[error("the {what} is not finite (found {value})")]
+    NonFinite { what: String, value: Complex64 },
+
+    #[error(
+        "improper design: {zeros} zeros but only {poles} poles; foton's handling of designs with \
+         more zeros than poles is only partly understood (foton-format.md §3.3 item 4), so modalgen \
+         refuses them: add at least {excess} pole(s) above the band of interest",
+        excess = .zeros - .poles
+    )]
+    Improper { zeros: usize, poles: usize },
+
+    #[error(
+        "{kind} {index} (s = {root} rad/s, |s|/2π = {frequency_hz} Hz) is at or above the Nyquist \
+         frequency {nyquist_hz} Hz of fs = {sample_rate_hz} Hz: foton's prewarp \
+         tan(|s|/(2·fs)) diverges; move the root below fs/2 or raise the sample rate",
+        nyquist_hz = .sample_rate_hz / 2.0
+    )]
+    AboveNyquist {
+        kind: RootKind,
+        index: usize,
+        root: Complex64,
+        frequency_hz: f64,
+        sample_rate_hz: f64,
+    },
+
+    #[error(
+        "complex {kind} {index} (s = {root} rad/s) has no conjugate partner within \
+         {CONJUGATE_TOLERANCE:e} relative: a real filter needs conjugate pairs"
+    )]
+    UnpairedRoot {
+        kind: RootKind,
+        index: usize,
+        root: Complex64,
+    },
+
+    #[error(
+        "{kind} {index} (s = {root} rad/s) prewarps to exactly s = 2·fs = {two_fs} rad/s, which the \
+         bilinear transform maps to z = ∞",
+        two_fs = 2.0 * .sample_rate_hz
+    )]
+    MapsToInfinity {
+        kind: RootKind,
+        index: usize,
+        root: Complex64,
+        sample_rate_hz: f64,
+    },
+}
+
+fn is_finite(c: Complex64) -> bool {
+    c.re.is_finite() && c.im.is_finite()
+}
+
+/// One root after foton's prewarp (foton-format.md §3.3 item 2).
+struct Warped {
+    /// Prewarped root `g·r` (rad/s): magnitude scaled, phase kept (so Q is kept).
+    root: Complex64,
+    /// Prewarp factor `g = (2fs/|r|)·tan(|r|/(2fs))` (dimensionless, ≥ 1); 1 for r = 0.
+    g: f64,
+}
+
+/// Prewarp one s-plane root `r` (rad/s) at `fs` (Hz), foton-format.md §3.3 item 2:
+/// `g = (2fs/|r|)·tan(|r|/(2fs))`, `r ← g·r`. A root at 0 is not warped. The analogue
+/// frequency |r| is thereby moved to `2fs·tan(|r|/(2fs))`, the frequency that the bilinear
+/// transform maps back to the digital frequency |r| (so |r| in rad/s lands at |r|/2π Hz).
+fn prewarp(
+    r: Complex64,
+    kind: RootKind,
+    index: usize,
+    sample_rate_hz: f64,
+) -> Result<Warped, DiscretiseError> {
+    let two_fs = 2.0 * sample_rate_hz;
+    let magnitude = r.norm(); // rad/s
+    if magnitude == 0.0 {
+        return Ok(Warped { root: r, g: 1.0 });
+    }
+    let w = magnitude / two_fs; // |r|/(2fs) = π·f/fs, dimensionless
+    // tan diverges at π/2, i.e. |r|/2π = fs/2 (Nyquist). `FRAC_PI_2` is just below π/2,
+    // so every w < FRAC_PI_2 has a finite tan.
+    if w >= std::f64::consts::FRAC_PI_2 {
+        return Err(DiscretiseError::AboveNyquist {
+            kind,
+            index,
+            root: r,
+            frequency_hz: magnitude / std::f64::consts::TAU,
+            sample_rate_hz,
+        });
+    }
+    // w can underflow to 0 for a subnormal |r|: tan(w)/w → 1 there.
+    let g = if w == 0.0 { 1.0 } else { w.tan() / w };
+    Ok(Warped { root: r * g, g })
+}
+
+/// Bilinear map of one prewarped root `r` (rad/s), foton-format.md §3.3 item 3:
+/// `z = (2fs + r)/(2fs − r)`, computed as `z = 1 + δ` with `δ = z − 1 = 2r/(2fs − r)`
+/// (cancellation-free; see the module docs). Returns `(z, |2fs − r|)`; the latter is the
+/// root's factor in the discrete gain, from
+/// `s − r = (2fs − r)(1 − z_r z⁻¹)/(1 + z⁻¹)` with `s = 2fs(1 − z⁻¹)/(1 + z⁻¹)`.
+fn bilinear(
+    r: Complex64,
+    original: Complex64,
+    kind: RootKind,
+    index: usize,
+    sample_rate_hz: f64,
+) -> Result<(Complex64, f64), DiscretiseError> {
+    let two_fs = 2.0 * sample_rate_hz;
+    let d = Complex64::new(two_fs - r.re, -r.im); // 2fs − r
+    if d.re == 0.0 && d.im == 0.0 {
+        return Err(DiscretiseError::MapsToInfinity {
+            kind,
+            index,
+            root: original,
+            sample_rate_hz,
+        });
+    }
+    let delta = if r.im == 0.0 {
+        // Real root: one rounded division (the complex division would round twice more).
+        Complex64::new(2.0 * r.re / d.re, 0.0)
+    } else {
+        // num-complex's division is exactly conjugate-symmetric, so a conjugate pair of
+        // roots gives an exactly conjugate pair of z.
+        (r * 2.0) / d
+    };
+    Ok((Complex64::new(1.0 + delta.re, delta.im), d.norm()))
+}
+
+/// foton's s → z discretisation of an s-plane zpk (roots in rad/s) at `sample_rate_hz` (Hz),
+/// foton-format.md §3.3 items 1–3:
+///
+/// 1. Per-root prewarp of every non-zero root r: `g = (2fs/|r|)·tan(|r|/(2fs))`, `r ← g·r`;
+///    `K ← K/g` for a zero and `K ← K·g` for a pole (this keeps each factor's DC value,
+///    `−r`, unchanged; for an `"n"` design it is the same as normalising with the warped
+///    |r|, see [`crate::zpk::to_s_plane`]).
+/// 2. Bilinear map `z = (2fs + r)/(2fs − r)` of every root (r = 0 → z = 1 exactly).
+/// 3. Gain `K_d = K · Π_zeros |2fs − r| / Π_poles |2fs − r|` with absolute values (foton's
+///    rule: it reproduces foton's sign on every section checked, the signed product does
+///    not, §3.3 item 3).
+/// 4. One zero at z = −1 per excess pole (the `(1 + z⁻¹)` factors of
+///    `s − r = (2fs − r)(1 − z_r z⁻¹)/(1 + z⁻¹)` that do not cancel).
+///
+/// Errors: non-positive or non-finite `fs`; non-finite gain or roots; improper designs
+/// (more zeros than poles: foton's behaviour is only partly understood, §3.3 item 4 and §6
+/// item 5); a complex root without its conjugate (within [`CONJUGATE_TOLERANCE`]); a root
+/// with `|r|/(2fs) ≥ π/2` (at or above Nyquist, where the prewarp diverges); a root that
+/// prewarps to exactly `2fs` (maps to z = ∞).
+pub fn foton_bilinear(filter: &SZpk, sample_rate_hz: f64) -> Result<ZZpk, DiscretiseError> {
+    if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
+        return Err(DiscretiseError::InvalidSampleRate { sample_rate_hz });
+    }
+    if !filter.gain.is_finite() {
+        return Err(DiscretiseError::NonFinite {
+            what: "gain".to_string(),
+            value: Complex64::new(filter.gain, 0.0),
+        });
+    }
+    let lists = [
+        (RootKind::Zero, &filter.zeros),
+        (RootKind::Pole, &filter.poles),
+    ];
+    for (kind, roots) in lists {
+        if let Some((index, &root)) = roots.iter().enumerate().find(|(_, r)| !is_finite(**r)) {
+            return Err(DiscretiseError::NonFinite {
+                what: format!("{kind} {index}"),
+                value: root,
+            });
+        }
+    }
+    let (nz, np) = (filter.zeros.len(), filter.poles.len());
+    if nz > np {
+        return Err(DiscretiseError::Improper {
+            zeros: nz,
+            poles: np,
+        });
+    }
+    for (kind, roots) in lists {
+        if let Some(&index) = pair_conjugates(roots, CONJUGATE_TOLERANCE).unpaired.first() {
+            return Err(DiscretiseError::UnpairedRoot {
+                kind,
+                index,
+                root: roots[index],
+            });
+        }
+    }
+
+    // Step 1: prewarp, K ← K/g (zeros), K ← K·g (poles).
+    let mut gain = filter.gain;
+    let mut warped = Vec::with_capacity(nz + np);
+    for (kind, roots) in lists {
+        for (index, &r) in roots.iter().enumerate() {
+            let w = prewarp(r, kind, index, sample_rate_hz)?;
+            match kind {
+                RootKind::Zero => gain /= w.g,
+                RootKind::Pole => gain *= w.g,
+            }
+            warped.push((kind, index, r, w.root));
+        }
+    }
+
+    // Steps 2–3: bilinear map, K_d = K · Π_zeros|2fs − r| / Π_poles|2fs − r|.
+    let mut zeros = Vec::with_capacity(np);
+    let mut poles = Vec::with_capacity(np);
+    for (kind, index, original, r) in warped {
+        let (z, scale) = bilinear(r, original, kind, index, sample_rate_hz)?;
+        match kind {
+            RootKind::Zero => {
+                gain *= scale;
+                zeros.push(z);
+            }
+            RootKind::Pole => {
+                gain /= scale;
+                poles.push(z);
+            }
+        }
+    }
+
+    // Step 4: each excess pole adds a zero at z = −1, after the design's zeros.
+    zeros.resize(np, Complex64::new(-1.0, 0.0));
+
+    if !gain.is_finite() {
+        return Err(DiscretiseError::NonFinite {
+            what: "discrete gain".to_string(),
+            value: Complex64::new(gain, 0.0),
+        });
+    }
+    Ok(ZZpk { zeros, poles, gain })
+}
+
+/// One group of roots that becomes the numerator or denominator of one section.
+#[derive(Clone, Copy, Debug)]
+enum Group {
+    /// A single real root: first-order factor `1 − r z⁻¹`.
+    One(Complex64),
+    /// A conjugate pair (first as written, second its partner) or two real roots.
+    Two(Complex64, Complex64),
+}
+
+/// Sort key equivalent to the magnitude of the (prewarped) s-plane root:
+/// `|s_w| = 2fs·|z − 1|/|z + 1|` from `s = 2fs(z − 1)/(z + 1)`, so `|z − 1|/|z + 1|` orders
+/// roots by `|s_w|` without knowing fs. The prewarp `|s| ↦ 2fs·tan(|s|/(2fs))` is increasing,
+/// so this is also the order of the design's unwarped `|s|` that foton sorts by. z = −1
+/// (an analogue root at infinity) sorts last.
+fn s_magnitude_key(z: Complex64) -> f64 {
+    let num = Complex64::new(z.re - 1.0, z.im).norm();
+    let den = Complex64::new(z.re + 1.0, z.im).norm();
+    if den == 0.0 { f64::INFINITY } else { num / den }
+}
+
+/// Split roots into conjugate pairs and real roots, both in the given order. Pairs are
+/// matched with the nearest conjugate (no tolerance: [`ZZpk`] promises conjugate pairs and
+/// [`foton_bilinear`] produces exact ones). A complex root left without a partner (an odd
+/// count, a broken invariant) is treated as the pair `{r, r̄}`: the section then realises
+/// `|1 − r z⁻¹|²`-type real coefficients `−2 Re r`, `|r|²`, as [`Sos::monic_from_roots`] does.
+fn split_roots(roots: &[Complex64]) -> (Vec<(Complex64, Complex64)>, Vec<Complex64>) {
+    let pairing = pair_conjugates(roots, f64::INFINITY);
+    let mut pairs: Vec<(usize, (Complex64, Complex64))> = pairing
+        .pairs
+        .iter()
+        .map(|&(i, j)| (i, (roots[i], roots[j])))
+        .collect();
+    pairs.extend(
+        pairing
+            .unpaired
+            .iter()
+            .map(|&i| (i, (roots[i], roots[i].conj()))),
+    );
+    pairs.sort_by_key(|(i, _)| *i);
+    let reals = pairing.reals.iter().map(|&i| roots[i]).collect();
+    (pairs.into_iter().map(|(_, p)| p).collect(), reals)
+}
+
+/// Groups of real roots taken two by two, the last one alone if the count is odd.
+fn real_groups(reals: &[Complex64]) -> impl Iterator<Item = Group> + '_ {
+    reals.chunks(2).map(|c| match c {
+        [a, b] => Group::Two(*a, *b),
+        [a] => Group::One(*a),
+        _ => unreachable!("chunks(2) yields 1 or 2 elements"),
+    })
+}
+
+/// Pole groups (foton-format.md §3.3 item 5): complex pairs in ascending |s|, then real
+/// poles in ascending |s| taken in pairs. Sorts are stable (ties keep design order).
+fn pole_groups(poles: &[Complex64]) -> Vec<Group> {
+    let (mut pairs, mut reals) = split_roots(poles);
+    pairs.sort_by(|a, b| s_magnitude_key(a.0).total_cmp(&s_magnitude_key(b.0)));
+    reals.sort_by(|a, b| s_magnitude_key(*a).total_cmp(&s_magnitude_key(*b)));
+    let mut groups: Vec<Group> = pairs.into_iter().map(|(a, b)| Group::Two(a, b)).collect();
+    groups.extend(real_groups(&reals));
+    groups
+}
+
+/// Zero groups (foton-format.md §3.3 item 5): complex pairs in design order, then the real
+/// zeros in design order taken in pairs. The z = −1 padding zeros come last because
+/// [`foton_bilinear`] appends them after the design's zeros.
+fn zero_groups(zeros: &[Complex64]) -> Vec<Group> {
+    let (pairs, reals) = split_roots(zeros);
+    let mut groups: Vec<Group> = pairs.into_iter().map(|(a, b)| Group::Two(a, b)).collect();
+    groups.extend(real_groups(&reals));
+    groups
+}
+
+/// `(c1, c2)` of the monic factor `1 + c1 z⁻¹ + c2 z⁻²` = `Π (1 − r z⁻¹)` over a group
+/// (foton's convention: a real root r gives `c1 = −r`; a pair gives `c1 = −(r₁ + r₂)`,
+/// `c2 = r₁ r₂`, i.e. `−2 Re r`, `|r|²` for a conjugate pair). See the module docs for the
+/// accuracy near z = 1.
+fn monic(group: Option<Group>) -> (f64, f64) {
+    match group {
+        None => (0.0, 0.0),
+        Some(Group::One(r)) => (-r.re, 0.0),
+        Some(Group::Two(r1, r2)) if r1.im == 0.0 && r2.im == 0.0 => {
+            (-(r1.re + r2.re), r1.re * r2.re)
+        }
+        Some(Group::Two(r, _)) => {
+            // a1 = −2 Re r: exact from the stored r.
+            let c1 = -2.0 * r.re;
+            // δ = r − 1 (exact when Re r ∈ [0.5, 2], Sterbenz); |r|² = 1 + 2 Re δ + |δ|².
+            let delta = Complex64::new(r.re - 1.0, r.im);
+            let c2 = if delta.norm() <= 0.5 {
+                1.0 + (2.0 * delta.re + delta.norm_sqr())
+            } else {
+                r.norm_sqr()
+            };
+            (c1, c2)
+        }
+    }
+}
+
+/// Group a discrete zpk into second-order sections the way foton does (foton-format.md §3.3
+/// item 5; the pole rule matches ≈ 94 % and the full rule ≈ 89 % of real foton sections,
+/// and row order never changes the transfer function):
+///
+/// * poles: conjugate pairs in ascending |s| (computed from z, see [`s_magnitude_key`]), then
+///   real poles in ascending |s|, paired two by two;
+/// * zeros: conjugate pairs, then real zeros, both in the order of `filter.zeros` (design
+///   order, with foton's z = −1 padding zeros last as [`foton_bilinear`] appends them),
+///   real zeros paired two by two;
+/// * the i-th pole group and the i-th zero group form section i; a group of one root gives a
+///   first-order section (`a2 = 0` or `b2 = 0`);
+/// * the gain is `filter.gain` (monic sections, foton convention, DESIGN.md §2);
+/// * a gain-only filter gives one all-zero section [`Sos::IDENTITY`] (foton-format.md §1.7).
+///
+/// With as many zeros as poles (as [`foton_bilinear`] guarantees) both lists give
+/// `⌈n/2⌉` groups and every section has matching degrees. Capacity limits (10 sections per
+/// foton section) are checked by the caller.
+pub fn foton_sections(filter: &ZZpk) -> Cascade {
+    let poles = pole_groups(&filter.poles);
+    let zeros = zero_groups(&filter.zeros);
+    let n = poles.len().max(zeros.len());
+    if n == 0 {
+        return Cascade {
+            gain: filter.gain,
+            sections: vec![Sos::IDENTITY],
+        };
+    }
+    let sections = (0..n)
+        .map(|i| {
+            let (a1, a2) = monic(poles.get(i).copied());
+            let (b1, b2) = monic(zeros.get(i).copied());
+            Sos { a1, a2, b1, b2 }
+        })
+        .collect();
+    Cascade {
+        gain: filter.gain,
+        sections,
+    }
+}
+
+/// [`foton_bilinear`] followed by [`foton_sections`].
+pub fn foton_cascade(filter: &SZpk, sample_rate_hz: f64) -> Result<Cascade, DiscretiseError> {
+    Ok(foton_sections(&foton_bilinear(filter, sample_rate_hz)?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::{PI, TAU};
+
+    fn c(re: f64, im: f64) -> Complex64 {
+        Complex64::new(re, im)
+    }
+
+    #[test]
+    fn root_at_zero_maps_to_one_exactly() {
+        let z = foton_bilinear(
+            &SZpk {
+                zeros: vec![],
+                poles: vec![c(0.0, 0.0)],
+                gain: 3.0,
+            },
+            1000.0,
+        )
+        .unwrap();
+        assert_eq!(z.poles, vec![c(1.0, 0.0)]);
+        assert_eq!(z.zeros, vec![c(-1.0, 0.0)]);
+        // K_d = K / |2fs − 0| = 3/2000.
+        assert_eq!(z.gain, 3.0 / 2000.0);
+    }
+
+    #[test]
+    fn conjugate_pairs_map_to_exact_conjugates() {
+        let s = SZpk {
+            zeros: vec![],
+            poles: vec![c(-3.0, 400.0), c(-3.0, -400.0)],
+            gain: 1.0,
+        };
+        let z = foton_bilinear(&s, 16384.0).unwrap();
+        assert_eq!(z.poles[1], z.poles[0].conj());
+    }
+
+    #[test]
+    fn delta_form_matches_correctly_rounded_norm() {
+        // |z|² of the stored z, in double-double (error-free products via fma), against
+        // the δ form used by `monic` and against the direct re² + im².
+        fn exact_norm_sqr(z: Complex64) -> f64 {
+            let (p1, p2) = (z.re * z.re, z.im * z.im);
+            let (e1, e2) = (z.re.mul_add(z.re, -p1), z.im.mul_add(z.im, -p2));
+            let s = p1 + p2;
+            let t = if p1.abs() >= p2.abs() {
+                (p1 - s) + p2
+            } else {
+                (p2 - s) + p1
+            };
+            s + (t + e1 + e2)
+        }
+        let fs = 16384.0;
+        let (mut worst_delta, mut worst_direct) = (0.0f64, 0.0f64);
+        for i in 0..1500 {
+            let f = 0.01 * 1.007f64.powi(i); // 0.01 Hz … ~360 Hz
+            let q = 0.6 + (i % 37) as f64;
+            let w0 = TAU * f;
+            let p = c(-w0 / (2.0 * q), w0 * (1.0 - 1.0 / (4.0 * q * q)).sqrt());
+            let z = foton_bilinear(
+                &SZpk {
+                    zeros: vec![],
+                    poles: vec![p, p.conj()],
+                    gain: 1.0,
+                },
+                fs,
+            )
+            .unwrap();
+            let (a1, a2) = monic(Some(Group::Two(z.poles[0], z.poles[1])));
+            assert_eq!(a1, -2.0 * z.poles[0].re);
+            let exact = exact_norm_sqr(z.poles[0]);
+            let ulp = f64::EPSILON * 0.5; // a2 < 1: ulp = 2⁻⁵³
+            worst_delta = worst_delta.max((a2 - exact).abs() / ulp);
+            worst_direct = worst_direct.max((z.poles[0].norm_sqr() - exact).abs() / ulp);
+        }
+        assert!(worst_delta <= 0.5 + 1e-3, "δ form: {worst_delta} ulp");
+        assert!(worst_direct <= 1.0 + 1e-3, "direct: {worst_direct} ulp");
+    }
+
+    #[test]
+    fn grouping_follows_foton_rule() {
+        // Poles (z-plane): a high and a low complex pair, reals out of order.
+        let pz = |f: f64| c(1.0 - f, 0.0);
+        let hi = c(0.9, 0.3);
+        let lo = c(0.99, 0.01);
+        let zz = ZZpk {
+            poles: vec![hi, pz(0.3), hi.conj(), pz(0.1), lo, lo.conj(), pz(0.2)],
+            zeros: vec![
+                c(0.5, 0.0),
+                c(0.8, 0.5),
+                c(0.8, -0.5),
+                c(0.7, 0.0),
+                c(-1.0, 0.0),
+                c(-1.0, 0.0),
+                c(-1.0, 0.0),
+            ],
+            gain: 2.0,
+        };
+        let cas = foton_sections(&zz);
+        let want = [
+            Sos::from_roots(&[c(0.8, 0.5), c(0.8, -0.5)], &[lo, lo.conj()]),
+            Sos::from_roots(&[c(0.5, 0.0), c(0.7, 0.0)], &[hi, hi.conj()]),
+            Sos::from_roots(&[c(-1.0, 0.0), c(-1.0, 0.0)], &[pz(0.1), pz(0.2)]),
+            Sos::from_roots(&[c(-1.0, 0.0)], &[pz(0.3)]),
+        ];
+        assert_eq!(cas.gain, 2.0);
+        assert_eq!(cas.sections.len(), 4);
+        for (got, want) in cas.sections.iter().zip(want) {
+            for (g, w) in [
+                (got.a1, want.a1),
+                (got.a2, want.a2),
+                (got.b1, want.b1),
+                (got.b2, want.b2),
+            ] {
+                assert!((g - w).abs() < 1e-15, "{got:?} vs {want:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn gain_only_is_one_identity_section() {
+        let cas = foton_cascade(
+            &SZpk {
+                zeros: vec![],
+                poles: vec![],
+                gain: 23.3333,
+            },
+            4096.0,
+        )
+        .unwrap();
+        assert_eq!(
+            cas,
+            Cascade {
+                gain: 23.3333,
+                sections: vec![Sos::IDENTITY]
+            }
+        );
+    }
+
+    #[test]
+    fn unpaired_root_in_zzpk_is_total() {
+        let cas = foton_sections(&ZZpk {
+            zeros: vec![],
+            poles: vec![c(0.5, 0.5)],
+            gain: 1.0,
+        });
+        assert_eq!(
+            cas.sections,
+            vec![Sos {
+                a1: -1.0,
+                a2: 0.5,
+                b1: 0.0,
+                b2: 0.0
+            }]
+        );
+    }
+
+    #[test]
+    fn errors() {
+        let fs = 1000.0;
+        let s = |zeros: Vec<Complex64>, poles: Vec<Complex64>| SZpk {
+            zeros,
+            poles,
+            gain: 1.0,
+        };
+        let e = foton_bilinear(&s(vec![c(-1.0, 0.0); 2], vec![c(-1.0, 0.0)]), fs).unwrap_err();
+        assert_eq!(e, DiscretiseError::Improper { zeros: 2, poles: 1 });
+        assert!(e.to_string().contains("2 zeros but only 1 poles"), "{e}");
+
+        // Exactly Nyquist (|r| = π fs) and above.
+        for r in [c(-PI * fs, 0.0), c(-1.0, -0.6 * TAU * fs)] {
+            let e = foton_bilinear(&s(vec![], vec![c(-1.0, 0.0), r, r.conj()]), fs).unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    DiscretiseError::AboveNyquist {
+                        kind: RootKind::Pole,
+                        index: 1,
+                        ..
+                    }
+                ),
+                "{e}"
+            );
+            let msg = e.to_string();
+            assert!(
+                msg.contains("Nyquist frequency 500 Hz of fs = 1000 Hz"),
+                "{msg}"
+            );
+        }
+        let e =
+            foton_bilinear(&s(vec![c(-PI * fs * 1.01, 0.0)], vec![c(-1.0, 0.0)]), fs).unwrap_err();
+        assert!(e.to_string().starts_with("zero 0 (s = -3173"), "{e}");
+        assert!(e.to_string().contains("|s|/2π = 505 Hz"), "{e}");
+
+        let e = foton_bilinear(&s(vec![], vec![c(-1.0, 2.0)]), fs).unwrap_err();
+        assert_eq!(
+            e,
+            DiscretiseError::UnpairedRoot {
+                kind: RootKind::Pole,
+                index: 0,
+                root: c(-1.0, 2.0)
+            }
+        );
+
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                foton_bilinear(&s(vec![], vec![]), bad),
+                Err(DiscretiseError::InvalidSampleRate { .. })
+            ));
+        }
+        let e = foton_bilinear(&s(vec![], vec![c(f64::NAN, 0.0)]), fs).unwrap_err();
+        assert!(e.to_string().contains("pole 0 is not finite"), "{e}");
+        let e = foton_bilinear(
+            &SZpk {
+                zeros: vec![],
+                poles: vec![],
+                gain: f64::INFINITY,
+            },
+            fs,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("gain is not finite"), "{e}");
+
+        // A real RHP root that prewarps to 2fs: |r| = 2fs·atan(1) = fs·π/2.
+        let r = 2.0 * fs * 1f64.atan();
+        match foton_bilinear(&s(vec![], vec![c(r, 0.0)]), fs) {
+            Err(DiscretiseError::MapsToInfinity { .. }) => {}
+            Ok(z) => assert!(z.poles[0].re.abs() > 1e12, "{z:?}"), // tan rounding missed 2fs
+            Err(e) => panic!("{e}"),
+        }
+    }
 }

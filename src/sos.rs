@@ -20,7 +20,12 @@ pub struct Sos {
 
 impl Sos {
     /// The pass-through section `1/1` (an unused slot of a bank).
-    pub const IDENTITY: Sos = Sos { a1: 0.0, a2: 0.0, b1: 0.0, b2: 0.0 };
+    pub const IDENTITY: Sos = Sos {
+        a1: 0.0,
+        a2: 0.0,
+        b1: 0.0,
+        b2: 0.0,
+    };
 
     /// Monic quadratic `1 + c1 x + c2 x²` from up to two roots of `1 − r z⁻¹` factors:
     /// `(1 − r1 z⁻¹)(1 − r2 z⁻¹) = 1 − (r1 + r2) z⁻¹ + r1 r2 z⁻²`.
@@ -45,6 +50,32 @@ impl Sos {
     pub fn from_roots(zeros: &[Complex64], poles: &[Complex64]) -> Sos {
         let (b1, b2) = Sos::monic_from_roots(zeros);
         let (a1, a2) = Sos::monic_from_roots(poles);
+        Sos { a1, a2, b1, b2 }
+    }
+
+    /// Section from root *offsets* `δ = r − 1` (zeros and poles, 0–2 each, conjugates paired),
+    /// for roots near z = 1 where `r` itself has lost the digits of `δ`:
+    /// `(1 − r₁z⁻¹)(1 − r₂z⁻¹)` has `c1 = −(2 + δ₁ + δ₂)`, `c2 = 1 + δ₁ + δ₂ + δ₁δ₂`
+    /// (one root: `c1 = −(1 + δ)`, `c2 = 0`).
+    pub fn from_root_offsets(zeros: &[Complex64], poles: &[Complex64]) -> Sos {
+        let quad = |d: &[Complex64]| -> (f64, f64) {
+            match d {
+                [] => (0.0, 0.0),
+                [d1] => (-(1.0 + d1.re), 0.0),
+                [d1, d2] => {
+                    let (sum, prod) = if d1.im != 0.0 || d2.im != 0.0 {
+                        // Conjugate pair: δ + δ̄ = 2 Re δ, δ δ̄ = |δ|².
+                        (2.0 * d1.re, d1.norm_sqr())
+                    } else {
+                        (d1.re + d2.re, d1.re * d2.re)
+                    };
+                    (-(2.0 + sum), 1.0 + (sum + prod))
+                }
+                _ => unreachable!("a second-order section has at most two roots"),
+            }
+        };
+        let (b1, b2) = quad(zeros);
+        let (a1, a2) = quad(poles);
         Sos { a1, a2, b1, b2 }
     }
 
@@ -94,7 +125,9 @@ impl Cascade {
         let w = w_at(frequency_hz, sample_rate_hz);
         self.sections
             .iter()
-            .fold(Complex64::new(self.gain, 0.0), |acc, s| acc * s.response_at_w(w))
+            .fold(Complex64::new(self.gain, 0.0), |acc, s| {
+                acc * s.response_at_w(w)
+            })
     }
 
     /// Run the cascade on a sequence in the RCG direct-form-II order (foton-format.md §2.2);
@@ -126,11 +159,17 @@ mod tests {
     #[test]
     fn expm1_form_matches_direct_evaluation_far_from_one() {
         // At fs/8 nothing cancels, so the plain formula is an independent reference.
-        let s = Sos { a1: -0.5, a2: 0.25, b1: 0.3, b2: -0.2 };
+        let s = Sos {
+            a1: -0.5,
+            a2: 0.25,
+            b1: 0.3,
+            b2: -0.2,
+        };
         let fs = 1000.0;
         let f = 125.0;
         let zinv = Complex64::from_polar(1.0, -2.0 * std::f64::consts::PI * f / fs);
-        let direct = (1.0 + zinv * s.b1 + zinv * zinv * s.b2) / (1.0 + zinv * s.a1 + zinv * zinv * s.a2);
+        let direct =
+            (1.0 + zinv * s.b1 + zinv * zinv * s.b2) / (1.0 + zinv * s.a1 + zinv * zinv * s.a2);
         let got = s.response_at_w(w_at(f, fs));
         assert!((got - direct).norm() < 1e-15 * direct.norm());
     }
@@ -138,7 +177,15 @@ mod tests {
     #[test]
     fn filter_impulse_matches_response_dc_gain() {
         // Sum of the impulse response = H(1) = gain · Π (1+b1+b2)/(1+a1+a2).
-        let c = Cascade { gain: 0.5, sections: vec![Sos { a1: -0.9, a2: 0.0, b1: 0.5, b2: 0.0 }] };
+        let c = Cascade {
+            gain: 0.5,
+            sections: vec![Sos {
+                a1: -0.9,
+                a2: 0.0,
+                b1: 0.5,
+                b2: 0.0,
+            }],
+        };
         let mut x = vec![0.0; 2000];
         x[0] = 1.0;
         let sum: f64 = c.filter(&x).iter().sum();

@@ -1,0 +1,211 @@
+//! Analysis of a generated controller (DESIGN.md §3): settling times.
+//!
+//! The closed loop is simulated sample by sample: the plant is the ZOH modal model
+//! (exact for the nominal plant), the estimator runs in its state-space predictor form
+//! (equal to the sum of its banks, which the bank checks verify to ~1e-9), and the modal
+//! controllers run their emitted SOS cascades. The drive u[k] is applied at kT.
+
+use nalgebra::DVector;
+
+use crate::pipeline::Generated;
+use crate::sos::Cascade;
+
+/// Settling window (DESIGN.md §3): 100 s.
+pub const SETTLING_WINDOW_S: f64 = 100.0;
+/// Settling threshold: 10 % of the response's peak magnitude.
+pub const SETTLING_FRACTION: f64 = 0.1;
+
+/// Settling times in seconds; `None` when a response is still above 10 % of its peak at the
+/// end of the window ("not settled").
+#[derive(Clone, Debug, PartialEq)]
+pub struct Settling {
+    /// Per mode: η_i after a unit impulse through the actuator with the largest |B_m| entry.
+    pub modes: Vec<Option<f64>>,
+    /// Index of the actuator used for each mode.
+    pub mode_actuators: Vec<usize>,
+    /// The target coordinate after a unit suspension-point impulse (1 m·s).
+    pub target: Option<f64>,
+}
+
+impl Settling {
+    /// The slowest settling time, `None` if anything did not settle.
+    pub fn worst(&self) -> Option<f64> {
+        self.modes
+            .iter()
+            .chain(std::iter::once(&self.target))
+            .try_fold(0.0f64, |m, t| t.map(|t| m.max(t)))
+    }
+}
+
+/// One cascade's run-time state, direct form II as the RCG runs it (foton-format.md §2.2).
+struct CascadeState<'a> {
+    cascade: &'a Cascade,
+    history: Vec<[f64; 2]>,
+}
+
+impl<'a> CascadeState<'a> {
+    fn new(cascade: &'a Cascade) -> Self {
+        CascadeState {
+            cascade,
+            history: vec![[0.0; 2]; cascade.sections.len()],
+        }
+    }
+
+    fn step(&mut self, x: f64) -> f64 {
+        let mut out = x * self.cascade.gain;
+        for (s, h) in self.cascade.sections.iter().zip(self.history.iter_mut()) {
+            out -= h[0] * s.a1;
+            let new = out - h[1] * s.a2;
+            out = new + h[0] * s.b1;
+            out += h[1] * s.b2;
+            h[1] = h[0];
+            h[0] = new;
+        }
+        out
+    }
+}
+
+/// Simulate the closed loop from plant modal velocity `eta_dot0` (estimator and controllers
+/// at rest) and record the outputs `observe(x_p)` at every sample for `samples` samples.
+fn simulate(
+    g: &Generated,
+    eta_dot0: &DVector<f64>,
+    samples: usize,
+    mut record: impl FnMut(usize, &[f64]),
+) {
+    let est = &g.estimator;
+    let model = &est.model;
+    let n = model.state_count();
+    let nm = n / 2;
+    let ny = model.c.nrows();
+    let nu = model.b.ncols();
+    let cascades = g.controller_cascades();
+    let mut ctrl: Vec<CascadeState> = cascades.iter().map(CascadeState::new).collect();
+    // Dense copies in row-major Vec for a tight loop.
+    let fmi: Vec<f64> = (0..n * n)
+        .map(|k| est.f_minus_identity[(k / n, k % n)])
+        .collect();
+    let ami: Vec<[f64; 4]> = (0..nm)
+        .map(|i| {
+            let a = &model.a_minus_identity;
+            [
+                a[(2 * i, 2 * i)],
+                a[(2 * i, 2 * i + 1)],
+                a[(2 * i + 1, 2 * i)],
+                a[(2 * i + 1, 2 * i + 1)],
+            ]
+        })
+        .collect();
+    let drive = &g.controller.drive;
+    let mut x = vec![0.0; n];
+    for i in 0..nm {
+        x[2 * i + 1] = eta_dot0[i];
+    }
+    let mut q = vec![0.0; n];
+    let mut y = vec![0.0; ny];
+    let mut f = vec![0.0; nm];
+    let mut u = vec![0.0; nu];
+    let mut dq = vec![0.0; n];
+    for k in 0..samples {
+        for (j, yj) in y.iter_mut().enumerate() {
+            *yj = (0..nm).map(|i| model.c[(j, 2 * i)] * x[2 * i]).sum();
+        }
+        record(k, &x);
+        for i in 0..nm {
+            f[i] = ctrl[i].step(q[2 * i]);
+        }
+        for (a, ua) in u.iter_mut().enumerate() {
+            *ua = (0..nm).map(|i| drive[(a, i)] * f[i]).sum();
+        }
+        // q̂ ← q̂ + (F − I) q̂ + B u + L y
+        for r in 0..n {
+            let row = &fmi[r * n..(r + 1) * n];
+            let mut acc: f64 = row.iter().zip(&q).map(|(a, b)| a * b).sum();
+            for (l, ul) in u.iter().enumerate() {
+                acc += model.b[(r, l)] * ul;
+            }
+            for (j, yj) in y.iter().enumerate() {
+                acc += est.l[(r, j)] * yj;
+            }
+            dq[r] = acc;
+        }
+        for r in 0..n {
+            q[r] += dq[r];
+        }
+        // x ← x + (A − I) x + B u, per mode block.
+        for i in 0..nm {
+            let (e, v) = (x[2 * i], x[2 * i + 1]);
+            let bu: [f64; 2] = [
+                (0..nu).map(|l| model.b[(2 * i, l)] * u[l]).sum(),
+                (0..nu).map(|l| model.b[(2 * i + 1, l)] * u[l]).sum(),
+            ];
+            x[2 * i] = e + (ami[i][0] * e + ami[i][1] * v) + bu[0];
+            x[2 * i + 1] = v + (ami[i][2] * e + ami[i][3] * v) + bu[1];
+        }
+    }
+}
+
+/// Settling time of a sampled response: time of the last sample with |r| ≥ 10 % of the
+/// peak; `None` if that is the last sample of the window (or the response is all zero).
+pub fn settling_time(response: &[f64], sample_rate_hz: f64) -> Option<f64> {
+    let peak = response.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if peak == 0.0 {
+        return None;
+    }
+    let last = response
+        .iter()
+        .rposition(|v| v.abs() >= SETTLING_FRACTION * peak)?;
+    if last + 1 >= response.len() {
+        None
+    } else {
+        Some(last as f64 / sample_rate_hz)
+    }
+}
+
+/// Settling times of every mode and of the target (DESIGN.md §3).
+pub fn settling(g: &Generated) -> Settling {
+    let fs = g.design.sample_rate_hz;
+    let samples = (SETTLING_WINDOW_S * fs).round() as usize + 1;
+    let nm = g.modes.len();
+    let bm = &g.modal.input;
+    let mode_actuators: Vec<usize> = (0..nm)
+        .map(|i| {
+            (0..bm.ncols()).fold(0, |best, l| {
+                if bm[(i, l)].abs() > bm[(i, best)].abs() {
+                    l
+                } else {
+                    best
+                }
+            })
+        })
+        .collect();
+    let mut modes = vec![None; nm];
+    let mut actuators: Vec<usize> = mode_actuators.clone();
+    actuators.sort_unstable();
+    actuators.dedup();
+    for &l in &actuators {
+        // Unit impulse (1 N·s or 1 N·m·s) through actuator l: η̇(0+) = Φᵀ b_l = B_m[:, l].
+        let eta_dot0 = bm.column(l).into_owned();
+        let wanted: Vec<usize> = (0..nm).filter(|&i| mode_actuators[i] == l).collect();
+        let mut traces = vec![Vec::with_capacity(samples); wanted.len()];
+        simulate(g, &eta_dot0, samples, |_, x| {
+            for (t, &i) in traces.iter_mut().zip(&wanted) {
+                t.push(x[2 * i]);
+            }
+        });
+        for (t, &i) in traces.iter().zip(&wanted) {
+            modes[i] = settling_time(t, fs);
+        }
+    }
+    // Unit suspension-point impulse (1 m·s): η̇(0+) = Φᵀ B_w.
+    let mut target_trace = Vec::with_capacity(samples);
+    let ct = &g.estimator.model.c_target;
+    simulate(g, &g.modal.ground_input, samples, |_, x| {
+        target_trace.push((0..nm).map(|i| ct[2 * i] * x[2 * i]).sum());
+    });
+    Settling {
+        modes,
+        mode_actuators,
+        target: settling_time(&target_trace, fs),
+    }
+}

@@ -1,0 +1,164 @@
+//! Self-checks of a generation, each comparing two independent computations (reported in
+//! report.md and asserted by the tests).
+
+use nalgebra::DMatrix;
+use num_complex::Complex64;
+
+use crate::banks::{Channel, Role};
+use crate::discrete::ZZpk;
+use crate::pipeline::Generated;
+use crate::realise;
+
+/// 200 log-spaced frequencies from 0.01 Hz to 0.45·fs (the bank-check grid).
+pub fn check_frequencies(sample_rate_hz: f64) -> Vec<f64> {
+    let (lo, hi) = (0.01f64.ln(), (0.45 * sample_rate_hz).ln());
+    (0..200)
+        .map(|k| (lo + (hi - lo) * k as f64 / 199.0).exp())
+        .collect()
+}
+
+#[derive(Clone, Debug)]
+pub struct BankCheck {
+    pub name: String,
+    /// max over the grid of |H_sos − H_ref| / |H_ref|.
+    pub worst_relative_error: f64,
+    pub worst_frequency_hz: f64,
+}
+
+#[derive(Clone, Debug)]
+pub struct Checks {
+    /// max |ΦᵀMΦ − I|.
+    pub mass_orthonormality: f64,
+    /// max |ΦᵀKΦ − Ω²| / max ω².
+    pub stiffness_diagonality: f64,
+    /// ‖L − A M‖_F / ‖L‖_F.
+    pub predictor_filter_gain_mismatch: f64,
+    /// Per bank: SOS cascade against its origin (estimator banks: the state-space channel;
+    /// controllers and classic filters: the z-plane zpk before grouping).
+    pub banks: Vec<BankCheck>,
+    /// max over the grid of ‖K_banks − K_direct‖_F / ‖K_direct‖_F (y → u).
+    pub assembled_relative_error: f64,
+}
+
+fn zzpk_response(z: &ZZpk, frequency_hz: f64, fs: f64) -> Complex64 {
+    let zinv = crate::sos::w_at(frequency_hz, fs) + 1.0;
+    let num = z
+        .zeros
+        .iter()
+        .fold(Complex64::new(z.gain, 0.0), |a, r| a * (1.0 - r * zinv));
+    z.poles.iter().fold(num, |a, r| a / (1.0 - r * zinv))
+}
+
+pub fn run(g: &Generated) -> Checks {
+    let fs = g.design.sample_rate_hz;
+    let phi = &g.modes.shapes;
+    let ptmp = phi.transpose() * &g.plant.mass * phi;
+    let n = ptmp.nrows();
+    let mass_orthonormality = (ptmp - DMatrix::<f64>::identity(n, n)).amax();
+    let w2: Vec<f64> = g.modes.frequencies_rad_s.iter().map(|w| w * w).collect();
+    let w2max = w2.iter().fold(0.0f64, |m, v| m.max(*v));
+    let ptkp =
+        phi.transpose() * &g.plant.stiffness * phi - DMatrix::from_diagonal(&w2.clone().into());
+    let stiffness_diagonality = ptkp.amax() / w2max;
+    let est = &g.estimator;
+    let predictor_filter_gain_mismatch = (&est.l - &est.model.a * &est.m).norm() / est.l.norm();
+
+    let freqs = check_frequencies(fs);
+    let mut banks = Vec::new();
+    for b in &g.controller.banks {
+        let reference: Box<dyn Fn(f64) -> Complex64> = match b.role {
+            Role::EstimatorSensor => {
+                let ch = Channel::estimator(
+                    &est.f_minus_identity,
+                    b.output_index,
+                    est.l.column(b.input_index).into_owned(),
+                );
+                Box::new(move |f| {
+                    ch.response(crate::sos::z_minus_one_at(f, fs))
+                        .unwrap_or(Complex64::new(f64::NAN, 0.0))
+                })
+            }
+            Role::EstimatorDrive => {
+                let ch = Channel::estimator(
+                    &est.f_minus_identity,
+                    b.output_index,
+                    est.model.b.column(b.input_index).into_owned(),
+                );
+                Box::new(move |f| {
+                    ch.response(crate::sos::z_minus_one_at(f, fs))
+                        .unwrap_or(Complex64::new(f64::NAN, 0.0))
+                })
+            }
+            Role::ModalController => {
+                let z = g.controllers[b.output_index].clone();
+                Box::new(move |f| zzpk_response(&z, f, fs))
+            }
+            Role::Classic => {
+                let k = g
+                    .design
+                    .classic
+                    .iter()
+                    .position(|c| Some(&c.design) == b.design.as_ref());
+                let z = k.and_then(|k| {
+                    crate::discrete::foton_bilinear(&g.design.classic[k].filter, fs).ok()
+                });
+                match z {
+                    Some(z) => Box::new(move |f| zzpk_response(&z, f, fs)),
+                    None => continue,
+                }
+            }
+        };
+        let (mut worst, mut at) = (0.0f64, 0.0);
+        for &f in &freqs {
+            let h_ref = reference(f);
+            let h = b.cascade.response(f, fs);
+            let e = (h - h_ref).norm() / h_ref.norm();
+            if !(e <= worst) {
+                worst = e;
+                at = f;
+            }
+        }
+        banks.push(BankCheck {
+            name: b.name.clone(),
+            worst_relative_error: worst,
+            worst_frequency_hz: at,
+        });
+    }
+
+    let cascades = g.controller_cascades();
+    let mut assembled_relative_error = 0.0f64;
+    for &f in &freqs {
+        let k_banks = g.controller.response(f);
+        let k_direct = realise::direct_response(est, &cascades, &g.controller.drive, f);
+        let e = match (k_banks, k_direct) {
+            (Some(a), Some(b)) => (&a - &b).norm() / b.norm(),
+            _ => f64::INFINITY,
+        };
+        if !(e <= assembled_relative_error) {
+            assembled_relative_error = e;
+        }
+    }
+    Checks {
+        mass_orthonormality,
+        stiffness_diagonality,
+        predictor_filter_gain_mismatch,
+        banks,
+        assembled_relative_error,
+    }
+}
+
+impl Checks {
+    pub fn worst_bank(&self) -> Option<&BankCheck> {
+        self.banks
+            .iter()
+            .fold(None, |best: Option<&BankCheck>, b| match best {
+                Some(x) if x.worst_relative_error >= b.worst_relative_error => Some(x),
+                _ => Some(b),
+            })
+    }
+}
+
+/// Roles whose banks are checked against the estimator state space.
+pub fn is_estimator(role: Role) -> bool {
+    matches!(role, Role::EstimatorSensor | Role::EstimatorDrive)
+}

@@ -1,0 +1,970 @@
+//! Raw serde types → typed, validated [`Design`] (DESIGN.md §5 rules).
+//!
+//! Checks run in document order and stop at the first failure; each error names the JSON
+//! path of the offending field, what is allowed and what was found.
+
+use nalgebra::{Cholesky, DMatrix, DVector};
+
+use super::raw::{
+    RawAsd, RawChannel, RawClassic, RawControl, RawDesign, RawEstimator, RawMatrices, RawNoise,
+    RawOutput, RawPendulum, RawStage, StateWeight,
+};
+use super::{
+    AsdTable, Channel, ClassicSpec, ControlSpec, Design, DesignError, Dofs, EstimatorSpec,
+    FixedPointSpec, ForceMap, MatrixSpec, ModeControl, NoiseSpec, OutputSpec, PendulumSpec,
+    PlantSpec, StageSpec,
+};
+use crate::zpk::SZpk;
+
+/// Longest `output.module_prefix`: foton/RCG module names are limited to 39 characters and
+/// modalgen appends suffixes such as `_EST_MODE10_` plus a sensor name.
+pub(super) const MAX_MODULE_PREFIX_LEN: usize = 20;
+/// Foton's limit of second-order sections per filter module.
+pub(super) const MAX_SECTIONS_PER_BANK: u64 = 10;
+/// `output.fixed_point.coefficient_bits` range.
+pub(super) const COEFFICIENT_BITS: std::ops::RangeInclusive<u64> = 16..=32;
+/// Relative tolerance of the symmetry check on `plant.matrices` (to the largest |entry|).
+pub(super) const SYMMETRY_TOLERANCE: f64 = 1e-12;
+
+/// Words that cannot name the generated Rust module or prefix C identifiers.
+const KEYWORDS: &[&str] = &[
+    // Rust (strict and reserved).
+    "as",
+    "async",
+    "await",
+    "break",
+    "const",
+    "continue",
+    "crate",
+    "dyn",
+    "else",
+    "enum",
+    "extern",
+    "false",
+    "fn",
+    "for",
+    "if",
+    "impl",
+    "in",
+    "let",
+    "loop",
+    "match",
+    "mod",
+    "move",
+    "mut",
+    "pub",
+    "ref",
+    "return",
+    "self",
+    "Self",
+    "static",
+    "struct",
+    "super",
+    "trait",
+    "true",
+    "type",
+    "unsafe",
+    "use",
+    "where",
+    "while",
+    "abstract",
+    "become",
+    "box",
+    "do",
+    "final",
+    "gen",
+    "macro",
+    "override",
+    "priv",
+    "try",
+    "typeof",
+    "unsized",
+    "virtual",
+    "yield",
+    // C99.
+    "auto",
+    "case",
+    "char",
+    "default",
+    "double",
+    "float",
+    "goto",
+    "inline",
+    "int",
+    "long",
+    "register",
+    "restrict",
+    "short",
+    "signed",
+    "sizeof",
+    "switch",
+    "typedef",
+    "union",
+    "unsigned",
+    "void",
+    "volatile",
+    "_Bool",
+    "_Complex",
+    "_Imaginary",
+];
+
+/// Validate `raw` (read from `file`, whose bytes hash to `sha256`) into a [`Design`].
+pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Design, DesignError> {
+    let v = Checker { file };
+
+    v.identifier("name", &raw.name)?;
+    if KEYWORDS.contains(&raw.name.as_str()) {
+        return Err(v.err(
+            "name",
+            format!(
+                "must not be a Rust or C keyword (the name is the Rust module name and the C \
+                 prefix), found {}",
+                quote(&raw.name)
+            ),
+        ));
+    }
+    let sample_rate_hz = v.positive("sample_rate_hz", raw.sample_rate_hz)?;
+
+    let modal_damping_ratio =
+        v.finite("plant.modal_damping_ratio", raw.plant.modal_damping_ratio)?;
+    if !(0.0..1.0).contains(&modal_damping_ratio) {
+        return Err(v.err(
+            "plant.modal_damping_ratio",
+            format!("must be in [0, 1), found {}", num(modal_damping_ratio)),
+        ));
+    }
+    let (plant, coordinates) = match (raw.plant.pendulum, raw.plant.matrices) {
+        (Some(p), None) => {
+            let (spec, coordinates) = v.pendulum(p)?;
+            (PlantSpec::Pendulum(spec), coordinates)
+        }
+        (None, Some(m)) => {
+            let (spec, coordinates) = v.matrices(m)?;
+            (PlantSpec::Matrices(spec), coordinates)
+        }
+        (Some(_), Some(_)) => {
+            return Err(v.err(
+                "plant",
+                "must have exactly one of pendulum and matrices, found both",
+            ));
+        }
+        (None, None) => {
+            return Err(v.err(
+                "plant",
+                "must have one of pendulum and matrices, found neither",
+            ));
+        }
+    };
+    let modes = coordinates.len();
+
+    let sensors = v.channels(raw.sensors, "sensors", "sensor", &coordinates)?;
+    let actuators = v.channels(raw.actuators, "actuators", "actuator", &coordinates)?;
+    let target = v.coordinate("target", &raw.target, &coordinates)?;
+    let control = v.control(raw.control, modes)?;
+    let estimator = v.estimator(raw.estimator, modes, sensors.len())?;
+    let noise = raw.noise.map(|n| v.noise(n, &sensors)).transpose()?;
+    let classic = v.classic(raw.classic.unwrap_or_default(), &sensors, &actuators)?;
+    let output = v.output(raw.output, &raw.name)?;
+
+    Ok(Design {
+        name: raw.name,
+        description: raw.description,
+        sha256,
+        sample_rate_hz,
+        modal_damping_ratio,
+        plant,
+        coordinates,
+        sensors,
+        actuators,
+        target,
+        control,
+        estimator,
+        noise,
+        classic,
+        output,
+    })
+}
+
+/// Parse a `classic[i].design` string (foton design-string syntax).
+fn parse_classic(design: &str) -> Result<SZpk, String> {
+    // TEMPORARY: `crate::zpk::parse_design` is being written concurrently; until it exists
+    // every classic design string is rejected with this message. Replace the body with
+    // `crate::zpk::parse_design(design).map_err(|e| e.to_string())`.
+    let _ = design;
+    Err("the foton design-string parser (zpk::parse_design) is not available yet".to_string())
+}
+
+struct Checker<'a> {
+    file: &'a str,
+}
+
+impl Checker<'_> {
+    fn err(&self, path: impl Into<String>, message: impl Into<String>) -> DesignError {
+        DesignError::value(self.file, path, message)
+    }
+
+    fn finite(&self, path: &str, x: f64) -> Result<f64, DesignError> {
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(self.err(path, format!("must be a finite number, found {}", num(x))))
+        }
+    }
+
+    fn positive(&self, path: &str, x: f64) -> Result<f64, DesignError> {
+        self.finite(path, x)?;
+        if x > 0.0 {
+            Ok(x)
+        } else {
+            Err(self.err(path, format!("must be > 0, found {}", num(x))))
+        }
+    }
+
+    fn non_negative(&self, path: &str, x: f64) -> Result<f64, DesignError> {
+        self.finite(path, x)?;
+        if x >= 0.0 {
+            Ok(x)
+        } else {
+            Err(self.err(path, format!("must be >= 0, found {}", num(x))))
+        }
+    }
+
+    /// An integer in `range`, with `why` explaining the limits.
+    fn integer_in(
+        &self,
+        path: &str,
+        x: u64,
+        range: std::ops::RangeInclusive<u64>,
+        why: &str,
+    ) -> Result<u64, DesignError> {
+        if range.contains(&x) {
+            Ok(x)
+        } else {
+            Err(self.err(
+                path,
+                format!(
+                    "must be an integer in {}..={}{why}, found {x}",
+                    range.start(),
+                    range.end()
+                ),
+            ))
+        }
+    }
+
+    fn identifier(&self, path: &str, s: &str) -> Result<(), DesignError> {
+        if is_identifier(s) {
+            Ok(())
+        } else {
+            Err(self.err(
+                path,
+                format!(
+                    "must be an identifier [A-Za-z][A-Za-z0-9_]* (a letter, then letters, digits \
+                     or underscores), found {}",
+                    quote(s)
+                ),
+            ))
+        }
+    }
+
+    /// `names[i]` must not repeat an earlier entry; `list` is the JSON path of the list.
+    fn unique<'s>(
+        &self,
+        names: impl IntoIterator<Item = &'s str>,
+        list: &str,
+        what: &str,
+    ) -> Result<(), DesignError> {
+        let mut seen: Vec<&str> = Vec::new();
+        for (i, name) in names.into_iter().enumerate() {
+            if let Some(first) = seen.iter().position(|s| *s == name) {
+                return Err(self.err(
+                    format!("{list}[{i}].name"),
+                    format!(
+                        "{what} names must be unique, found {} again (first at {list}[{first}])",
+                        quote(name)
+                    ),
+                ));
+            }
+            seen.push(name);
+        }
+        Ok(())
+    }
+
+    /// Resolve a coordinate name to its index in `coordinates`.
+    fn coordinate(
+        &self,
+        path: &str,
+        name: &str,
+        coordinates: &[String],
+    ) -> Result<usize, DesignError> {
+        coordinates.iter().position(|c| c == name).ok_or_else(|| {
+            self.err(
+                path,
+                format!(
+                    "unknown coordinate {}; the plant's coordinates are {}",
+                    quote(name),
+                    coordinates.join(", ")
+                ),
+            )
+        })
+    }
+
+    /// Resolve a sensor or actuator name (`what`) to its index in `channels`.
+    fn channel(
+        &self,
+        path: &str,
+        name: &str,
+        channels: &[Channel],
+        what: &str,
+    ) -> Result<usize, DesignError> {
+        channels.iter().position(|c| c.name == name).ok_or_else(|| {
+            let names: Vec<&str> = channels.iter().map(|c| c.name.as_str()).collect();
+            self.err(
+                path,
+                format!(
+                    "unknown {what} {}; the declared {what}s are {}",
+                    quote(name),
+                    names.join(", ")
+                ),
+            )
+        })
+    }
+
+    fn pendulum(&self, p: RawPendulum) -> Result<(PendulumSpec, Vec<String>), DesignError> {
+        let base = "plant.pendulum";
+        let dofs = match p.dofs.as_str() {
+            "x" => Dofs::X,
+            "x_pitch" => Dofs::XPitch,
+            other => {
+                return Err(self.err(
+                    format!("{base}.dofs"),
+                    format!("must be \"x\" or \"x_pitch\", found {}", quote(other)),
+                ));
+            }
+        };
+        let pitch = dofs == Dofs::XPitch;
+        let gravity_m_s2 = self.positive(&format!("{base}.gravity_m_s2"), p.gravity_m_s2)?;
+        let ds_path = format!("{base}.suspension_break_off_m");
+        let suspension_break_off_m = match p.suspension_break_off_m {
+            Some(d) => self.finite(&ds_path, d)?,
+            None if pitch => return Err(self.err(ds_path, REQUIRED_FOR_X_PITCH)),
+            None => 0.0,
+        };
+        if p.stages.is_empty() {
+            return Err(self.err(
+                format!("{base}.stages"),
+                "must list at least one stage, found none",
+            ));
+        }
+        let count = p.stages.len();
+        let mut stages = Vec::with_capacity(count);
+        for (i, s) in p.stages.into_iter().enumerate() {
+            stages.push(self.stage(s, &format!("{base}.stages[{i}]"), pitch, i + 1 == count)?);
+        }
+        self.unique(
+            stages.iter().map(|s| s.name.as_str()),
+            &format!("{base}.stages"),
+            "stage",
+        )?;
+
+        let mut coordinates = Vec::with_capacity(count * 2);
+        for s in &stages {
+            coordinates.push(format!("{}.x", s.name));
+            if pitch {
+                coordinates.push(format!("{}.pitch", s.name));
+            }
+        }
+        let spec = PendulumSpec {
+            dofs,
+            gravity_m_s2,
+            suspension_break_off_m,
+            stages,
+        };
+        Ok((spec, coordinates))
+    }
+
+    /// One stage at `base`. For `x_pitch` every field is required except the last stage's
+    /// `break_off_below_m`; for `x` the pitch fields are optional (checked when given, 0 when
+    /// omitted) and a missing `wire_splay_cosine` reads as 1.
+    fn stage(
+        &self,
+        s: RawStage,
+        base: &str,
+        pitch: bool,
+        last: bool,
+    ) -> Result<StageSpec, DesignError> {
+        self.identifier(&format!("{base}.name"), &s.name)?;
+        let mass_kg = self.positive(&format!("{base}.mass_kg"), s.mass_kg)?;
+
+        // An optional-for-x field: required for x_pitch (unless `optional_last`), checked
+        // with `check` when present, `default` when absent.
+        let field = |name: &str,
+                     value: Option<f64>,
+                     check: fn(&Self, &str, f64) -> Result<f64, DesignError>,
+                     optional_last: bool,
+                     default: f64|
+         -> Result<f64, DesignError> {
+            let path = format!("{base}.{name}");
+            match value {
+                Some(x) => check(self, &path, x),
+                None if pitch && !(optional_last && last) => Err(self.err(
+                    path,
+                    if optional_last {
+                        REQUIRED_BUT_LAST
+                    } else {
+                        REQUIRED_FOR_X_PITCH
+                    },
+                )),
+                None => Ok(default),
+            }
+        };
+
+        let pitch_inertia_kg_m2 = field(
+            "pitch_inertia_kg_m2",
+            s.pitch_inertia_kg_m2,
+            Self::positive,
+            false,
+            0.0,
+        )?;
+        let wire_length_m = self.positive(&format!("{base}.wire_length_m"), s.wire_length_m)?;
+        let break_off_above_m = field(
+            "break_off_above_m",
+            s.break_off_above_m,
+            Self::finite,
+            false,
+            0.0,
+        )?;
+        let break_off_below_m = field(
+            "break_off_below_m",
+            s.break_off_below_m,
+            Self::finite,
+            true,
+            0.0,
+        )?;
+        let wire_half_separation_m = field(
+            "wire_half_separation_m",
+            s.wire_half_separation_m,
+            Self::non_negative,
+            false,
+            0.0,
+        )?;
+        let count_path = format!("{base}.wire_count");
+        let wire_count = match s.wire_count {
+            Some(n) => {
+                let n = self.integer_in(&count_path, n, 1..=u64::from(u32::MAX), "")?;
+                u32::try_from(n).unwrap_or(u32::MAX)
+            }
+            None if pitch => return Err(self.err(count_path, REQUIRED_FOR_X_PITCH)),
+            None => 0,
+        };
+        let wire_radius_m = field("wire_radius_m", s.wire_radius_m, Self::positive, false, 0.0)?;
+        let wire_youngs_modulus_pa = field(
+            "wire_youngs_modulus_pa",
+            s.wire_youngs_modulus_pa,
+            Self::positive,
+            false,
+            0.0,
+        )?;
+        let wire_splay_cosine = field(
+            "wire_splay_cosine",
+            s.wire_splay_cosine,
+            Self::splay_cosine,
+            false,
+            1.0,
+        )?;
+
+        Ok(StageSpec {
+            name: s.name,
+            mass_kg,
+            pitch_inertia_kg_m2,
+            wire_length_m,
+            break_off_above_m,
+            break_off_below_m,
+            wire_half_separation_m,
+            wire_count,
+            wire_radius_m,
+            wire_youngs_modulus_pa,
+            wire_splay_cosine,
+        })
+    }
+
+    fn splay_cosine(&self, path: &str, c: f64) -> Result<f64, DesignError> {
+        self.finite(path, c)?;
+        if c > 0.0 && c <= 1.0 {
+            Ok(c)
+        } else {
+            Err(self.err(
+                path,
+                format!(
+                    "must be in (0, 1] (cosine of the wire angle to the vertical; 1 = vertical), \
+                     found {}",
+                    num(c)
+                ),
+            ))
+        }
+    }
+
+    fn matrices(&self, m: RawMatrices) -> Result<(MatrixSpec, Vec<String>), DesignError> {
+        let base = "plant.matrices";
+        if m.coordinates.is_empty() {
+            return Err(self.err(
+                format!("{base}.coordinates"),
+                "must list at least one coordinate, found none",
+            ));
+        }
+        for (i, c) in m.coordinates.iter().enumerate() {
+            if !is_coordinate_name(c) {
+                return Err(self.err(
+                    format!("{base}.coordinates[{i}]"),
+                    format!(
+                        "must be a coordinate name [A-Za-z][A-Za-z0-9_.]* (a letter, then \
+                         letters, digits, underscores or dots), found {}",
+                        quote(c)
+                    ),
+                ));
+            }
+            if let Some(first) = m.coordinates[..i].iter().position(|d| d == c) {
+                return Err(self.err(
+                    format!("{base}.coordinates[{i}]"),
+                    format!(
+                        "coordinate names must be unique, found {} again (first at {base}.coordinates[{first}])",
+                        quote(c)
+                    ),
+                ));
+            }
+        }
+        let n = m.coordinates.len();
+        let mass = self.symmetric(&m.mass, &format!("{base}.mass"), "mass", n)?;
+        let stiffness =
+            self.symmetric(&m.stiffness, &format!("{base}.stiffness"), "stiffness", n)?;
+        if Cholesky::new(mass.clone()).is_none() {
+            return Err(self.err(
+                format!("{base}.mass"),
+                "mass matrix is not positive definite (every motion of the coordinates must \
+                 have positive kinetic energy)",
+            ));
+        }
+        let gi_path = format!("{base}.ground_input");
+        if m.ground_input.len() != n {
+            return Err(self.err(
+                gi_path,
+                format!(
+                    "must have one entry per coordinate ({n}), found {}",
+                    m.ground_input.len()
+                ),
+            ));
+        }
+        for (i, &x) in m.ground_input.iter().enumerate() {
+            self.finite(&format!("{gi_path}[{i}]"), x)?;
+        }
+        let spec = MatrixSpec {
+            mass,
+            stiffness,
+            ground_input: DVector::from_vec(m.ground_input),
+        };
+        Ok((spec, m.coordinates))
+    }
+
+    /// An n×n symmetric matrix given as rows; returned exactly symmetrised, (A + Aᵀ)/2.
+    fn symmetric(
+        &self,
+        rows: &[Vec<f64>],
+        path: &str,
+        what: &str,
+        n: usize,
+    ) -> Result<DMatrix<f64>, DesignError> {
+        if rows.len() != n {
+            return Err(self.err(
+                path,
+                format!(
+                    "must be {n}×{n} (one row and one column per coordinate), found {} rows",
+                    rows.len()
+                ),
+            ));
+        }
+        let mut a = DMatrix::zeros(n, n);
+        for (i, row) in rows.iter().enumerate() {
+            if row.len() != n {
+                return Err(self.err(
+                    format!("{path}[{i}]"),
+                    format!(
+                        "must have {n} entries (one per coordinate), found {}",
+                        row.len()
+                    ),
+                ));
+            }
+            for (j, &x) in row.iter().enumerate() {
+                a[(i, j)] = self.finite(&format!("{path}[{i}][{j}]"), x)?;
+            }
+        }
+        let scale = a.amax();
+        for i in 0..n {
+            for j in i + 1..n {
+                let (upper, lower) = (a[(i, j)], a[(j, i)]);
+                if (upper - lower).abs() > SYMMETRY_TOLERANCE * scale {
+                    return Err(self.err(
+                        format!("{path}[{i}][{j}]"),
+                        format!(
+                            "{what} matrix must be symmetric (to {} of its largest entry), found \
+                             {what}[{i}][{j}] = {} but {what}[{j}][{i}] = {}",
+                            num(SYMMETRY_TOLERANCE),
+                            num(upper),
+                            num(lower)
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok((&a + a.transpose()) * 0.5)
+    }
+
+    fn channels(
+        &self,
+        list: Vec<RawChannel>,
+        field: &str,
+        what: &str,
+        coordinates: &[String],
+    ) -> Result<Vec<Channel>, DesignError> {
+        if list.is_empty() {
+            return Err(self.err(field, format!("must list at least one {what}, found none")));
+        }
+        let mut out = Vec::with_capacity(list.len());
+        for (i, c) in list.into_iter().enumerate() {
+            self.identifier(&format!("{field}[{i}].name"), &c.name)?;
+            self.unique(
+                out.iter()
+                    .map(|c: &Channel| c.name.as_str())
+                    .chain([c.name.as_str()]),
+                field,
+                what,
+            )?;
+            let coordinate = self.coordinate(
+                &format!("{field}[{i}].coordinate"),
+                &c.coordinate,
+                coordinates,
+            )?;
+            out.push(Channel {
+                name: c.name,
+                coordinate,
+            });
+        }
+        Ok(out)
+    }
+
+    fn control(&self, c: RawControl, modes: usize) -> Result<ControlSpec, DesignError> {
+        let force_map = match c.force_map.as_deref() {
+            None | Some("transpose") => ForceMap::Transpose,
+            Some("pseudo_inverse") => ForceMap::PseudoInverse,
+            Some(other) => {
+                return Err(self.err(
+                    "control.force_map",
+                    format!(
+                        "must be \"transpose\" or \"pseudo_inverse\", found {}",
+                        quote(other)
+                    ),
+                ));
+            }
+        };
+        if c.modes.len() != modes {
+            return Err(self.err(
+                "control.modes",
+                format!(
+                    "must have one entry per mode ({modes}: one per plant coordinate, in \
+                     ascending frequency), found {}",
+                    c.modes.len()
+                ),
+            ));
+        }
+        let mut out = Vec::with_capacity(modes);
+        for (i, m) in c.modes.iter().enumerate() {
+            let base = format!("control.modes[{i}]");
+            let gain = self.finite(&format!("{base}.gain"), m.gain)?;
+            if gain < 0.0 {
+                return Err(self.err(
+                    format!("{base}.gain"),
+                    format!(
+                        "must be >= 0 (0 leaves the mode uncontrolled), found {}",
+                        num(gain)
+                    ),
+                ));
+            }
+            let pole_ratio = match m.pole_ratio {
+                Some(r) => self.positive(&format!("{base}.pole_ratio"), r)?,
+                None => 2.0,
+            };
+            let pole_q = match m.pole_q {
+                Some(q) => self.positive(&format!("{base}.pole_q"), q)?,
+                None => std::f64::consts::FRAC_1_SQRT_2,
+            };
+            out.push(ModeControl {
+                gain,
+                pole_ratio,
+                pole_q,
+            });
+        }
+        Ok(ControlSpec {
+            force_map,
+            modes: out,
+        })
+    }
+
+    fn estimator(
+        &self,
+        e: RawEstimator,
+        modes: usize,
+        sensors: usize,
+    ) -> Result<EstimatorSpec, DesignError> {
+        let state_weights = match e.state_weight {
+            None => vec![1.0; modes],
+            Some(StateWeight::One(w)) => vec![self.positive("estimator.state_weight", w)?; modes],
+            Some(StateWeight::PerMode(ws)) => {
+                if ws.len() != modes {
+                    return Err(self.err(
+                        "estimator.state_weight",
+                        format!(
+                            "must be one number or an array with one entry per mode ({modes}), \
+                             found an array of {}",
+                            ws.len()
+                        ),
+                    ));
+                }
+                for (i, &w) in ws.iter().enumerate() {
+                    self.positive(&format!("estimator.state_weight[{i}]"), w)?;
+                }
+                ws
+            }
+        };
+        let measurement_weight =
+            self.positive("estimator.measurement_weight", e.measurement_weight)?;
+        let measurement_ratios = match e.measurement_ratios {
+            None => vec![1.0; sensors],
+            Some(rs) => {
+                if rs.len() != sensors {
+                    return Err(self.err(
+                        "estimator.measurement_ratios",
+                        format!(
+                            "must have one entry per sensor ({sensors}), found {}",
+                            rs.len()
+                        ),
+                    ));
+                }
+                for (i, &r) in rs.iter().enumerate() {
+                    self.positive(&format!("estimator.measurement_ratios[{i}]"), r)?;
+                }
+                rs
+            }
+        };
+        Ok(EstimatorSpec {
+            state_weights,
+            measurement_weight,
+            measurement_ratios,
+        })
+    }
+
+    fn noise(&self, n: RawNoise, sensors: &[Channel]) -> Result<NoiseSpec, DesignError> {
+        let mut tables = std::collections::BTreeMap::new();
+        for (key, table) in n.sensors.0 {
+            let path = format!("noise.sensors.{key}");
+            self.channel(&path, &key, sensors, "sensor")?;
+            if tables.contains_key(&key) {
+                return Err(self.err(
+                    path,
+                    format!("sensor {} is given more than once", quote(&key)),
+                ));
+            }
+            let table = self.asd_table(&path, table)?;
+            tables.insert(key, table);
+        }
+        let ground = n
+            .ground
+            .map(|t| self.asd_table("noise.ground", t))
+            .transpose()?;
+        Ok(NoiseSpec {
+            sensors: tables,
+            ground,
+        })
+    }
+
+    fn asd_table(&self, base: &str, t: RawAsd) -> Result<AsdTable, DesignError> {
+        let f_path = format!("{base}.frequency_hz");
+        if t.frequency_hz.is_empty() {
+            return Err(self.err(f_path, "must have at least one entry, found none"));
+        }
+        let mut previous: Option<f64> = None;
+        for (i, &f) in t.frequency_hz.iter().enumerate() {
+            let path = format!("{f_path}[{i}]");
+            self.positive(&path, f)?;
+            if let Some(p) = previous
+                && f <= p
+            {
+                return Err(self.err(
+                    path,
+                    format!(
+                        "frequencies must be strictly increasing: must be > {} (the previous \
+                         entry), found {}",
+                        num(p),
+                        num(f)
+                    ),
+                ));
+            }
+            previous = Some(f);
+        }
+        let a_path = format!("{base}.asd");
+        if t.asd.len() != t.frequency_hz.len() {
+            return Err(self.err(
+                a_path,
+                format!(
+                    "must have one entry per frequency ({}), found {}",
+                    t.frequency_hz.len(),
+                    t.asd.len()
+                ),
+            ));
+        }
+        for (i, &a) in t.asd.iter().enumerate() {
+            self.non_negative(&format!("{a_path}[{i}]"), a)?;
+        }
+        Ok(AsdTable {
+            frequency_hz: t.frequency_hz,
+            asd: t.asd,
+        })
+    }
+
+    fn classic(
+        &self,
+        list: Vec<RawClassic>,
+        sensors: &[Channel],
+        actuators: &[Channel],
+    ) -> Result<Vec<ClassicSpec>, DesignError> {
+        let mut out = Vec::with_capacity(list.len());
+        for (i, c) in list.into_iter().enumerate() {
+            let base = format!("classic[{i}]");
+            let sensor = self.channel(&format!("{base}.sensor"), &c.sensor, sensors, "sensor")?;
+            let actuator = self.channel(
+                &format!("{base}.actuator"),
+                &c.actuator,
+                actuators,
+                "actuator",
+            )?;
+            let filter = parse_classic(&c.design).map_err(|e| {
+                self.err(
+                    format!("{base}.design"),
+                    format!(
+                        "must be a foton design string such as zpk([z…],[p…],k,\"n\"), found {}: {e}",
+                        quote(&c.design)
+                    ),
+                )
+            })?;
+            out.push(ClassicSpec {
+                sensor,
+                actuator,
+                design: c.design,
+                filter,
+            });
+        }
+        Ok(out)
+    }
+
+    fn output(&self, o: Option<RawOutput>, name: &str) -> Result<OutputSpec, DesignError> {
+        let (module_prefix, sections, fixed_point) = match o {
+            Some(o) => (o.module_prefix, o.sections_per_bank, o.fixed_point),
+            None => (None, None, None),
+        };
+        let module_prefix = match module_prefix {
+            Some(p) => {
+                self.identifier("output.module_prefix", &p)?;
+                if p.len() > MAX_MODULE_PREFIX_LEN {
+                    return Err(self.err(
+                        "output.module_prefix",
+                        format!(
+                            "must be at most {MAX_MODULE_PREFIX_LEN} characters (RCG module names \
+                             are limited to 39 and modalgen appends suffixes), found {} ({} \
+                             characters)",
+                            quote(&p),
+                            p.len()
+                        ),
+                    ));
+                }
+                p
+            }
+            None => {
+                let p = name.to_ascii_uppercase();
+                if p.len() > MAX_MODULE_PREFIX_LEN {
+                    return Err(self.err(
+                        "name",
+                        format!(
+                            "is {} characters, too long for the default output.module_prefix (the \
+                             upper-cased name, at most {MAX_MODULE_PREFIX_LEN} characters): set \
+                             output.module_prefix or shorten the name, found {}",
+                            name.len(),
+                            quote(name)
+                        ),
+                    ));
+                }
+                p
+            }
+        };
+        let sections_per_bank = match sections {
+            Some(n) => self.integer_in(
+                "output.sections_per_bank",
+                n,
+                1..=MAX_SECTIONS_PER_BANK,
+                " (foton allows at most 10 sections per filter module)",
+            )?,
+            None => MAX_SECTIONS_PER_BANK,
+        };
+        let fixed_point = match fixed_point {
+            Some(f) => {
+                let bits = self.integer_in(
+                    "output.fixed_point.coefficient_bits",
+                    f.coefficient_bits,
+                    COEFFICIENT_BITS,
+                    "",
+                )?;
+                let step_tolerance =
+                    self.positive("output.fixed_point.step_tolerance", f.step_tolerance)?;
+                Some(FixedPointSpec {
+                    coefficient_bits: u32::try_from(bits).unwrap_or(u32::MAX),
+                    step_tolerance,
+                })
+            }
+            None => None,
+        };
+        Ok(OutputSpec {
+            module_prefix,
+            sections_per_bank: usize::try_from(sections_per_bank).unwrap_or(10),
+            fixed_point,
+        })
+    }
+}
+
+const REQUIRED_FOR_X_PITCH: &str = "required for dofs \"x_pitch\", missing";
+const REQUIRED_BUT_LAST: &str =
+    "required for dofs \"x_pitch\" on every stage but the last, missing";
+
+/// `[A-Za-z][A-Za-z0-9_]*`.
+pub(super) fn is_identifier(s: &str) -> bool {
+    let mut chars = s.chars();
+    chars.next().is_some_and(|c| c.is_ascii_alphabetic())
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
+/// `[A-Za-z][A-Za-z0-9_.]*` (pendulum coordinates are `<stage>.x`, `<stage>.pitch`).
+fn is_coordinate_name(s: &str) -> bool {
+    let mut chars = s.chars();
+    chars.next().is_some_and(|c| c.is_ascii_alphabetic())
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '.')
+}
+
+/// A number as error messages show it: plain for moderate magnitudes, else exponent form
+/// (shortest round-trip digits either way).
+pub(super) fn num(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() || (1e-4..1e9).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// A string as error messages show it: JSON-quoted.
+fn quote(s: &str) -> String {
+    serde_json::to_string(s).unwrap_or_else(|_| format!("{s:?}"))
+}

@@ -1,0 +1,117 @@
+//! The one adapter between nalgebra (the matrix vocabulary of modalgen) and faer (its eigen
+//! and QZ engine), see crates.md §2. Every eigenvalue computation goes through here:
+//! nalgebra's own non-symmetric eigen/Schur routines can loop forever (clippy.toml bans them).
+
+use faer::{Mat, Side};
+use nalgebra::DMatrix;
+use num_complex::Complex64;
+
+/// A numerical routine that did not converge or got invalid input.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct NumericsError(pub String);
+
+fn to_faer(m: &DMatrix<f64>) -> Mat<f64> {
+    Mat::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)])
+}
+
+/// Eigen-decomposition of a real symmetric matrix: eigenvalues ascending, orthonormal
+/// eigenvectors as columns. Only the lower triangle is read.
+pub fn symmetric_eigen(a: &DMatrix<f64>) -> Result<(Vec<f64>, DMatrix<f64>), NumericsError> {
+    let evd = to_faer(a)
+        .self_adjoint_eigen(Side::Lower)
+        .map_err(|e| NumericsError(format!("symmetric eigensolver failed: {e:?}")))?;
+    let s = evd.S().column_vector();
+    let u = evd.U();
+    let values = (0..a.nrows()).map(|i| s[i]).collect();
+    let vectors = DMatrix::from_fn(a.nrows(), a.ncols(), |i, j| u[(i, j)]);
+    Ok((values, vectors))
+}
+
+/// Eigenvalues of a general real matrix. The matrix is balanced first (Parlett–Reinsch,
+/// power-of-two scaling, exact): neither crate balances, and F = A − L C or a user's M, K
+/// need not be well scaled (crates.md §2.3 rule 1).
+pub fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<Complex64>, NumericsError> {
+    if a.iter().any(|x| !x.is_finite()) {
+        return Err(NumericsError("matrix has non-finite entries".into()));
+    }
+    let mut balanced = a.clone();
+    nalgebra::linalg::balancing::balance_parlett_reinsch(&mut balanced);
+    to_faer(&balanced)
+        .eigenvalues()
+        .map_err(|e| NumericsError(format!("eigenvalue solver did not converge: {e:?}")))
+}
+
+/// Generalised eigenvalues of the pencil `A − λ B` by QZ, as `(α, β)` pairs with `λ = α/β`;
+/// `β ≈ 0` is an infinite eigenvalue (use [`finite_pencil_eigenvalues`]).
+pub fn pencil_eigenvalues(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+) -> Result<Vec<(Complex64, Complex64)>, NumericsError> {
+    if a.iter().chain(b.iter()).any(|x| !x.is_finite()) {
+        return Err(NumericsError("pencil has non-finite entries".into()));
+    }
+    let gevd = to_faer(a)
+        .generalized_eigen(to_faer(b))
+        .map_err(|e| NumericsError(format!("QZ did not converge: {e:?}")))?;
+    let sa = gevd.S_a().column_vector();
+    let sb = gevd.S_b().column_vector();
+    Ok((0..a.nrows()).map(|i| (sa[i], sb[i])).collect())
+}
+
+/// Finite generalised eigenvalues of `A − λ B`: those with `|β| > 1e-9 · max(|α|, max|A|)`
+/// (crates.md §2.1), as `λ = α/β`.
+pub fn finite_pencil_eigenvalues(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+) -> Result<Vec<Complex64>, NumericsError> {
+    let scale = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    Ok(pencil_eigenvalues(a, b)?
+        .into_iter()
+        .filter(|(alpha, beta)| beta.norm() > 1e-9 * alpha.norm().max(scale))
+        .map(|(alpha, beta)| alpha / beta)
+        .collect())
+}
+
+/// Cholesky factor `L` (lower) of a symmetric positive-definite matrix, `A = L Lᵀ`.
+pub fn cholesky_lower(a: &DMatrix<f64>) -> Result<DMatrix<f64>, NumericsError> {
+    nalgebra::linalg::Cholesky::new(a.clone())
+        .map(|c| c.l())
+        .ok_or_else(|| NumericsError("matrix is not positive definite".into()))
+}
+
+/// Spectral radius `max |λ|` of a list of eigenvalues (0 for an empty list).
+pub fn spectral_radius(values: &[Complex64]) -> f64 {
+    values.iter().fold(0.0, |m, v| m.max(v.norm()))
+}
+
+/// Sort complex values deterministically: by real part, then imaginary part (total order).
+pub fn sort_complex(values: &mut [Complex64]) {
+    values.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn eigenvalues_of_a_badly_scaled_companion_matrix() {
+        // Poles 1e-3 and 1e3: characteristic polynomial λ² − 1000.001 λ + 1, scaled similarity.
+        let s = 1e6;
+        let a = DMatrix::from_row_slice(2, 2, &[1000.001, -1.0 * s, 1.0 / s, 0.0]);
+        let mut ev = eigenvalues(&a).unwrap();
+        sort_complex(&mut ev);
+        assert!((ev[0].re - 1e-3).abs() < 1e-15, "{ev:?}");
+        assert!((ev[1].re - 1e3).abs() < 1e-9, "{ev:?}");
+    }
+
+    #[test]
+    fn pencil_with_singular_b_has_one_infinite_eigenvalue() {
+        // det([[2 − λ, 1], [1, 3]]) = 3(2 − λ) − 1 = 0 → λ = 5/3.
+        let a = DMatrix::from_row_slice(2, 2, &[2.0, 1.0, 1.0, 3.0]);
+        let b = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 0.0]);
+        let z = finite_pencil_eigenvalues(&a, &b).unwrap();
+        assert_eq!(z.len(), 1);
+        assert!((z[0].re - 5.0 / 3.0).abs() < 1e-14 && z[0].im.abs() < 1e-14);
+    }
+}

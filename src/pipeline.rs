@@ -1,0 +1,263 @@
+//! The whole generation, design → checked controller (DESIGN.md §1). Pure: no I/O.
+
+use num_complex::Complex64;
+
+use crate::Error;
+use crate::banks::{self, Bank, Channel, Role};
+use crate::control;
+use crate::design::Design;
+use crate::discrete::{self, ZZpk};
+use crate::estimator::{self, DiscreteModel, Estimator, ModalModel};
+use crate::modes::{self, Modes};
+use crate::plant::{self, Plant};
+use crate::realise::{self, Controller};
+use crate::sos::Cascade;
+
+/// Options that are not part of the design.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Options {
+    /// Emit even when the closed loop is unstable (the report says so).
+    pub allow_unstable: bool,
+}
+
+/// Everything generation computed, for emitters, reports and tests.
+#[derive(Clone, Debug)]
+pub struct Generated {
+    pub design: Design,
+    pub plant: Plant,
+    pub modes: Modes,
+    pub modal: ModalModel,
+    pub estimator: Estimator,
+    /// Discretised per-mode controllers (z-plane), in mode order.
+    pub controllers: Vec<ZZpk>,
+    pub controller: Controller,
+    /// Closed-loop poles of the assembled banks with the ZOH plant.
+    pub closed_loop_poles: Vec<Complex64>,
+}
+
+impl Generated {
+    pub fn closed_loop_spectral_radius(&self) -> f64 {
+        crate::numerics::spectral_radius(&self.closed_loop_poles)
+    }
+
+    /// Modal controller cascades in mode order.
+    pub fn controller_cascades(&self) -> Vec<Cascade> {
+        let mut v: Vec<(usize, Cascade)> = self
+            .controller
+            .banks
+            .iter()
+            .filter(|b| b.role == Role::ModalController)
+            .map(|b| (b.output_index, b.cascade.clone()))
+            .collect();
+        v.sort_by_key(|(i, _)| *i);
+        v.into_iter().map(|(_, c)| c).collect()
+    }
+}
+
+fn stage(stage: &'static str) -> impl Fn(String) -> Error {
+    move |message| Error::Stage { stage, message }
+}
+
+/// Run the pipeline on a validated design.
+pub fn generate(design: &Design, options: Options) -> Result<Generated, Error> {
+    let plant = plant::build(design);
+    let modes = modes::decompose(&plant).map_err(|e| stage("modes")(e.0))?;
+    check_sample_rate(design, &modes)?;
+    let modal = ModalModel::new(&plant, &modes, design.modal_damping_ratio);
+    let discrete_model = DiscreteModel::new(&modal, design.sample_rate_hz);
+    let (q1, q2) = estimator::sampled_weights(design, modes.len());
+    let estimator =
+        estimator::design(discrete_model, q1, q2).map_err(|e| stage("estimator")(e.0))?;
+    let radius = estimator.spectral_radius();
+    if radius >= 1.0 {
+        return Err(stage("estimator")(format!(
+            "the estimator is not stable: max |eig(A − L C)| = {radius}"
+        )));
+    }
+    let drive = control::drive_matrix(&modal.input, design.control.force_map)
+        .map_err(|e| stage("control")(e.0))?;
+
+    let prefix = &design.output.module_prefix;
+    let capacity = design.output.sections_per_bank;
+    let mut bank_list: Vec<Bank> = Vec::new();
+    let mode_name = |i: usize| format!("mode{}", i + 1);
+    // Estimator banks: for each mode, the sensor banks then the drive banks.
+    for i in 0..modes.len() {
+        for (j, s) in design.sensors.iter().enumerate() {
+            let name = format!("{prefix}_EST_MODE{}_{}", i + 1, s.name);
+            let ch = Channel::estimator(
+                &estimator.f_minus_identity,
+                i,
+                estimator.l.column(j).into_owned(),
+            );
+            let cascade = banks::channel_cascade(&ch, capacity, &name).map_err(stage("banks"))?;
+            bank_list.push(Bank {
+                name,
+                role: Role::EstimatorSensor,
+                input: s.name.clone(),
+                output: mode_name(i),
+                input_index: j,
+                output_index: i,
+                capacity,
+                cascade,
+                design: None,
+            });
+        }
+        for (l, a) in design.actuators.iter().enumerate() {
+            let name = format!("{prefix}_EST_MODE{}_DRV_{}", i + 1, a.name);
+            let ch = Channel::estimator(
+                &estimator.f_minus_identity,
+                i,
+                estimator.model.b.column(l).into_owned(),
+            );
+            let cascade = banks::channel_cascade(&ch, capacity, &name).map_err(stage("banks"))?;
+            bank_list.push(Bank {
+                name,
+                role: Role::EstimatorDrive,
+                input: a.name.clone(),
+                output: mode_name(i),
+                input_index: l,
+                output_index: i,
+                capacity,
+                cascade,
+                design: None,
+            });
+        }
+    }
+    let mut controllers = Vec::with_capacity(modes.len());
+    for (i, mc) in design.control.modes.iter().enumerate() {
+        let name = format!("{prefix}_CTRL_MODE{}", i + 1);
+        let s = control::modal_controller(modes.frequencies_rad_s[i], mc);
+        let z = discrete::foton_bilinear(&s, design.sample_rate_hz)
+            .map_err(|e| stage("control")(format!("{name}: {e}")))?;
+        let cascade = discrete::foton_sections(&z);
+        check_capacity(&name, &cascade, capacity)?;
+        bank_list.push(Bank {
+            name,
+            role: Role::ModalController,
+            input: mode_name(i),
+            output: format!("{}_force", mode_name(i)),
+            input_index: i,
+            output_index: i,
+            capacity,
+            cascade,
+            design: Some(zpk_design_string(&s)),
+        });
+        controllers.push(z);
+    }
+    for cl in &design.classic {
+        let s_name = &design.sensors[cl.sensor].name;
+        let a_name = &design.actuators[cl.actuator].name;
+        let name = format!("{prefix}_CLASSIC_{s_name}_{a_name}");
+        let z = discrete::foton_bilinear(&cl.filter, design.sample_rate_hz)
+            .map_err(|e| stage("classic")(format!("{name}: {e}")))?;
+        let cascade = discrete::foton_sections(&z);
+        check_capacity(&name, &cascade, capacity)?;
+        bank_list.push(Bank {
+            name,
+            role: Role::Classic,
+            input: s_name.clone(),
+            output: a_name.clone(),
+            input_index: cl.sensor,
+            output_index: cl.actuator,
+            capacity,
+            cascade,
+            design: Some(cl.design.clone()),
+        });
+    }
+    for b in &bank_list {
+        if b.name.len() > 39 {
+            return Err(stage("banks")(format!(
+                "bank name {} has {} characters; RCG module names are limited to 39: shorten \
+                 output.module_prefix or the sensor/actuator names",
+                b.name,
+                b.name.len()
+            )));
+        }
+    }
+    let controller = Controller {
+        sample_rate_hz: design.sample_rate_hz,
+        sensor_count: design.sensors.len(),
+        actuator_count: design.actuators.len(),
+        mode_count: modes.len(),
+        drive,
+        banks: bank_list,
+    };
+    let acl = realise::closed_loop(&estimator.model, &controller);
+    let closed_loop_poles =
+        realise::closed_loop_poles(&acl).map_err(|e| stage("closed loop")(e.0))?;
+    let outside: Vec<Complex64> = closed_loop_poles
+        .iter()
+        .copied()
+        .filter(|p| p.norm() >= 1.0)
+        .collect();
+    if !outside.is_empty() && !options.allow_unstable {
+        return Err(Error::Unstable {
+            poles: outside,
+            sample_rate_hz: design.sample_rate_hz,
+        });
+    }
+    Ok(Generated {
+        design: design.clone(),
+        plant,
+        modes,
+        modal,
+        estimator,
+        controllers,
+        controller,
+        closed_loop_poles,
+    })
+}
+
+fn check_capacity(name: &str, cascade: &Cascade, capacity: usize) -> Result<(), Error> {
+    if cascade.sections.len() > capacity {
+        return Err(stage("banks")(format!(
+            "bank {name} needs {} second-order sections, more than the bank capacity {capacity} \
+             (output.sections_per_bank)",
+            cascade.sections.len()
+        )));
+    }
+    Ok(())
+}
+
+/// The controller pole frequency must stay well below Nyquist: foton's prewarp
+/// `tan(|r|/2fs)` diverges at fs/2, and above fs/4 the warp exceeds 27 %.
+fn check_sample_rate(design: &Design, modes: &Modes) -> Result<(), Error> {
+    let fs = design.sample_rate_hz;
+    for (i, mc) in design.control.modes.iter().enumerate() {
+        let f_mode = modes.frequency_hz(i);
+        let f_pole = mc.pole_ratio * f_mode;
+        if f_pole >= 0.25 * fs {
+            return Err(Error::Stage {
+                stage: "design",
+                message: format!(
+                    "sample_rate_hz: {fs} Hz is too low for mode {} ({f_mode:.6} Hz, controller \
+                     pole at {f_pole:.6} Hz): every controller pole (pole_ratio × mode \
+                     frequency) must be below sample_rate_hz/4 = {} Hz",
+                    i + 1,
+                    0.25 * fs
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// foton design string of an s-plane zpk, in the "s" plane (rad/s), 17 significant digits,
+/// no spaces (pyDARM's reader breaks on spaces, foton-format.md §1.5).
+pub fn zpk_design_string(s: &crate::zpk::SZpk) -> String {
+    let root = |r: &Complex64| {
+        if r.im == 0.0 {
+            format!("{:.16e}", r.re)
+        } else {
+            format!("{:.16e}+i*{:.16e}", r.re, r.im)
+        }
+    };
+    let list = |v: &[Complex64]| v.iter().map(root).collect::<Vec<_>>().join(";");
+    format!(
+        "zpk([{}],[{}],{:.16e},\"s\")",
+        list(&s.zeros),
+        list(&s.poles),
+        s.gain
+    )
+}

@@ -1,0 +1,253 @@
+//! The assembled real-time controller (DESIGN.md §2 "Per sample") and its checks.
+//!
+//! Per sample k: read y[k]; `f_i = C_i(η̂_i[k])`; `u[k] = D f` (D = −T, the drive matrix);
+//! `η̂[k+1] = Σ Ey(y[k]) + Σ Eu(u[k])` from the estimator banks; output u[k]. For analysis
+//! u[k] is applied by zero-order hold at kT (no extra latency).
+
+use nalgebra::DMatrix;
+use num_complex::Complex64;
+
+use crate::banks::{Bank, Role};
+use crate::estimator::{DiscreteModel, Estimator};
+use crate::numerics::{self, NumericsError};
+use crate::sos::{self, Cascade};
+
+/// Banks, drive matrix and signal counts: everything the front end runs.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    pub sample_rate_hz: f64,
+    pub sensor_count: usize,
+    pub actuator_count: usize,
+    pub mode_count: usize,
+    /// `u = drive · f` (actuators × modes); includes the minus sign.
+    pub drive: DMatrix<f64>,
+    pub banks: Vec<Bank>,
+}
+
+type CMatrix = DMatrix<Complex64>;
+
+fn c(v: f64) -> Complex64 {
+    Complex64::new(v, 0.0)
+}
+
+impl Controller {
+    fn banks_of(&self, role: Role) -> impl Iterator<Item = &Bank> {
+        self.banks.iter().filter(move |b| b.role == role)
+    }
+
+    /// MIMO response y → u at `frequency_hz` of the assembled banks:
+    /// `u = D C(z) z⁻¹ (E_y y + E_u u)` ⇒ `K = (I − D C z⁻¹ E_u)⁻¹ D C z⁻¹ E_y`.
+    pub fn response(&self, frequency_hz: f64) -> Option<CMatrix> {
+        let fs = self.sample_rate_hz;
+        let (nm, ny, nu) = (self.mode_count, self.sensor_count, self.actuator_count);
+        let mut ey = CMatrix::zeros(nm, ny);
+        let mut eu = CMatrix::zeros(nm, nu);
+        let mut ctrl = CMatrix::zeros(nm, nm);
+        for b in self.banks_of(Role::EstimatorSensor) {
+            ey[(b.output_index, b.input_index)] += b.cascade.response(frequency_hz, fs);
+        }
+        for b in self.banks_of(Role::EstimatorDrive) {
+            eu[(b.output_index, b.input_index)] += b.cascade.response(frequency_hz, fs);
+        }
+        for b in self.banks_of(Role::ModalController) {
+            ctrl[(b.output_index, b.input_index)] += b.cascade.response(frequency_hz, fs);
+        }
+        let zinv = sos::w_at(frequency_hz, fs) + 1.0;
+        let d = self.drive.map(c);
+        let dc = &d * &ctrl * zinv;
+        let lhs = CMatrix::identity(nu, nu) - &dc * eu;
+        lhs.lu().solve(&(dc * ey))
+    }
+}
+
+/// The same MIMO response computed directly from the discrete state-space estimator and the
+/// controllers' transfer functions, not from the estimator banks:
+/// `q̂ = (zI − F)⁻¹ (B u + L y)`, `u = D C(z) S q̂` (S selects the η entries) ⇒
+/// `K = (I − D C S R B)⁻¹ D C S R L`, `R = (zI − F)⁻¹`.
+pub fn direct_response(
+    estimator: &Estimator,
+    controllers: &[Cascade],
+    drive: &DMatrix<f64>,
+    frequency_hz: f64,
+) -> Option<CMatrix> {
+    let model = &estimator.model;
+    let fs = model.sample_rate_hz;
+    let n = model.state_count();
+    let nm = n / 2;
+    let nu = drive.nrows();
+    let dz = sos::z_minus_one_at(frequency_hz, fs);
+    let zi_minus_f = CMatrix::from_fn(n, n, |i, j| {
+        (if i == j { dz } else { c(0.0) }) - c(estimator.f_minus_identity[(i, j)])
+    });
+    let lu = zi_minus_f.lu();
+    let rb = lu.solve(&model.b.map(c))?;
+    let rl = lu.solve(&estimator.l.map(c))?;
+    let mut dcs = CMatrix::zeros(nu, n);
+    for i in 0..nm {
+        let ci = controllers[i].response(frequency_hz, fs);
+        for a in 0..nu {
+            dcs[(a, 2 * i)] = c(drive[(a, i)]) * ci;
+        }
+    }
+    let lhs = CMatrix::identity(nu, nu) - &dcs * rb;
+    lhs.lu().solve(&(dcs * rl))
+}
+
+/// A discrete state-space system stored as `(A − I, B, C, D)`.
+#[derive(Clone, Debug)]
+pub struct StateSpace {
+    pub a_minus_identity: DMatrix<f64>,
+    pub b: DMatrix<f64>,
+    pub c: DMatrix<f64>,
+    pub d: DMatrix<f64>,
+}
+
+/// A cascade in the RCG biquad form (foton-format.md §2.3), state (w, u) per section:
+/// `w' = v + a11 w + a12 u`, `y = v + c1 w + c2 u`, `u' = w + u`, with
+/// `a11 = −a1 − 1`, `a12 = −a2 − a1 − 1`, `c1 = b1 − a1`, `c2 = b2 − a2 + b1 − a1`.
+/// Its `A − I = [[−a1 − 2, −(a2 + a1 + 1)], [1, 0]]` is cancellation-free for poles near 1.
+/// Sections in series: `v₁ = g·x`, `v_{k+1} = y_k = v_k + C_k s_k`, so
+/// `v_k = g x + Σ_{m<k} C_m s_m` and the output is `g x + Σ_m C_m s_m`.
+pub fn cascade_state_space(cascade: &Cascade) -> StateSpace {
+    let k = cascade.sections.len();
+    let n = 2 * k;
+    let mut am = DMatrix::zeros(n, n);
+    let mut b = DMatrix::zeros(n, 1);
+    let mut cc = DMatrix::zeros(1, n);
+    let rows: Vec<[f64; 2]> = cascade
+        .sections
+        .iter()
+        .map(|s| [s.b1 - s.a1, s.b2 - s.a2 + s.b1 - s.a1])
+        .collect();
+    for (i, s) in cascade.sections.iter().enumerate() {
+        let r = 2 * i;
+        am[(r, r)] = -s.a1 - 2.0;
+        am[(r, r + 1)] = -(s.a2 + s.a1 + 1.0);
+        am[(r + 1, r)] = 1.0;
+        // w' gets v_i = g x + Σ_{m<i} C_m s_m.
+        b[(r, 0)] = cascade.gain;
+        for m in 0..i {
+            am[(r, 2 * m)] += rows[m][0];
+            am[(r, 2 * m + 1)] += rows[m][1];
+        }
+        cc[(0, r)] = rows[i][0];
+        cc[(0, r + 1)] = rows[i][1];
+    }
+    StateSpace {
+        a_minus_identity: am,
+        b,
+        c: cc,
+        d: DMatrix::from_element(1, 1, cascade.gain),
+    }
+}
+
+/// The closed loop of the assembled controller (banks in biquad form, the one-sample delay,
+/// the drive matrix) with the plant `plant` (the ZOH model), as `A_cl − I`.
+/// State order: plant, then each bank's states in bank order, then the delay (η̂).
+pub fn closed_loop(plant: &DiscreteModel, controller: &Controller) -> DMatrix<f64> {
+    let np = plant.state_count();
+    let nm = controller.mode_count;
+    let realisations: Vec<StateSpace> = controller
+        .banks
+        .iter()
+        .map(|b| cascade_state_space(&b.cascade))
+        .collect();
+    let mut offsets = Vec::with_capacity(controller.banks.len());
+    let mut n = np;
+    for r in &realisations {
+        offsets.push(n);
+        n += r.a_minus_identity.nrows();
+    }
+    let delay = n;
+    n += nm;
+    // Signals as rows over the closed-loop state: y = C_p x_p; f_i = C_ci s_ci + D_ci η̂_i;
+    // u = D f.
+    let mut y_rows = DMatrix::zeros(controller.sensor_count, n);
+    y_rows
+        .view_mut((0, 0), (controller.sensor_count, np))
+        .copy_from(&plant.c);
+    let mut f_rows = DMatrix::zeros(nm, n);
+    for (bank, (r, &off)) in controller
+        .banks
+        .iter()
+        .zip(realisations.iter().zip(&offsets))
+    {
+        if bank.role == Role::ModalController {
+            let k = r.c.ncols();
+            let mut row = f_rows.row_mut(bank.output_index);
+            for j in 0..k {
+                row[off + j] += r.c[(0, j)];
+            }
+            row[delay + bank.input_index] += r.d[(0, 0)];
+        }
+    }
+    let u_rows = &controller.drive * &f_rows;
+    let mut acl = DMatrix::zeros(n, n);
+    acl.view_mut((0, 0), (np, np))
+        .copy_from(&plant.a_minus_identity);
+    let bu = &plant.b * &u_rows;
+    acl.view_mut((0, 0), (np, n)).add_assign(&bu);
+    for i in 0..nm {
+        acl[(delay + i, delay + i)] = -1.0;
+    }
+    for (bank, (r, &off)) in controller
+        .banks
+        .iter()
+        .zip(realisations.iter().zip(&offsets))
+    {
+        let k = r.a_minus_identity.nrows();
+        acl.view_mut((off, off), (k, k))
+            .add_assign(&r.a_minus_identity);
+        let input_row = match bank.role {
+            Role::EstimatorSensor => y_rows.row(bank.input_index).into_owned(),
+            Role::EstimatorDrive => u_rows.row(bank.input_index).into_owned(),
+            Role::ModalController => {
+                let mut e = nalgebra::RowDVector::zeros(n);
+                e[delay + bank.input_index] = 1.0;
+                e
+            }
+            Role::Classic => continue,
+        };
+        // Bank states: s' = A s + B · input.
+        for i in 0..k {
+            for j in 0..n {
+                acl[(off + i, j)] += r.b[(i, 0)] * input_row[j];
+            }
+        }
+        // Estimator outputs sum into the delay: η̂' = Σ (C s + D · input).
+        if matches!(bank.role, Role::EstimatorSensor | Role::EstimatorDrive) {
+            let row = delay + bank.output_index;
+            for j in 0..k {
+                acl[(row, off + j)] += r.c[(0, j)];
+            }
+            for j in 0..n {
+                acl[(row, j)] += r.d[(0, 0)] * input_row[j];
+            }
+        }
+    }
+    acl
+}
+
+trait AddAssignView {
+    fn add_assign(&mut self, other: &DMatrix<f64>);
+}
+
+impl AddAssignView for nalgebra::DMatrixViewMut<'_, f64> {
+    fn add_assign(&mut self, other: &DMatrix<f64>) {
+        for j in 0..other.ncols() {
+            for i in 0..other.nrows() {
+                self[(i, j)] += other[(i, j)];
+            }
+        }
+    }
+}
+
+/// Closed-loop poles `1 + eig(A_cl − I)`, sorted.
+pub fn closed_loop_poles(a_minus_identity: &DMatrix<f64>) -> Result<Vec<Complex64>, NumericsError> {
+    let mut poles: Vec<Complex64> = numerics::eigenvalues(a_minus_identity)?
+        .into_iter()
+        .map(|m| m + 1.0)
+        .collect();
+    numerics::sort_complex(&mut poles);
+    Ok(poles)
+}
