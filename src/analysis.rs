@@ -6,6 +6,7 @@
 //! controllers run their emitted SOS cascades. The drive u[k] is applied at kT.
 
 use nalgebra::DVector;
+use num_complex::Complex64;
 
 use crate::pipeline::Generated;
 use crate::sos::Cascade;
@@ -208,4 +209,32 @@ pub fn settling(g: &Generated) -> Settling {
         mode_actuators,
         target: settling_time(&target_trace, fs),
     }
+}
+
+/// Closed-loop sensor-noise transmission to the target at `frequency_hz` (DESIGN.md §3,
+/// paper Eq. 5.1): |TF from each sensor's noise v_j to z|. With the discrete plant
+/// `P_y = C R B`, `P_z = c_z R B`, `R = (zI − A)⁻¹`, and the controller `K` (y → u):
+/// `y = P_y u + v`, `u = K y` ⇒ `z = P_z (I − K P_y)⁻¹ K v`.
+/// `controller` gives K at a frequency (the assembled banks or the direct state space).
+pub fn sensor_noise_transmission(
+    g: &Generated,
+    frequency_hz: f64,
+    controller: impl Fn(f64) -> Option<nalgebra::DMatrix<Complex64>>,
+) -> Option<Vec<f64>> {
+    let model = &g.estimator.model;
+    let fs = model.sample_rate_hz;
+    let n = model.state_count();
+    let dz = crate::sos::z_minus_one_at(frequency_hz, fs);
+    let c = |v: f64| Complex64::new(v, 0.0);
+    let zi_minus_a = nalgebra::DMatrix::from_fn(n, n, |i, j| {
+        (if i == j { dz } else { c(0.0) }) - c(model.a_minus_identity[(i, j)])
+    });
+    let rb = zi_minus_a.lu().solve(&model.b.map(c))?;
+    let py = model.c.map(c) * &rb;
+    let pz = model.c_target.map(c) * &rb;
+    let k = controller(frequency_hz)?;
+    let nu = k.nrows();
+    let sens = nalgebra::DMatrix::<Complex64>::identity(nu, nu) - &k * &py;
+    let t = pz * sens.lu().solve(&k)?;
+    Some(t.iter().map(|v| v.norm()).collect())
 }

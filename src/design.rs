@@ -199,7 +199,7 @@ fn serde_error(text: &str, file: &str, path: String, e: &serde_json::Error) -> D
     let at = if path.is_empty() {
         String::new()
     } else {
-        format!(" (at {path})")
+        format!(" at {path}")
     };
     match e.classify() {
         serde_json::error::Category::Data => {
@@ -216,12 +216,13 @@ fn serde_error(text: &str, file: &str, path: String, e: &serde_json::Error) -> D
         _ => {
             let message = if bare == "number out of range" {
                 format!(
-                    "number out of range: every number must be a finite 64-bit float (magnitude below 1.8e308){at}"
+                    "number out of range{at}: every number must be a finite 64-bit float \
+                     (magnitude below 1.8e308)"
                 )
-            } else if bare.starts_with("expected value")
+            } else if (bare == "expected value" || bare == "invalid number")
                 && non_finite_literal_at(text, e.line(), e.column())
             {
-                format!("NaN and Infinity are not JSON numbers: every number must be finite{at}")
+                format!("NaN or Infinity{at}: not a JSON number; every number must be finite")
             } else {
                 bare.to_string()
             };
@@ -245,7 +246,7 @@ fn non_finite_literal_at(text: &str, line: usize, column: usize) -> bool {
     let bytes = line_text.as_bytes();
     (column.saturating_sub(2)..column).any(|start| {
         let rest = bytes.get(start..).unwrap_or_default();
-        ["NaN", "nan", "Infinity", "-Infinity", "inf", "-inf"]
+        ["NaN", "-NaN", "nan", "Infinity", "-Infinity", "inf", "-inf"]
             .iter()
             .any(|lit| rest.starts_with(lit.as_bytes()))
     })
@@ -312,9 +313,11 @@ fn encoding_error(file: &str, bytes: &[u8], e: &std::str::Utf8Error) -> DesignEr
 pub struct Design {
     /// `name`: identifier `[A-Za-z][A-Za-z0-9_]*`; also the C prefix and Rust module name.
     pub name: String,
+    /// `description`: free text, optional.
     pub description: Option<String>,
     /// Lower-case hex SHA-256 of the design file's bytes exactly as read.
     pub sha256: String,
+    /// `sample_rate_hz`: front-end sample rate fs (Hz), > 0.
     pub sample_rate_hz: f64,
     /// `plant.modal_damping_ratio` ζ, 0 ≤ ζ < 1.
     pub modal_damping_ratio: f64,
@@ -322,17 +325,23 @@ pub struct Design {
     /// Plant coordinate names in state order (pendulum: `M1.x, M1.pitch, M2.x, …` for
     /// `x_pitch`, `M1.x, M2.x, …` for `x`; matrices: as given).
     pub coordinates: Vec<String>,
+    /// At least one; names unique identifiers; each reads one coordinate (inertially).
     pub sensors: Vec<Channel>,
+    /// At least one; names unique identifiers; each drives one coordinate (N or N·m).
     pub actuators: Vec<Channel>,
     /// Index into `coordinates` of the target coordinate.
     pub target: usize,
     pub control: ControlSpec,
     pub estimator: EstimatorSpec,
+    /// `noise`, optional.
     pub noise: Option<NoiseSpec>,
+    /// `classic`, empty when omitted.
     pub classic: Vec<ClassicSpec>,
+    /// `output`, with its defaults applied when omitted.
     pub output: OutputSpec,
 }
 
+/// `plant`: exactly one of `pendulum` and `matrices`.
 #[derive(Clone, Debug)]
 pub enum PlantSpec {
     Pendulum(PendulumSpec),
@@ -347,39 +356,63 @@ pub enum Dofs {
     XPitch,
 }
 
+/// `plant.pendulum` (pendulum-model.md §2).
 #[derive(Clone, Debug)]
 pub struct PendulumSpec {
     pub dofs: Dofs,
+    /// g (m/s²), > 0.
     pub gravity_m_s2: f64,
-    /// d_s: depth of the top break-off below the suspension-point pitch axis (0 for `x`).
+    /// d_s (m): depth of the top break-off below the suspension-point pitch axis (negative =
+    /// above), any finite value. Required for `x_pitch`; 0 when omitted for `x`.
     pub suspension_break_off_m: f64,
-    /// Top to bottom.
+    /// Top to bottom, at least one; names unique identifiers.
     pub stages: Vec<StageSpec>,
 }
 
-/// One pendulum stage (pendulum-model.md §2.2). For `dofs = "x"` the pitch-only fields
-/// are 0 (inertia, break-offs, separation, radius, modulus) and `wire_count` is 0 when omitted.
+/// One pendulum stage (pendulum-model.md §2.2).
+///
+/// For `dofs = "x"` only `name`, `mass_kg` and `wire_length_m` are required; the pitch-only
+/// fields (inertia, break-offs, separation, wire count, radius, modulus) are checked by the
+/// same rules when given and are 0 when omitted. For `x_pitch` every field is required except
+/// the last stage's `break_off_below_m`.
 #[derive(Clone, Debug)]
 pub struct StageSpec {
+    /// Identifier `[A-Za-z][A-Za-z0-9_]*`; coordinates are `<name>.x` and `<name>.pitch`.
     pub name: String,
+    /// m_i (kg), > 0.
     pub mass_kg: f64,
+    /// I_i (kg·m²) about the c.o.m. (y axis), > 0.
     pub pitch_inertia_kg_m2: f64,
+    /// l_i (m): length of the wires above this mass, > 0.
     pub wire_length_m: f64,
+    /// dt_i (m): height of the upper break-off above the c.o.m.; any finite value (negative
+    /// destabilises pitch).
     pub break_off_above_m: f64,
-    /// 0 for the last stage when omitted (nothing hangs below it).
+    /// db_i (m): depth of the lower break-off below the c.o.m.; any finite value. 0 for the
+    /// last stage when omitted (nothing hangs below it).
     pub break_off_below_m: f64,
+    /// s_i (m): half-separation in x of a front/back wire pair, >= 0 (0 = one wire plane).
     pub wire_half_separation_m: f64,
+    /// n_w: number of wires in the stage, >= 1 (0 only when omitted for `x`).
     pub wire_count: u32,
+    /// r (m): wire radius, > 0.
     pub wire_radius_m: f64,
+    /// E (Pa): wire Young's modulus, > 0.
     pub wire_youngs_modulus_pa: f64,
-    /// c: cosine of the wire angle to the vertical in the transverse plane; default 1.
+    /// c: cosine of the wire angle to the vertical in the transverse plane, in (0, 1];
+    /// 1 = vertical; a missing value reads as 1 for `x`.
     pub wire_splay_cosine: f64,
 }
 
-/// `plant.matrices`: M (symmetric positive definite), K (symmetric), ground input vector.
+/// `plant.matrices`: M (symmetric positive definite), K (symmetric), ground input vector,
+/// all n×n / n for the n coordinates, entries in SI units of the coordinates (kg, kg·m²,
+/// N/m, N·m/rad). Symmetry is checked to 1e-12 of the largest |entry| and then made exact,
+/// (A + Aᵀ)/2.
 #[derive(Clone, Debug)]
 pub struct MatrixSpec {
+    /// M, symmetric positive definite (Cholesky succeeds).
     pub mass: DMatrix<f64>,
+    /// K, symmetric.
     pub stiffness: DMatrix<f64>,
     /// Generalised force per unit suspension-point displacement.
     pub ground_input: DVector<f64>,
@@ -388,10 +421,14 @@ pub struct MatrixSpec {
 /// A sensor or actuator: its name and the index of its plant coordinate.
 #[derive(Clone, Debug)]
 pub struct Channel {
+    /// Identifier `[A-Za-z][A-Za-z0-9_]*`, unique within its list (a sensor and an actuator
+    /// may share a name).
     pub name: String,
+    /// Index into `Design::coordinates`.
     pub coordinate: usize,
 }
 
+/// `control.force_map`: `"transpose"` (default) or `"pseudo_inverse"`; drives `u = −T f`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ForceMap {
     /// `T = B_mᵀ` (default).
@@ -400,6 +437,8 @@ pub enum ForceMap {
     PseudoInverse,
 }
 
+/// `control`: the modal controllers `C_i(s) = g_i s / (s²/ω_p² + s/(Q_p ω_p) + 1)`,
+/// `ω_p = ρ_i ω_i` (DESIGN.md §2).
 #[derive(Clone, Debug)]
 pub struct ControlSpec {
     pub force_map: ForceMap,
@@ -407,6 +446,7 @@ pub struct ControlSpec {
     pub modes: Vec<ModeControl>,
 }
 
+/// `control.modes[i]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ModeControl {
     /// g_i (finite, may be 0 to leave a mode uncontrolled; never negative).
@@ -417,6 +457,7 @@ pub struct ModeControl {
     pub pole_q: f64,
 }
 
+/// `estimator`: continuous-time LQ weights (DESIGN.md §2: `Q1c`, `Q2c = R1 · diag(r)`).
 #[derive(Clone, Debug)]
 pub struct EstimatorSpec {
     /// One per mode (a single number in the file is repeated), each > 0; default 1.
@@ -427,20 +468,26 @@ pub struct EstimatorSpec {
     pub measurement_ratios: Vec<f64>,
 }
 
+/// `noise`: ASD tables for the analysis (DESIGN.md §3).
 #[derive(Clone, Debug)]
 pub struct NoiseSpec {
-    /// Keyed by sensor name (every key a declared sensor).
+    /// Keyed by sensor name (every key a declared sensor, each at most once); the ASD is in
+    /// the sensor's unit per √Hz (m/√Hz or rad/√Hz).
     pub sensors: BTreeMap<String, AsdTable>,
+    /// Suspension-point displacement ASD (m/√Hz), optional.
     pub ground: Option<AsdTable>,
 }
 
 /// An amplitude spectral density table: frequencies strictly increasing and > 0, ASD ≥ 0.
 #[derive(Clone, Debug)]
 pub struct AsdTable {
+    /// At least one entry, each > 0 (Hz), strictly increasing.
     pub frequency_hz: Vec<f64>,
+    /// One entry per frequency, each >= 0.
     pub asd: Vec<f64>,
 }
 
+/// `classic[i]`: one collocated SISO filter of the classic baseline, `u_a += H y_s`.
 #[derive(Clone, Debug)]
 pub struct ClassicSpec {
     /// Index into `Design::sensors`.
@@ -449,21 +496,29 @@ pub struct ClassicSpec {
     pub actuator: usize,
     /// The design string as written.
     pub design: String,
-    /// The parsed continuous-time filter.
+    /// The parsed continuous-time filter (`crate::zpk::parse_design`).
     pub filter: SZpk,
 }
 
+/// `output`, defaults applied.
 #[derive(Clone, Debug)]
 pub struct OutputSpec {
-    /// Default: the upper-cased design name.
+    /// Starts every foton module name: identifier `[A-Za-z][A-Za-z0-9_]*` of at most 20
+    /// characters (room for suffixes under the RCG 39-character limit). Default: the
+    /// upper-cased design name (which must then fit the same limit).
     pub module_prefix: String,
     /// Default 10 (foton's limit); 1 ≤ n ≤ 10.
     pub sections_per_bank: usize,
+    /// `output.fixed_point`, optional.
     pub fixed_point: Option<FixedPointSpec>,
 }
 
+/// `output.fixed_point`: both fields required when the object is given.
 #[derive(Clone, Copy, Debug)]
 pub struct FixedPointSpec {
+    /// Coefficient word length in bits, 16 ≤ n ≤ 32.
     pub coefficient_bits: u32,
+    /// Tolerance of the fixed-point accuracy check, > 0 (DESIGN.md does not define it
+    /// further; its meaning belongs to that check).
     pub step_tolerance: f64,
 }

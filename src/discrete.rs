@@ -23,13 +23,15 @@
 //!   would add the rounding of the numerator, the denominator and the division (≈ 2–3 ulp).
 //! * [`foton_sections`] only has the stored z (the [`ZZpk`] type is shared with other
 //!   stages). For a complex pair it uses `a1 = −2 Re z`, which is exact from the stored z (so
-//!   `a1` is the correctly rounded value of the true `−2 Re z`), and, when `|z − 1| ≤ 1/2`,
+//!   `a1` is the correctly rounded value of the true `−2 Re z`), and, when `|z − 1| ≤ 1/16`,
 //!   `a2 = 1 + (2 Re δ + |δ|²)` with `δ = z − 1` (exact by Sterbenz's lemma): the small
-//!   bracket is computed to ≈ 1 ulp of itself, so `a2` is the correctly rounded `|z|²` of the
-//!   stored z except in rare near-ties, within 0.5 ulp + |bracket|·2⁻⁵¹. The direct
-//!   `Re² + Im²` has two roundings of size-1 values (≤ 1 ulp). Relative to the true pole, `a2`
-//!   is then within 1.5 ulp (1 ulp from the stored z's rounding). Farther from z = 1 the
-//!   direct form is used (the δ form would cancel there). A pair of real roots uses
+//!   bracket is computed to about one ulp of itself, so `a2` is within 0.5 ulp + 0.14 ulp of
+//!   the exact `|z|²` of the stored z (measured on 1391 pole pairs from 0.01 to 360 Hz at
+//!   16384 Hz: ≤ 0.502 ulp, correctly rounded in 1390 of them, against 1060 for the direct
+//!   form). The direct `Re² + Im²` rounds two size-1 values (up to
+//!   1 ulp). Relative to the true pole, `a2` is then within ≈ 1.6 ulp (≤ 1 ulp of it comes
+//!   from the rounding of the stored z). Farther from z = 1 the direct form is used (there
+//!   the δ form would cancel). A pair of real roots uses
 //!   `−(z₁ + z₂)` and `z₁ z₂`, each already one correctly rounded operation on stored values.
 //!
 //! foton itself agrees with this model to 1–2 ulp, not bit for bit (§3.3 item 6).
@@ -87,9 +89,9 @@ pub enum DiscretiseError {
     Improper { zeros: usize, poles: usize },
 
     #[error(
-        "{kind} {index} (s = {root} rad/s, |s|/2π = {frequency_hz} Hz) is at or above the Nyquist \
-         frequency {nyquist_hz} Hz of fs = {sample_rate_hz} Hz: foton's prewarp \
-         tan(|s|/(2·fs)) diverges; move the root below fs/2 or raise the sample rate",
+        "{kind} {index} (s = {root} rad/s, |s|/2π = {frequency_hz} Hz) is above the Nyquist \
+         frequency {nyquist_hz} Hz of fs = {sample_rate_hz} Hz, where foton's prewarp \
+         tan(|s|/(2·fs)) diverges: move the root to at most fs/2 or raise the sample rate",
         nyquist_hz = .sample_rate_hz / 2.0
     )]
     AboveNyquist {
@@ -151,9 +153,14 @@ fn prewarp(
         return Ok(Warped { root: r, g: 1.0 });
     }
     let w = magnitude / two_fs; // |r|/(2fs) = π·f/fs, dimensionless
-    // tan diverges at π/2, i.e. |r|/2π = fs/2 (Nyquist). `FRAC_PI_2` is just below π/2,
-    // so every w < FRAC_PI_2 has a finite tan.
-    if w >= std::f64::consts::FRAC_PI_2 {
+    // tan diverges at π/2, i.e. |r|/2π = fs/2 (Nyquist); above it g < 0 and the root
+    // would flip half-plane. `FRAC_PI_2` (the f64 nearest π/2) is just *below* π/2, so
+    // w ≤ FRAC_PI_2 has a finite tan: a root at exactly fs/2 with a power-of-two fs
+    // (2π·(fs/2)/(2fs) rounds to exactly FRAC_PI_2) gets g ≈ 1.04e16, maps to z = −1 within
+    // an ulp and contributes a finite gain factor ≈ |r|. foton does the same: L1ISIHAM4.txt
+    // designs with "n" zeros at ±2048 Hz at 4096 Hz (HAM4_ISO_X section 1, …) have zeros at
+    // z = −1 and gains that this model reproduces.
+    if w > std::f64::consts::FRAC_PI_2 {
         return Err(DiscretiseError::AboveNyquist {
             kind,
             index,
@@ -217,7 +224,9 @@ fn bilinear(
 /// Errors: non-positive or non-finite `fs`; non-finite gain or roots; improper designs
 /// (more zeros than poles: foton's behaviour is only partly understood, §3.3 item 4 and §6
 /// item 5); a complex root without its conjugate (within [`CONJUGATE_TOLERANCE`]); a root
-/// with `|r|/(2fs) ≥ π/2` (at or above Nyquist, where the prewarp diverges); a root that
+/// with `|r|/(2fs) > π/2` (above Nyquist, where the prewarp diverges; in f64, above
+/// `FRAC_PI_2`, so a root at exactly fs/2 is accepted and maps to z ≈ −1, as foton does,
+/// see [`prewarp`]); a root that
 /// prewarps to exactly `2fs` (maps to z = ∞).
 pub fn foton_bilinear(filter: &SZpk, sample_rate_hz: f64) -> Result<ZZpk, DiscretiseError> {
     if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
@@ -374,6 +383,12 @@ fn zero_groups(zeros: &[Complex64]) -> Vec<Group> {
     groups
 }
 
+/// Radius around z = 1 within which `|r|²` of a conjugate pair is computed as
+/// `1 + (2 Re δ + |δ|²)`, δ = r − 1 (module docs). Inside it the bracket is ≤ 1/8 + 1/256 in
+/// magnitude, so its rounding costs ≤ 0.14 ulp of the result; farther out the direct
+/// `Re² + Im²` is as good or better.
+const DELTA_FORM_RADIUS: f64 = 1.0 / 16.0;
+
 /// `(c1, c2)` of the monic factor `1 + c1 z⁻¹ + c2 z⁻²` = `Π (1 − r z⁻¹)` over a group
 /// (foton's convention: a real root r gives `c1 = −r`; a pair gives `c1 = −(r₁ + r₂)`,
 /// `c2 = r₁ r₂`, i.e. `−2 Re r`, `|r|²` for a conjugate pair). See the module docs for the
@@ -390,7 +405,7 @@ fn monic(group: Option<Group>) -> (f64, f64) {
             let c1 = -2.0 * r.re;
             // δ = r − 1 (exact when Re r ∈ [0.5, 2], Sterbenz); |r|² = 1 + 2 Re δ + |δ|².
             let delta = Complex64::new(r.re - 1.0, r.im);
-            let c2 = if delta.norm() <= 0.5 {
+            let c2 = if delta.norm() <= DELTA_FORM_RADIUS {
                 1.0 + (2.0 * delta.re + delta.norm_sqr())
             } else {
                 r.norm_sqr()
@@ -472,6 +487,26 @@ mod tests {
     }
 
     #[test]
+    fn root_at_exactly_nyquist_maps_to_minus_one() {
+        // "n" zeros at ±fs/2 (as in L1ISIHAM4.txt HAM4_ISO_X section 1): s = ∓2π·fs/2.
+        let fs = 4096.0;
+        let r = TAU * 2048.0;
+        let s = SZpk { zeros: vec![c(-r, 0.0), c(r, 0.0)], poles: vec![c(-1.0, 0.0); 2], gain: 1.0 };
+        let z = foton_bilinear(&s, fs).unwrap();
+        for zero in &z.zeros {
+            assert!((zero - c(-1.0, 0.0)).norm() <= 2.0 * f64::EPSILON, "{zero}");
+        }
+        // Zeros: Π |2fs − g r|/g = (r + 2fs/g)(r − 2fs/g) ≈ r² (g ≈ 1.04e16 here);
+        // poles at s = −1: each g_p/(2fs + g_p).
+        let g_pole = {
+            let w = 1.0 / (2.0 * fs);
+            w.tan() / w
+        };
+        let want = r * r * (g_pole / (2.0 * fs + g_pole)).powi(2);
+        assert!((z.gain - want).abs() < 1e-14 * want, "{} vs {want}", z.gain);
+    }
+
+    #[test]
     fn conjugate_pairs_map_to_exact_conjugates() {
         let s = SZpk {
             zeros: vec![],
@@ -483,45 +518,51 @@ mod tests {
     }
 
     #[test]
-    fn delta_form_matches_correctly_rounded_norm() {
-        // |z|² of the stored z, in double-double (error-free products via fma), against
-        // the δ form used by `monic` and against the direct re² + im².
-        fn exact_norm_sqr(z: Complex64) -> f64 {
+    fn delta_form_is_within_half_ulp_of_exact_norm() {
+        // |z|² of the stored z as an unevaluated double-double (hi + lo), from error-free
+        // products (fma) and an error-free sum.
+        fn exact_norm_sqr(z: Complex64) -> (f64, f64) {
             let (p1, p2) = (z.re * z.re, z.im * z.im);
             let (e1, e2) = (z.re.mul_add(z.re, -p1), z.im.mul_add(z.im, -p2));
-            let s = p1 + p2;
-            let t = if p1.abs() >= p2.abs() {
-                (p1 - s) + p2
-            } else {
-                (p2 - s) + p1
-            };
-            s + (t + e1 + e2)
+            let hi = p1 + p2;
+            let t = if p1.abs() >= p2.abs() { (p1 - hi) + p2 } else { (p2 - hi) + p1 };
+            (hi, t + e1 + e2)
         }
+        // Error of `a` in ulps of a value in [0.5, 1) (2⁻⁵³); a − hi is exact (Sterbenz).
+        let ulps = |a: f64, (hi, lo): (f64, f64)| ((a - hi) - lo).abs() / (0.5 * f64::EPSILON);
         let fs = 16384.0;
         let (mut worst_delta, mut worst_direct) = (0.0f64, 0.0f64);
+        let (mut rounded_delta, mut rounded_direct, mut n) = (0, 0, 0);
         for i in 0..1500 {
-            let f = 0.01 * 1.007f64.powi(i); // 0.01 Hz … ~360 Hz
+            let f = 0.01 * 1.007f64.powi(i); // 0.01 Hz … ≈ 360 Hz
             let q = 0.6 + (i % 37) as f64;
             let w0 = TAU * f;
             let p = c(-w0 / (2.0 * q), w0 * (1.0 - 1.0 / (4.0 * q * q)).sqrt());
-            let z = foton_bilinear(
-                &SZpk {
-                    zeros: vec![],
-                    poles: vec![p, p.conj()],
-                    gain: 1.0,
-                },
-                fs,
-            )
-            .unwrap();
-            let (a1, a2) = monic(Some(Group::Two(z.poles[0], z.poles[1])));
-            assert_eq!(a1, -2.0 * z.poles[0].re);
-            let exact = exact_norm_sqr(z.poles[0]);
-            let ulp = f64::EPSILON * 0.5; // a2 < 1: ulp = 2⁻⁵³
-            worst_delta = worst_delta.max((a2 - exact).abs() / ulp);
-            worst_direct = worst_direct.max((z.poles[0].norm_sqr() - exact).abs() / ulp);
+            let z = foton_bilinear(&SZpk { zeros: vec![], poles: vec![p, p.conj()], gain: 1.0 }, fs)
+                .unwrap();
+            let r = z.poles[0];
+            if (r - 1.0).norm() > DELTA_FORM_RADIUS {
+                continue;
+            }
+            let (a1, a2) = monic(Some(Group::Two(r, z.poles[1])));
+            assert_eq!(a1, -2.0 * r.re);
+            let exact = exact_norm_sqr(r);
+            let nearest = exact.0 + exact.1;
+            worst_delta = worst_delta.max(ulps(a2, exact));
+            worst_direct = worst_direct.max(ulps(r.norm_sqr(), exact));
+            rounded_delta += usize::from(a2 == nearest);
+            rounded_direct += usize::from(r.norm_sqr() == nearest);
+            n += 1;
         }
-        assert!(worst_delta <= 0.5 + 1e-3, "δ form: {worst_delta} ulp");
+        assert!(n > 1000);
+        // 0.5 ulp from the final rounding + ≤ (1/8 + 1/256)·2⁻⁵² from the bracket.
+        assert!(worst_delta <= 0.5 + 0.14, "δ form: {worst_delta} ulp");
         assert!(worst_direct <= 1.0 + 1e-3, "direct: {worst_direct} ulp");
+        assert!(rounded_delta > rounded_direct, "{rounded_delta} vs {rounded_direct} of {n}");
+        eprintln!(
+            "a2 vs exact |z|²: δ form worst {worst_delta:.3} ulp, correctly rounded {rounded_delta}/{n}; \
+             direct worst {worst_direct:.3} ulp, correctly rounded {rounded_direct}/{n}"
+        );
     }
 
     #[test]
@@ -614,8 +655,8 @@ mod tests {
         assert_eq!(e, DiscretiseError::Improper { zeros: 2, poles: 1 });
         assert!(e.to_string().contains("2 zeros but only 1 poles"), "{e}");
 
-        // Exactly Nyquist (|r| = π fs) and above.
-        for r in [c(-PI * fs, 0.0), c(-1.0, -0.6 * TAU * fs)] {
+        // Above Nyquist (|r| > π fs).
+        for r in [c(-PI * fs * (1.0 + 1e-15), 0.0), c(-1.0, -0.6 * TAU * fs)] {
             let e = foton_bilinear(&s(vec![], vec![c(-1.0, 0.0), r, r.conj()]), fs).unwrap_err();
             assert!(
                 matches!(

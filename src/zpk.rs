@@ -14,7 +14,7 @@
 //!                                              a sign only at the start or right after '*'
 //! zpk     := "zpk" '(' vector ',' vector ',' real [ ',' plane ] ')'
 //! gain    := "gain" '(' real [ ',' ("\"dB\"" | "\"scalar\"") ] ')'
-//! vector  := '[' [ complex ( ';' complex )* [';'] ] ']'
+//! vector  := '[' ( complex | ';' )* ']'        elements separated by ';'; empty ones skipped
 //! complex := [sign] term ( sign term )*        e.g. re+i*im, re-i*im, re+i*-im, re+im*i, i*im
 //! term    := atom ( '*' [sign] atom )*
 //! atom    := number | 'i'
@@ -26,6 +26,10 @@
 //!   §1.5). Quoted strings (plane, gain unit) are case-sensitive, exactly as foton documents
 //!   them, because a design accepted here is also written to a foton DESIGN line that foton
 //!   must re-read.
+//! * Empty vector elements are skipped: `[1;;2]` is `[1;2]`, and a trailing `;` (seen in
+//!   real files) is accepted. Evidence: L1ISIHAM4.txt `HAM4_BLND_Y_SUPERSENS4_INERT_HI`
+//!   section 1 has `…;0.009827+i*0.017632;;58.6909]` and foton's coefficients for it have 11
+//!   zeros, none at s = 0 (so `;;` is not read as a zero root).
 //! * Decision: vector elements are separated by `;` only. A `,` inside `[...]` is an error
 //!   that says so: foton's documentation and every tool that writes designs (kontrol, quack,
 //!   foton itself) use `;`, and whether foton reads `[1,2]` as two elements is unknown.
@@ -601,7 +605,7 @@ impl<'a> Parser<'a> {
         let open = self.pos;
         self.pos += 1;
         let mut out = Vec::new();
-        self.skip_ws();
+        self.skip_separators();
         if self.peek() == Some(b']') {
             self.pos += 1;
             return Ok(out);
@@ -614,8 +618,8 @@ impl<'a> Parser<'a> {
             self.skip_ws();
             match self.peek() {
                 Some(b';') => {
-                    self.pos += 1;
-                    self.skip_ws();
+                    // Empty elements (`;;`, a trailing `;`) are skipped, as foton does.
+                    self.skip_separators();
                     if self.peek() == Some(b']') {
                         self.pos += 1;
                         return Ok(out);
@@ -653,6 +657,13 @@ impl<'a> Parser<'a> {
                     );
                 }
             }
+        }
+    }
+
+    /// Whitespace and `;` separators (an empty vector element is skipped).
+    fn skip_separators(&mut self) {
+        while matches!(self.peek(), Some(b) if b == b';' || b.is_ascii_whitespace()) {
+            self.pos += 1;
         }
     }
 
@@ -968,6 +979,9 @@ mod tests {
             }
         );
         assert_eq!(parse("Zpk([1;],[2;3;],1)").poles.len(), 2);
+        // Empty elements are skipped (foton does, see the module docs).
+        assert_eq!(parse("zpk([1;;2; ;],[;],1)").zeros, vec![c(1.0, 0.0), c(2.0, 0.0)]);
+        assert_eq!(parse("zpk([;],[],1)").zeros, vec![]);
         assert_eq!(parse("  zpk ( [ ] , [ ] , 2 )  ").gain, 2.0);
     }
 
@@ -1096,11 +1110,7 @@ mod tests {
                 "expected '[' to start the zeros vector, found '1'",
             ),
             ("zpk([1 -2],[],1)", 7, "ambiguous '-'"),
-            (
-                "zpk([1;;2],[],1)",
-                7,
-                "expected a number in the zeros vector, found ';'",
-            ),
+            ("zpk([1;+],[],1)", 8, "expected a number in the zeros vector, found ']'"),
             ("zpk([1.2.3],[],1)", 5, "bad number '1.2.3'"),
             ("zpk([1e],[],1)", 5, "the exponent has no digits"),
             ("zpk([3i],[],1)", 5, "bad number '3i'"),

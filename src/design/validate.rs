@@ -26,94 +26,26 @@ pub(super) const COEFFICIENT_BITS: std::ops::RangeInclusive<u64> = 16..=32;
 /// Relative tolerance of the symmetry check on `plant.matrices` (to the largest |entry|).
 pub(super) const SYMMETRY_TOLERANCE: f64 = 1e-12;
 
-/// Words that cannot name the generated Rust module or prefix C identifiers.
-const KEYWORDS: &[&str] = &[
-    // Rust (strict and reserved).
-    "as",
-    "async",
-    "await",
-    "break",
-    "const",
-    "continue",
-    "crate",
-    "dyn",
-    "else",
-    "enum",
-    "extern",
-    "false",
-    "fn",
-    "for",
-    "if",
-    "impl",
-    "in",
-    "let",
-    "loop",
-    "match",
-    "mod",
-    "move",
-    "mut",
-    "pub",
-    "ref",
-    "return",
-    "self",
-    "Self",
-    "static",
-    "struct",
-    "super",
-    "trait",
-    "true",
-    "type",
-    "unsafe",
-    "use",
-    "where",
-    "while",
-    "abstract",
-    "become",
-    "box",
-    "do",
-    "final",
-    "gen",
-    "macro",
-    "override",
-    "priv",
-    "try",
-    "typeof",
-    "unsized",
-    "virtual",
-    "yield",
-    // C99.
-    "auto",
-    "case",
-    "char",
-    "default",
-    "double",
-    "float",
-    "goto",
-    "inline",
-    "int",
-    "long",
-    "register",
-    "restrict",
-    "short",
-    "signed",
-    "sizeof",
-    "switch",
-    "typedef",
-    "union",
-    "unsigned",
-    "void",
-    "volatile",
-    "_Bool",
-    "_Complex",
-    "_Imaginary",
-];
+/// Words that cannot name the generated Rust module or prefix C identifiers: Rust's strict
+/// and reserved keywords, then C99's (whitespace-separated).
+const KEYWORDS: &str = "\
+    as async await break const continue crate dyn else enum extern false fn for if impl in let \
+     loop match mod move mut pub ref return self Self static struct super trait true type \
+     unsafe use where while abstract become box do final gen macro override priv try typeof \
+     unsized virtual yield \
+    auto case char default double float goto inline int long register restrict short signed \
+     sizeof switch typedef union unsigned void volatile _Bool _Complex _Imaginary";
+
+fn is_keyword(name: &str) -> bool {
+    KEYWORDS.split_ascii_whitespace().any(|k| k == name)
+}
 
 /// Validate `raw` (read from `file`, whose bytes hash to `sha256`) into a [`Design`].
 pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Design, DesignError> {
     let v = Checker { file };
 
     v.identifier("name", &raw.name)?;
-    if KEYWORDS.contains(&raw.name.as_str()) {
+    if is_keyword(&raw.name) {
         return Err(v.err(
             "name",
             format!(
@@ -185,13 +117,9 @@ pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Des
     })
 }
 
-/// Parse a `classic[i].design` string (foton design-string syntax).
+/// Parse a `classic[i].design` string (foton design-string syntax, `crate::zpk`).
 fn parse_classic(design: &str) -> Result<SZpk, String> {
-    // TEMPORARY: `crate::zpk::parse_design` is being written concurrently; until it exists
-    // every classic design string is rejected with this message. Replace the body with
-    // `crate::zpk::parse_design(design).map_err(|e| e.to_string())`.
-    let _ = design;
-    Err("the foton design-string parser (zpk::parse_design) is not available yet".to_string())
+    crate::zpk::parse_design(design).map_err(|e| e.to_string())
 }
 
 struct Checker<'a> {
@@ -266,27 +194,25 @@ impl Checker<'_> {
         }
     }
 
-    /// `names[i]` must not repeat an earlier entry; `list` is the JSON path of the list.
+    /// `list[index].name` must not repeat one of the `earlier` names of the same list.
     fn unique<'s>(
         &self,
-        names: impl IntoIterator<Item = &'s str>,
+        name: &str,
+        mut earlier: impl Iterator<Item = &'s str>,
         list: &str,
+        index: usize,
         what: &str,
     ) -> Result<(), DesignError> {
-        let mut seen: Vec<&str> = Vec::new();
-        for (i, name) in names.into_iter().enumerate() {
-            if let Some(first) = seen.iter().position(|s| *s == name) {
-                return Err(self.err(
-                    format!("{list}[{i}].name"),
-                    format!(
-                        "{what} names must be unique, found {} again (first at {list}[{first}])",
-                        quote(name)
-                    ),
-                ));
-            }
-            seen.push(name);
+        match earlier.position(|s| s == name) {
+            Some(first) => Err(self.err(
+                format!("{list}[{index}].name"),
+                format!(
+                    "{what} names must be unique, found {} again (first at {list}[{first}])",
+                    quote(name)
+                ),
+            )),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// Resolve a coordinate name to its index in `coordinates`.
@@ -357,14 +283,12 @@ impl Checker<'_> {
         }
         let count = p.stages.len();
         let mut stages = Vec::with_capacity(count);
+        let list = format!("{base}.stages");
         for (i, s) in p.stages.into_iter().enumerate() {
-            stages.push(self.stage(s, &format!("{base}.stages[{i}]"), pitch, i + 1 == count)?);
+            let earlier = stages.iter().map(|s: &StageSpec| s.name.as_str());
+            self.unique(&s.name, earlier, &list, i, "stage")?;
+            stages.push(self.stage(s, &format!("{list}[{i}]"), pitch, i + 1 == count)?);
         }
-        self.unique(
-            stages.iter().map(|s| s.name.as_str()),
-            &format!("{base}.stages"),
-            "stage",
-        )?;
 
         let mut coordinates = Vec::with_capacity(count * 2);
         for s in &stages {
@@ -449,10 +373,15 @@ impl Checker<'_> {
         )?;
         let count_path = format!("{base}.wire_count");
         let wire_count = match s.wire_count {
-            Some(n) => {
-                let n = self.integer_in(&count_path, n, 1..=u64::from(u32::MAX), "")?;
-                u32::try_from(n).unwrap_or(u32::MAX)
-            }
+            Some(n) => match u32::try_from(n) {
+                Ok(n) if n >= 1 => n,
+                _ => {
+                    return Err(self.err(
+                        count_path,
+                        format!("must be an integer >= 1 (at most {}), found {n}", u32::MAX),
+                    ));
+                }
+            },
             None if pitch => return Err(self.err(count_path, REQUIRED_FOR_X_PITCH)),
             None => 0,
         };
@@ -631,10 +560,10 @@ impl Checker<'_> {
         for (i, c) in list.into_iter().enumerate() {
             self.identifier(&format!("{field}[{i}].name"), &c.name)?;
             self.unique(
-                out.iter()
-                    .map(|c: &Channel| c.name.as_str())
-                    .chain([c.name.as_str()]),
+                &c.name,
+                out.iter().map(|c: &Channel| c.name.as_str()),
                 field,
+                i,
                 what,
             )?;
             let coordinate = self.coordinate(
@@ -799,8 +728,8 @@ impl Checker<'_> {
                 return Err(self.err(
                     path,
                     format!(
-                        "frequencies must be strictly increasing: must be > {} (the previous \
-                         entry), found {}",
+                        "must be > {} (the previous entry: frequencies must be strictly \
+                         increasing), found {}",
                         num(p),
                         num(f)
                     ),
