@@ -21,7 +21,12 @@ struct Eval {
 fn evaluate(design: &Design) -> Option<Eval> {
     let g = modalgen::generate(design, Default::default()).ok()?;
     let s = modalgen::analysis::settling(&g);
-    let worst = s.modes.iter().chain([&s.target]).map(|t| t.unwrap_or(1e3)).fold(0.0, f64::max);
+    let worst = s
+        .modes
+        .iter()
+        .chain([&s.target])
+        .map(|t| t.unwrap_or(1e3))
+        .fold(0.0, f64::max);
     let cascades = g.controller_cascades();
     let tf = modalgen::analysis::sensor_noise_transmission(&g, 20.0, |f| {
         modalgen::realise::direct_response(&g.estimator, &cascades, &g.controller.drive, f)
@@ -40,7 +45,10 @@ fn evaluate(design: &Design) -> Option<Eval> {
         .map(|(m, s)| (m * asd(&s.name)).powi(2))
         .sum::<f64>()
         .sqrt();
-    Some(Eval { worst_settling: worst, noise })
+    Some(Eval {
+        worst_settling: worst,
+        noise,
+    })
 }
 
 /// Slowest decay rate (1/s) of the state-feedback loop (plant + modal controllers fed by the
@@ -52,15 +60,20 @@ fn state_feedback_decay(design: &Design) -> Option<f64> {
     let np = model.state_count();
     let nm = np / 2;
     let cascades = g.controller_cascades();
-    let ss: Vec<_> = cascades.iter().map(modalgen::realise::cascade_state_space).collect();
+    let ss: Vec<_> = cascades
+        .iter()
+        .map(modalgen::realise::cascade_state_space)
+        .collect();
     let n = np + ss.iter().map(|s| s.a_minus_identity.nrows()).sum::<usize>();
     let mut a = nalgebra::DMatrix::zeros(n, n);
-    a.view_mut((0, 0), (np, np)).copy_from(&model.a_minus_identity);
+    a.view_mut((0, 0), (np, np))
+        .copy_from(&model.a_minus_identity);
     let mut f_rows = nalgebra::DMatrix::zeros(nm, n);
     let mut off = np;
     for (i, s) in ss.iter().enumerate() {
         let k = s.a_minus_identity.nrows();
-        a.view_mut((off, off), (k, k)).copy_from(&s.a_minus_identity);
+        a.view_mut((off, off), (k, k))
+            .copy_from(&s.a_minus_identity);
         for r in 0..k {
             a[(off + r, 2 * i)] += s.b[(r, 0)];
         }
@@ -75,7 +88,12 @@ fn state_feedback_decay(design: &Design) -> Option<f64> {
     top += bu;
     let poles = modalgen::realise::closed_loop_poles(&a).ok()?;
     let fs = design.sample_rate_hz;
-    Some(poles.iter().map(|p| -p.norm().ln() * fs).fold(f64::INFINITY, f64::min))
+    Some(
+        poles
+            .iter()
+            .map(|p| -p.norm().ln() * fs)
+            .fold(f64::INFINITY, f64::min),
+    )
 }
 
 fn interp_loglog(f: &[f64], a: &[f64], x: f64) -> f64 {
@@ -99,81 +117,116 @@ fn with_gains(design: &Design, gains: &[f64]) -> Design {
     d
 }
 
+/// Coordinate search on a log scale: for each step factor, multiply or divide one gain at a
+/// time and keep the change whenever `better(trial)` says so, until no single change helps.
+fn coordinate_search(
+    gains: &mut Vec<f64>,
+    factors: &[f64],
+    mut better: impl FnMut(&[f64]) -> bool,
+    mut done: impl FnMut() -> bool,
+) {
+    for &factor in factors {
+        let mut improved = true;
+        while improved && !done() {
+            improved = false;
+            for i in 0..gains.len() {
+                for f in [factor, 1.0 / factor] {
+                    let mut trial = gains.clone();
+                    trial[i] *= f;
+                    if better(&trial) {
+                        *gains = trial;
+                        improved = true;
+                    }
+                }
+            }
+        }
+    }
+}
+
 fn main() {
-    let path = std::env::args().nth(1).expect("usage: choose_gains DESIGN.json");
+    let path = std::env::args()
+        .nth(1)
+        .expect("usage: choose_gains DESIGN.json");
     let design = modalgen::design::load(std::path::Path::new(&path)).unwrap_or_else(|e| {
         eprintln!("{e}");
         std::process::exit(1)
     });
     let mut gains: Vec<f64> = design.control.modes.iter().map(|m| m.gain).collect();
-    let mut best = evaluate(&with_gains(&design, &gains)).expect("initial design fails");
-    println!("start: worst {:.2} s, noise {:.3e}, gains {gains:?}", best.worst_settling, best.noise);
+    let start = evaluate(&with_gains(&design, &gains)).expect("initial design fails");
+    println!(
+        "start: worst {:.2} s, noise {:.3e}, gains {gains:?}",
+        start.worst_settling, start.noise
+    );
+
     // Phase 0 (fast proxy): maximise the slowest state-feedback decay rate.
     let mut decay = state_feedback_decay(&with_gains(&design, &gains)).unwrap_or(0.0);
-    for factor in [2.0, 1.4, 1.15, 1.05] {
-        let mut improved = true;
-        while improved {
-            improved = false;
-            for i in 0..gains.len() {
-                for f in [factor, 1.0 / factor] {
-                    let mut trial = gains.clone();
-                    trial[i] *= f;
-                    if let Some(dr) = state_feedback_decay(&with_gains(&design, &trial)) {
-                        if dr > decay * (1.0 + 1e-4) {
-                            gains = trial;
-                            decay = dr;
-                            improved = true;
-                        }
-                    }
-                }
+    coordinate_search(
+        &mut gains,
+        &[2.0, 1.4, 1.15, 1.05],
+        |trial| match state_feedback_decay(&with_gains(&design, trial)) {
+            Some(d) if d > decay * (1.0 + 1e-4) => {
+                decay = d;
+                true
             }
-        }
-        println!("proxy: slowest state-feedback decay {decay:.4}/s, gains {gains:?}");
-    }
-    best = evaluate(&with_gains(&design, &gains)).expect("proxy design fails");
-    println!("after proxy: worst {:.2} s, noise {:.3e}", best.worst_settling, best.noise);
+            _ => false,
+        },
+        || false,
+    );
+    println!("proxy: slowest state-feedback decay {decay:.4}/s, gains {gains:?}");
+    let mut best = evaluate(&with_gains(&design, &gains)).expect("proxy design fails");
+    println!(
+        "after proxy: worst {:.2} s, noise {:.3e}",
+        best.worst_settling, best.noise
+    );
+
     // Phase 1: settle everything within the requirement (minimise the worst settling time).
-    for factor in [2.0, 1.4, 1.15] {
-        let mut improved = true;
-        while improved && best.worst_settling > 0.95 * REQUIREMENT_S {
-            improved = false;
-            for i in 0..gains.len() {
-                for f in [factor, 1.0 / factor] {
-                    let mut trial = gains.clone();
-                    trial[i] *= f;
-                    if let Some(e) = evaluate(&with_gains(&design, &trial)) {
-                        if e.worst_settling < best.worst_settling - 1e-3 {
-                            gains = trial;
-                            best = e;
-                            improved = true;
-                            println!("settle: worst {:.2} s noise {:.3e} gains {gains:?}", best.worst_settling, best.noise);
-                        }
-                    }
-                }
+    let worst = std::cell::Cell::new(best.worst_settling);
+    coordinate_search(
+        &mut gains,
+        &[2.0, 1.4, 1.15],
+        |trial| match evaluate(&with_gains(&design, trial)) {
+            Some(e) if e.worst_settling < worst.get() - 1e-3 => {
+                println!(
+                    "settle: worst {:.2} s noise {:.3e} gains {trial:?}",
+                    e.worst_settling, e.noise
+                );
+                worst.set(e.worst_settling);
+                best = e;
+                true
             }
-        }
-    }
-    // Phase 2: lower noise at the target while every response still settles in time.
-    for factor in [1.4, 1.15, 1.05] {
-        let mut improved = true;
-        while improved {
-            improved = false;
-            for i in 0..gains.len() {
-                for f in [1.0 / factor, factor] {
-                    let mut trial = gains.clone();
-                    trial[i] *= f;
-                    if let Some(e) = evaluate(&with_gains(&design, &trial)) {
-                        if e.worst_settling <= 0.98 * REQUIREMENT_S && e.noise < best.noise * (1.0 - 1e-4) {
-                            gains = trial;
-                            best = e;
-                            improved = true;
-                            println!("noise: worst {:.2} s noise {:.3e} gains {gains:?}", best.worst_settling, best.noise);
-                        }
-                    }
-                }
+            _ => false,
+        },
+        || worst.get() <= 0.95 * REQUIREMENT_S,
+    );
+
+    // Phase 2: lower the noise at the target while every response still settles in time.
+    let noise = std::cell::Cell::new(best.noise);
+    coordinate_search(
+        &mut gains,
+        &[1.4, 1.15, 1.05],
+        |trial| match evaluate(&with_gains(&design, trial)) {
+            Some(e)
+                if e.worst_settling <= 0.98 * REQUIREMENT_S
+                    && e.noise < noise.get() * (1.0 - 1e-4) =>
+            {
+                println!(
+                    "noise: worst {:.2} s noise {:.3e} gains {trial:?}",
+                    e.worst_settling, e.noise
+                );
+                noise.set(e.noise);
+                best = e;
+                true
             }
-        }
-    }
-    println!("final: worst {:.2} s, noise at 20 Hz {:.3e}", best.worst_settling, best.noise);
-    println!("gains: {:?}", gains.iter().map(|g| format!("{g:.4e}")).collect::<Vec<_>>());
+            _ => false,
+        },
+        || false,
+    );
+    println!(
+        "final: worst {:.2} s, noise at 20 Hz {:.3e}",
+        best.worst_settling, best.noise
+    );
+    println!(
+        "gains: {:?}",
+        gains.iter().map(|g| format!("{g:.4e}")).collect::<Vec<_>>()
+    );
 }

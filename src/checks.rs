@@ -113,7 +113,7 @@ pub fn run(g: &Generated) -> Checks {
             let h_ref = reference(f);
             let h = b.cascade.response(f, fs);
             let e = (h - h_ref).norm() / h_ref.norm();
-            if !(e <= worst) {
+            if e.is_nan() || e > worst {
                 worst = e;
                 at = f;
             }
@@ -134,7 +134,7 @@ pub fn run(g: &Generated) -> Checks {
             (Some(a), Some(b)) => (&a - &b).norm() / b.norm(),
             _ => f64::INFINITY,
         };
-        if !(e <= assembled_relative_error) {
+        if e.is_nan() || e > assembled_relative_error {
             assembled_relative_error = e;
         }
     }

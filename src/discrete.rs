@@ -8,7 +8,8 @@
 //! 2. [`foton_sections`]: [`ZZpk`] → [`Cascade`] of second-order sections in foton's
 //!    convention (DESIGN.md §2), grouping roots the way foton does (§3.3 item 5).
 //!
-//! [`foton_cascade`] chains both. The test vectors of foton-format.md §3.3 are reproduced
+//! [`foton_cascade`] chains both; [`foton_cascade_factors`] does it per factor of a product,
+//! as foton does. The test vectors of foton-format.md §3.3 are reproduced
 //! to ≤ 1e-13 relative in `tests/foton_discretisation.rs`.
 //!
 //! # Accuracy near z = 1
@@ -22,17 +23,17 @@
 //!   negligible next to the rounding of 1 + δ). Computing `(2fs + r)/(2fs − r)` directly
 //!   would add the rounding of the numerator, the denominator and the division (≈ 2–3 ulp).
 //! * [`foton_sections`] only has the stored z (the [`ZZpk`] type is shared with other
-//!   stages). For a complex pair it uses `a1 = −2 Re z`, which is exact from the stored z (so
-//!   `a1` is the correctly rounded value of the true `−2 Re z`), and, when `|z − 1| ≤ 1/16`,
-//!   `a2 = 1 + (2 Re δ + |δ|²)` with `δ = z − 1` (exact by Sterbenz's lemma): the small
-//!   bracket is computed to about one ulp of itself, so `a2` is within 0.5 ulp + 0.14 ulp of
-//!   the exact `|z|²` of the stored z (measured on 1391 pole pairs from 0.01 to 360 Hz at
+//!   stages). For a complex pair it uses `a1 = −2 Re z`, exact from the stored z (so `a1` is
+//!   the correctly rounded value of the true `−2 Re z`), and, when `|z − 1| ≤ 1/16`,
+//!   `a2 = 1 + (2 Re δ + |δ|²)` with `δ = z − 1` (exact by Sterbenz's lemma). The small
+//!   bracket is computed to about one ulp of itself, so `a2` is within 0.5 + 0.14 ulp of the
+//!   exact `|z|²` of the stored z (measured on 1391 pole pairs from 0.01 to 360 Hz at
 //!   16384 Hz: ≤ 0.502 ulp, correctly rounded in 1390 of them, against 1060 for the direct
-//!   form). The direct `Re² + Im²` rounds two size-1 values (up to
-//!   1 ulp). Relative to the true pole, `a2` is then within ≈ 1.6 ulp (≤ 1 ulp of it comes
-//!   from the rounding of the stored z). Farther from z = 1 the direct form is used (there
-//!   the δ form would cancel). A pair of real roots uses
-//!   `−(z₁ + z₂)` and `z₁ z₂`, each already one correctly rounded operation on stored values.
+//!   form). The direct `Re² + Im²` rounds two size-1 values (up to 1 ulp). Relative to the
+//!   true pole, `a2` is then within ≈ 1.6 ulp (≤ 1 ulp of it from the rounding of the
+//!   stored z). Farther from z = 1 the direct form is used (there the δ form would cancel).
+//!   A pair of real roots uses `−(z₁ + z₂)` and `z₁ z₂`, each already a single correctly
+//!   rounded operation on the stored values.
 //!
 //! foton itself agrees with this model to 1–2 ulp, not bit for bit (§3.3 item 6).
 
@@ -89,7 +90,7 @@ pub enum DiscretiseError {
     Improper { zeros: usize, poles: usize },
 
     #[error(
-        "{kind} {index} (s = {root} rad/s, |s|/2π = {frequency_hz} Hz) is above the Nyquist \
+        "the {kind} at index {index} (s = {root} rad/s, |s|/2π = {frequency_hz} Hz) is above the Nyquist \
          frequency {nyquist_hz} Hz of fs = {sample_rate_hz} Hz, where foton's prewarp \
          tan(|s|/(2·fs)) diverges: move the root to at most fs/2 or raise the sample rate",
         nyquist_hz = .sample_rate_hz / 2.0
@@ -103,7 +104,7 @@ pub enum DiscretiseError {
     },
 
     #[error(
-        "complex {kind} {index} (s = {root} rad/s) has no conjugate partner within \
+        "the complex {kind} at index {index} (s = {root} rad/s) has no conjugate partner within \
          {CONJUGATE_TOLERANCE:e} relative: a real filter needs conjugate pairs"
     )]
     UnpairedRoot {
@@ -113,7 +114,7 @@ pub enum DiscretiseError {
     },
 
     #[error(
-        "{kind} {index} (s = {root} rad/s) prewarps to exactly s = 2·fs = {two_fs} rad/s, which the \
+        "the {kind} at index {index} (s = {root} rad/s) prewarps to exactly s = 2·fs = {two_fs} rad/s, which the \
          bilinear transform maps to z = ∞",
         two_fs = 2.0 * .sample_rate_hz
     )]
@@ -122,6 +123,14 @@ pub enum DiscretiseError {
         index: usize,
         root: Complex64,
         sample_rate_hz: f64,
+    },
+
+    /// From [`foton_cascade_factors`]: the error of one factor (0-based) of a product; root
+    /// indices in `source` count within that factor.
+    #[error("in factor {factor} (0-based) of the product: {source}")]
+    InFactor {
+        factor: usize,
+        source: Box<DiscretiseError>,
     },
 }
 
@@ -224,10 +233,9 @@ fn bilinear(
 /// Errors: non-positive or non-finite `fs`; non-finite gain or roots; improper designs
 /// (more zeros than poles: foton's behaviour is only partly understood, §3.3 item 4 and §6
 /// item 5); a complex root without its conjugate (within [`CONJUGATE_TOLERANCE`]); a root
-/// with `|r|/(2fs) > π/2` (above Nyquist, where the prewarp diverges; in f64, above
-/// `FRAC_PI_2`, so a root at exactly fs/2 is accepted and maps to z ≈ −1, as foton does,
-/// see [`prewarp`]); a root that
-/// prewarps to exactly `2fs` (maps to z = ∞).
+/// with `|r|/(2fs) > π/2`, i.e. above Nyquist, where the prewarp diverges (in f64: above
+/// `FRAC_PI_2`, so a root at exactly fs/2 is accepted and maps to z ≈ −1, as foton does on
+/// real files); a root that prewarps to exactly `2fs` (it would map to z = ∞).
 pub fn foton_bilinear(filter: &SZpk, sample_rate_hz: f64) -> Result<ZZpk, DiscretiseError> {
     if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
         return Err(DiscretiseError::InvalidSampleRate { sample_rate_hz });
@@ -245,7 +253,7 @@ pub fn foton_bilinear(filter: &SZpk, sample_rate_hz: f64) -> Result<ZZpk, Discre
     for (kind, roots) in lists {
         if let Some((index, &root)) = roots.iter().enumerate().find(|(_, r)| !is_finite(**r)) {
             return Err(DiscretiseError::NonFinite {
-                what: format!("{kind} {index}"),
+                what: format!("{kind} at index {index}"),
                 value: root,
             });
         }
@@ -333,8 +341,8 @@ fn s_magnitude_key(z: Complex64) -> f64 {
 /// Split roots into conjugate pairs and real roots, both in the given order. Pairs are
 /// matched with the nearest conjugate (no tolerance: [`ZZpk`] promises conjugate pairs and
 /// [`foton_bilinear`] produces exact ones). A complex root left without a partner (an odd
-/// count, a broken invariant) is treated as the pair `{r, r̄}`: the section then realises
-/// `|1 − r z⁻¹|²`-type real coefficients `−2 Re r`, `|r|²`, as [`Sos::monic_from_roots`] does.
+/// count, a broken invariant) is treated as the pair `{r, r̄}`, i.e. the section gets
+/// `−2 Re r`, `|r|²` as [`Sos::monic_from_roots`] would give it: total, never a panic.
 fn split_roots(roots: &[Complex64]) -> (Vec<(Complex64, Complex64)>, Vec<Complex64>) {
     let pairing = pair_conjugates(roots, f64::INFINITY);
     let mut pairs: Vec<(usize, (Complex64, Complex64))> = pairing
@@ -419,8 +427,9 @@ fn monic(group: Option<Group>) -> (f64, f64) {
 /// item 5; the pole rule matches ≈ 94 % and the full rule ≈ 89 % of real foton sections,
 /// and row order never changes the transfer function):
 ///
-/// * poles: conjugate pairs in ascending |s| (computed from z, see [`s_magnitude_key`]), then
-///   real poles in ascending |s|, paired two by two;
+/// * poles: conjugate pairs in ascending |s|, then real poles in ascending |s|, paired two
+///   by two; |s| is computed from z as `|z − 1|/|z + 1| = |s_w|/(2fs)` (`s_w` the prewarped
+///   root), which orders roots like the design's |s| because the prewarp is increasing;
 /// * zeros: conjugate pairs, then real zeros, both in the order of `filter.zeros` (design
 ///   order, with foton's z = −1 padding zeros last as [`foton_bilinear`] appends them),
 ///   real zeros paired two by two;
@@ -460,6 +469,46 @@ pub fn foton_cascade(filter: &SZpk, sample_rate_hz: f64) -> Result<Cascade, Disc
     Ok(foton_sections(&foton_bilinear(filter, sample_rate_hz)?))
 }
 
+/// foton's sections for a product of factors (from [`crate::zpk::parse_design_factors`]):
+/// each factor with roots is discretised and grouped on its own ([`foton_cascade`]) and the
+/// sections are concatenated in factor order; root-less factors (numbers, `gain(...)`,
+/// `zpk([],[],k)`) contribute only their gain; the gain is the product of the factors'
+/// discrete gains; with no roots at all the result is one [`Sos::IDENTITY`] section.
+///
+/// This is what foton does (observed on L1ISIHAM4.txt: of the 5 product designs there whose
+/// factors are all zpk/gain, 4 match foton's rows only this way and the 5th differs only in
+/// zero pairing; e.g. `HAM4_FF_X` section 0, tested in `tests/foton_discretisation.rs`).
+/// The transfer function equals [`foton_cascade`] of the merged product; only the grouping
+/// (and the last bits of the gain) can differ. Every factor must be proper on its own.
+pub fn foton_cascade_factors(
+    factors: &[SZpk],
+    sample_rate_hz: f64,
+) -> Result<Cascade, DiscretiseError> {
+    let mut gain = 1.0;
+    let mut sections = Vec::new();
+    for (factor, f) in factors.iter().enumerate() {
+        let in_factor = |e| DiscretiseError::InFactor {
+            factor,
+            source: Box::new(e),
+        };
+        let c = foton_cascade(f, sample_rate_hz).map_err(in_factor)?;
+        gain *= c.gain;
+        if !(f.zeros.is_empty() && f.poles.is_empty()) {
+            sections.extend(c.sections);
+        }
+    }
+    if !gain.is_finite() {
+        return Err(DiscretiseError::NonFinite {
+            what: "discrete gain of the product".to_string(),
+            value: Complex64::new(gain, 0.0),
+        });
+    }
+    if sections.is_empty() {
+        sections.push(Sos::IDENTITY);
+    }
+    Ok(Cascade { gain, sections })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -491,7 +540,11 @@ mod tests {
         // "n" zeros at ±fs/2 (as in L1ISIHAM4.txt HAM4_ISO_X section 1): s = ∓2π·fs/2.
         let fs = 4096.0;
         let r = TAU * 2048.0;
-        let s = SZpk { zeros: vec![c(-r, 0.0), c(r, 0.0)], poles: vec![c(-1.0, 0.0); 2], gain: 1.0 };
+        let s = SZpk {
+            zeros: vec![c(-r, 0.0), c(r, 0.0)],
+            poles: vec![c(-1.0, 0.0); 2],
+            gain: 1.0,
+        };
         let z = foton_bilinear(&s, fs).unwrap();
         for zero in &z.zeros {
             assert!((zero - c(-1.0, 0.0)).norm() <= 2.0 * f64::EPSILON, "{zero}");
@@ -525,7 +578,11 @@ mod tests {
             let (p1, p2) = (z.re * z.re, z.im * z.im);
             let (e1, e2) = (z.re.mul_add(z.re, -p1), z.im.mul_add(z.im, -p2));
             let hi = p1 + p2;
-            let t = if p1.abs() >= p2.abs() { (p1 - hi) + p2 } else { (p2 - hi) + p1 };
+            let t = if p1.abs() >= p2.abs() {
+                (p1 - hi) + p2
+            } else {
+                (p2 - hi) + p1
+            };
             (hi, t + e1 + e2)
         }
         // Error of `a` in ulps of a value in [0.5, 1) (2⁻⁵³); a − hi is exact (Sterbenz).
@@ -538,8 +595,15 @@ mod tests {
             let q = 0.6 + (i % 37) as f64;
             let w0 = TAU * f;
             let p = c(-w0 / (2.0 * q), w0 * (1.0 - 1.0 / (4.0 * q * q)).sqrt());
-            let z = foton_bilinear(&SZpk { zeros: vec![], poles: vec![p, p.conj()], gain: 1.0 }, fs)
-                .unwrap();
+            let z = foton_bilinear(
+                &SZpk {
+                    zeros: vec![],
+                    poles: vec![p, p.conj()],
+                    gain: 1.0,
+                },
+                fs,
+            )
+            .unwrap();
             let r = z.poles[0];
             if (r - 1.0).norm() > DELTA_FORM_RADIUS {
                 continue;
@@ -558,7 +622,10 @@ mod tests {
         // 0.5 ulp from the final rounding + ≤ (1/8 + 1/256)·2⁻⁵² from the bracket.
         assert!(worst_delta <= 0.5 + 0.14, "δ form: {worst_delta} ulp");
         assert!(worst_direct <= 1.0 + 1e-3, "direct: {worst_direct} ulp");
-        assert!(rounded_delta > rounded_direct, "{rounded_delta} vs {rounded_direct} of {n}");
+        assert!(
+            rounded_delta > rounded_direct,
+            "{rounded_delta} vs {rounded_direct} of {n}"
+        );
         eprintln!(
             "a2 vs exact |z|²: δ form worst {worst_delta:.3} ulp, correctly rounded {rounded_delta}/{n}; \
              direct worst {worst_direct:.3} ulp, correctly rounded {rounded_direct}/{n}"
@@ -677,7 +744,10 @@ mod tests {
         }
         let e =
             foton_bilinear(&s(vec![c(-PI * fs * 1.01, 0.0)], vec![c(-1.0, 0.0)]), fs).unwrap_err();
-        assert!(e.to_string().starts_with("zero 0 (s = -3173"), "{e}");
+        assert!(
+            e.to_string().starts_with("the zero at index 0 (s = -3173"),
+            "{e}"
+        );
         assert!(e.to_string().contains("|s|/2π = 505 Hz"), "{e}");
 
         let e = foton_bilinear(&s(vec![], vec![c(-1.0, 2.0)]), fs).unwrap_err();
@@ -697,7 +767,10 @@ mod tests {
             ));
         }
         let e = foton_bilinear(&s(vec![], vec![c(f64::NAN, 0.0)]), fs).unwrap_err();
-        assert!(e.to_string().contains("pole 0 is not finite"), "{e}");
+        assert!(
+            e.to_string().contains("pole at index 0 is not finite"),
+            "{e}"
+        );
         let e = foton_bilinear(
             &SZpk {
                 zeros: vec![],

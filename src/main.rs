@@ -17,6 +17,10 @@ struct Cli {
     /// Write the outputs even when the closed loop is unstable.
     #[arg(long)]
     allow_unstable: bool,
+    /// Write nothing; fail if the files in <OUT>/<design name>/ differ from what this
+    /// design generates (for CI: generated/ must be up to date).
+    #[arg(long)]
+    check: bool,
 }
 
 fn run(cli: &Cli) -> Result<(), modalgen::Error> {
@@ -39,6 +43,21 @@ fn run(cli: &Cli) -> Result<(), modalgen::Error> {
         ),
     ];
     let dir = cli.out.join(&design.name);
+    if cli.check {
+        let stale = modalgen::output::stale_files(&dir, &files);
+        if stale.is_empty() {
+            println!("{}: up to date", dir.display());
+            return Ok(());
+        }
+        return Err(modalgen::Error::Io {
+            path: dir.display().to_string(),
+            message: format!(
+                "stale or missing: {}; regenerate with `{}` and commit the result",
+                stale.join(", "),
+                modalgen::emit::regenerate_command(&shown)
+            ),
+        });
+    }
     let written = modalgen::output::write_all(&dir, &files)?;
     println!(
         "{}: {} modes, {} banks, closed-loop spectral radius {:.12}; {} ({} file(s) changed)",

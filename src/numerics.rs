@@ -98,7 +98,7 @@ mod tests {
     fn eigenvalues_of_a_badly_scaled_companion_matrix() {
         // Poles 1e-3 and 1e3: characteristic polynomial λ² − 1000.001 λ + 1, scaled similarity.
         let s = 1e6;
-        let a = DMatrix::from_row_slice(2, 2, &[1000.001, -1.0 * s, 1.0 / s, 0.0]);
+        let a = DMatrix::from_row_slice(2, 2, &[1000.001, -s, 1.0 / s, 0.0]);
         let mut ev = eigenvalues(&a).unwrap();
         sort_complex(&mut ev);
         assert!((ev[0].re - 1e-3).abs() < 1e-15, "{ev:?}");

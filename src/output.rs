@@ -52,3 +52,16 @@ pub fn write_all(dir: &Path, files: &[(&str, String)]) -> Result<Vec<PathBuf>, E
     }
     Ok(written)
 }
+
+/// Names of the files in `dir` whose content differs from `files` (or that are missing).
+pub fn stale_files(dir: &Path, files: &[(&str, String)]) -> Vec<String> {
+    files
+        .iter()
+        .filter(|(name, content)| {
+            fs::read(dir.join(name))
+                .map(|old| old != content.as_bytes())
+                .unwrap_or(true)
+        })
+        .map(|(name, _)| name.to_string())
+        .collect()
+}

@@ -149,9 +149,12 @@ pub fn generate(design: &Design, options: Options) -> Result<Generated, Error> {
         let s_name = &design.sensors[cl.sensor].name;
         let a_name = &design.actuators[cl.actuator].name;
         let name = format!("{prefix}_CLASSIC_{s_name}_{a_name}");
-        let z = discrete::foton_bilinear(&cl.filter, design.sample_rate_hz)
+        // foton sections each factor of a product on its own and concatenates the rows
+        // (observed in L1ISIHAM4.txt); the transfer function is the merged filter's.
+        let factors = crate::zpk::parse_design_factors(&cl.design)
             .map_err(|e| stage("classic")(format!("{name}: {e}")))?;
-        let cascade = discrete::foton_sections(&z);
+        let cascade = discrete::foton_cascade_factors(&factors, design.sample_rate_hz)
+            .map_err(|e| stage("classic")(format!("{name}: {e}")))?;
         check_capacity(&name, &cascade, capacity)?;
         bank_list.push(Bank {
             name,

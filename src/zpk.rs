@@ -211,12 +211,41 @@ pub fn pair_conjugates(roots: &[Complex64], tolerance: f64) -> ConjugatePairs {
 /// into one s-plane [`SZpk`] in rad/s. Products multiply gains and concatenate roots in
 /// the order written (zeros of the first factor first), which [`crate::discrete`] keeps.
 pub fn parse_design(text: &str) -> Result<SZpk, ZpkParseError> {
+    Ok(SZpk::product(&parse_design_factors(text)?))
+}
+
+/// Parse a foton design string into its factors, in the order written: one [`SZpk`] (rad/s)
+/// per `zpk(...)`, `gain(...)` or number, the latter two without roots.
+///
+/// foton forms second-order sections per factor of a product and concatenates them
+/// (observed on L1ISIHAM4.txt, e.g. `HAM4_FF_X` section 0,
+/// `zpk([0;33],[0.005;0.05;500;500],1,"n")gain(638.715)zpk([1],[1],0.0653,"n")`), so
+/// reproducing foton's section rows for a product needs the factors:
+/// see [`crate::discrete::foton_cascade_factors`].
+pub fn parse_design_factors(text: &str) -> Result<Vec<SZpk>, ZpkParseError> {
     Parser {
         text,
         bytes: text.as_bytes(),
         pos: 0,
     }
     .design()
+}
+
+impl SZpk {
+    /// The product of `factors`: gains multiplied, zeros and poles concatenated in order.
+    pub fn product(factors: &[SZpk]) -> SZpk {
+        let mut out = SZpk {
+            zeros: Vec::new(),
+            poles: Vec::new(),
+            gain: 1.0,
+        };
+        for f in factors {
+            out.zeros.extend_from_slice(&f.zeros);
+            out.poles.extend_from_slice(&f.poles);
+            out.gain *= f.gain;
+        }
+        out
+    }
 }
 
 /// The functions of foton's design language (foton-format.md §3.1) that modalgen does not
@@ -297,7 +326,7 @@ impl<'a> Parser<'a> {
         self.text.get(start..end).unwrap_or("")
     }
 
-    fn design(&mut self) -> PResult<SZpk> {
+    fn design(&mut self) -> PResult<Vec<SZpk>> {
         self.skip_ws();
         if self.peek().is_none() {
             return self.err(
@@ -305,20 +334,16 @@ impl<'a> Parser<'a> {
                 "empty design: expected a factor such as zpk(...), gain(...) or a number",
             );
         }
-        let mut acc = SZpk {
-            zeros: Vec::new(),
-            poles: Vec::new(),
-            gain: 1.0,
-        };
+        let mut factors = Vec::new();
+        let mut product_gain = 1.0f64;
         let mut sign_allowed = true;
         loop {
             self.skip_ws();
             let start = self.pos;
             let (factor, what) = self.factor(sign_allowed)?;
-            acc.zeros.extend(factor.zeros);
-            acc.poles.extend(factor.poles);
-            acc.gain *= factor.gain;
-            if !acc.gain.is_finite() {
+            product_gain *= factor.gain;
+            factors.push(factor);
+            if !product_gain.is_finite() {
                 return self.err(
                     start,
                     format!("the product's gain overflows f64 at this {what}"),
@@ -368,7 +393,7 @@ impl<'a> Parser<'a> {
                 }
             }
         }
-        Ok(acc)
+        Ok(factors)
     }
 
     /// One factor; returns it and a short description for messages.
@@ -964,7 +989,7 @@ mod tests {
             ]
         );
         assert_eq!(parse("zpk([],[],1e-3)").gain, 1e-3);
-        assert_eq!(parse("zpk([],[],-6.28)").gain, -6.28);
+        assert_eq!(parse("zpk([],[],-6.5)").gain, -6.5);
     }
 
     #[test]
@@ -980,7 +1005,10 @@ mod tests {
         );
         assert_eq!(parse("Zpk([1;],[2;3;],1)").poles.len(), 2);
         // Empty elements are skipped (foton does, see the module docs).
-        assert_eq!(parse("zpk([1;;2; ;],[;],1)").zeros, vec![c(1.0, 0.0), c(2.0, 0.0)]);
+        assert_eq!(
+            parse("zpk([1;;2; ;],[;],1)").zeros,
+            vec![c(1.0, 0.0), c(2.0, 0.0)]
+        );
         assert_eq!(parse("zpk([;],[],1)").zeros, vec![]);
         assert_eq!(parse("  zpk ( [ ] , [ ] , 2 )  ").gain, 2.0);
     }
@@ -1110,7 +1138,11 @@ mod tests {
                 "expected '[' to start the zeros vector, found '1'",
             ),
             ("zpk([1 -2],[],1)", 7, "ambiguous '-'"),
-            ("zpk([1;+],[],1)", 8, "expected a number in the zeros vector, found ']'"),
+            (
+                "zpk([1;+],[],1)",
+                8,
+                "expected a number in the zeros vector, found ']'",
+            ),
             ("zpk([1.2.3],[],1)", 5, "bad number '1.2.3'"),
             ("zpk([1e],[],1)", 5, "the exponent has no digits"),
             ("zpk([3i],[],1)", 5, "bad number '3i'"),

@@ -1,0 +1,159 @@
+//! The command line: outputs, determinism, atomicity, refusals, the check mode.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn modalgen(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_modalgen"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run modalgen")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn read(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn two_runs_give_byte_identical_files() {
+    let (a, b) = (scratch("run_a"), scratch("run_b"));
+    for dir in [&a, &b] {
+        let out = modalgen(&["designs/triple_xp.json", "--out", dir.to_str().unwrap()]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    for f in ["coefficients.json", "report.md"] {
+        let (x, y) = (
+            read(&a.join("triple_xp").join(f)),
+            read(&b.join("triple_xp").join(f)),
+        );
+        assert!(!x.is_empty());
+        assert_eq!(x, y, "{f} differs between two runs");
+    }
+    let json: serde_json::Value =
+        serde_json::from_slice(&read(&a.join("triple_xp/coefficients.json"))).unwrap();
+    assert_eq!(json["schema"], "modalgen/coefficients/v1");
+    assert_eq!(json["design"]["name"], "triple_xp");
+    assert_eq!(json["banks"].as_array().unwrap().len(), 32);
+    let text = String::from_utf8(read(&a.join("triple_xp/coefficients.json"))).unwrap();
+    assert!(text.contains("Regenerate with: modalgen designs/triple_xp.json"));
+    assert!(
+        !text.contains(env!("CARGO_MANIFEST_DIR")),
+        "no absolute paths in outputs"
+    );
+}
+
+#[test]
+fn committed_outputs_are_up_to_date() {
+    for entry in std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("designs")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("json") {
+            continue;
+        }
+        let rel = format!("designs/{}", path.file_name().unwrap().to_str().unwrap());
+        let out = modalgen(&[&rel, "--check"]);
+        assert!(
+            out.status.success(),
+            "generated/ is stale for {rel}: {}\nrun `cargo run --release -- {rel}` and commit generated/",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+#[test]
+fn a_failed_run_leaves_earlier_outputs_intact_and_check_detects_staleness() {
+    let dir = scratch("atomic");
+    let out_dir = dir.to_str().unwrap();
+    let ok = modalgen(&["designs/triple_x.json", "--out", out_dir]);
+    assert!(ok.status.success());
+    let before = read(&dir.join("triple_x/coefficients.json"));
+    // Same name, but the banks need 3 sections and the capacity is 2: generation fails.
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("designs/triple_x.json"),
+    )
+    .unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["output"]["sections_per_bank"] = 2.into();
+    let bad = dir.join("triple_x_small.json");
+    std::fs::write(&bad, serde_json::to_string(&v).unwrap()).unwrap();
+    let out = modalgen(&[bad.to_str().unwrap(), "--out", out_dir]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("needs 3 second-order sections, more than the bank capacity 2"),
+        "{err}"
+    );
+    assert_eq!(read(&dir.join("triple_x/coefficients.json")), before);
+    let leftovers: Vec<_> = std::fs::read_dir(dir.join("triple_x"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(leftovers.len(), 2, "{leftovers:?}");
+    // A changed design makes the check mode fail with instructions.
+    v["output"]["sections_per_bank"] = 9.into();
+    std::fs::write(&bad, serde_json::to_string(&v).unwrap()).unwrap();
+    let out = modalgen(&[bad.to_str().unwrap(), "--out", out_dir, "--check"]);
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("stale or missing: coefficients.json, report.md")
+    );
+}
+
+#[test]
+fn unstable_designs_are_refused_unless_allowed() {
+    let dir = scratch("unstable");
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("designs/triple_x.json"),
+    )
+    .unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    // Far too much gain on the top mode: the loop with the estimator goes unstable.
+    v["control"]["modes"][2]["gain"] = 1e5.into();
+    let design = dir.join("triple_x.json");
+    std::fs::write(&design, serde_json::to_string(&v).unwrap()).unwrap();
+    let out_dir = dir.join("out");
+    let out = modalgen(&[design.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("unstable") && err.contains("|z| = "), "{err}");
+    assert!(!out_dir.join("triple_x").exists());
+    let out = modalgen(&[
+        design.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--allow-unstable",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report = std::fs::read_to_string(out_dir.join("triple_x/report.md")).unwrap();
+    assert!(report.contains("UNSTABLE"));
+}
+
+#[test]
+fn bad_input_is_an_error_message_not_a_panic() {
+    let out = modalgen(&["tests/data/invalid/13_negative_mass.json"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.starts_with("error: tests/data/invalid/13_negative_mass.json: "),
+        "{err}"
+    );
+    let out = modalgen(&["designs/does_not_exist.json"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("does_not_exist.json"));
+}
