@@ -34,6 +34,10 @@ pub enum Error {
         stage: &'static str,
         message: String,
     },
+    /// A design that validated field by field but cannot be built as a whole; `path` is the
+    /// JSON path of the field to change.
+    #[error("{path}: {message}")]
+    Invalid { path: &'static str, message: String },
     #[error("{}", unstable_message(poles, *sample_rate_hz))]
     Unstable {
         poles: Vec<Complex64>,

@@ -25,6 +25,17 @@ struct Cli {
 
 fn run(cli: &Cli) -> Result<(), modalgen::Error> {
     let design = modalgen::design::load(&cli.design)?;
+    run_design(cli, design).map_err(|e| match e {
+        // Design errors already name the file; the others get it here.
+        modalgen::Error::Design(_) | modalgen::Error::Io { .. } => e,
+        other => modalgen::Error::Io {
+            path: cli.design.display().to_string(),
+            message: other.to_string(),
+        },
+    })
+}
+
+fn run_design(cli: &Cli, design: modalgen::design::Design) -> Result<(), modalgen::Error> {
     let options = modalgen::Options {
         allow_unstable: cli.allow_unstable,
     };

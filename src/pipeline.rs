@@ -64,6 +64,7 @@ pub fn generate(design: &Design, options: Options) -> Result<Generated, Error> {
     let modes = modes::decompose(&plant).map_err(|e| stage("modes")(e.0))?;
     check_sample_rate(design, &modes)?;
     let modal = ModalModel::new(&plant, &modes, design.modal_damping_ratio);
+    check_detectable(design, &modes, &modal)?;
     let discrete_model = DiscreteModel::new(&modal, design.sample_rate_hz);
     let (q1, q2) = estimator::sampled_weights(design, modes.len());
     let estimator =
@@ -223,6 +224,32 @@ fn check_capacity(name: &str, cascade: &Cascade, capacity: usize) -> Result<(), 
     Ok(())
 }
 
+/// A mode that no sensor sees (|C_m| column ≤ 1e-12 of the largest entry) and that is
+/// undamped cannot be estimated: the DARE has no stabilising solution (A − L C keeps a pole
+/// on the unit circle).
+fn check_detectable(design: &Design, modes: &Modes, modal: &ModalModel) -> Result<(), Error> {
+    if design.modal_damping_ratio > 0.0 {
+        return Ok(());
+    }
+    let scale = modal.output.amax();
+    for i in 0..modes.len() {
+        if modal.output.column(i).amax() <= 1e-12 * scale {
+            return Err(Error::Invalid {
+                path: "sensors",
+                message: format!(
+                    "mode {} ({:.6} Hz, {}) is seen by no sensor and is undamped \
+                     (plant.modal_damping_ratio = 0), so no estimator can track it: add a \
+                     sensor that sees it or give the plant some damping",
+                    i + 1,
+                    modes.frequency_hz(i),
+                    modes.characters[i]
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// The controller pole frequency must stay well below Nyquist: foton's prewarp
 /// `tan(|r|/2fs)` diverges at fs/2, and above fs/4 the warp exceeds 27 %.
 fn check_sample_rate(design: &Design, modes: &Modes) -> Result<(), Error> {
@@ -231,10 +258,10 @@ fn check_sample_rate(design: &Design, modes: &Modes) -> Result<(), Error> {
         let f_mode = modes.frequency_hz(i);
         let f_pole = mc.pole_ratio * f_mode;
         if f_pole >= 0.25 * fs {
-            return Err(Error::Stage {
-                stage: "design",
+            return Err(Error::Invalid {
+                path: "sample_rate_hz",
                 message: format!(
-                    "sample_rate_hz: {fs} Hz is too low for mode {} ({f_mode:.6} Hz, controller \
+                    "{fs} Hz is too low for mode {} ({f_mode:.6} Hz, controller \
                      pole at {f_pole:.6} Hz): every controller pole (pole_ratio × mode \
                      frequency) must be below sample_rate_hz/4 = {} Hz",
                     i + 1,

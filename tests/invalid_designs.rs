@@ -253,3 +253,45 @@ fn hostile_values_never_panic() {
         assert!(!parse_without_panic(text, "a hostile document"));
     }
 }
+
+/// Designs that are valid field by field but cannot be built as a whole (sample rate too
+/// low for the modes, bank capacity, RCG name length, an undetectable mode): the command
+/// line must fail with the expected message, naming the file, and write nothing.
+#[test]
+fn designs_that_cannot_be_built_fail_with_their_expected_message() {
+    let dir = "tests/data/invalid_pipeline";
+    let mut cases: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    cases.sort();
+    assert!(cases.len() >= 4);
+    let out_dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("invalid_pipeline_out");
+    for json in &cases {
+        assert!(
+            design::load(json).is_ok(),
+            "{} must pass validation",
+            json.display()
+        );
+        let expected = std::fs::read_to_string(json.with_extension("expected")).unwrap();
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_modalgen"))
+            .arg(json)
+            .arg("--out")
+            .arg(&out_dir)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1), "{}", json.display());
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(
+            stderr.trim_end(),
+            format!("error: {}", expected.trim_end()),
+            "{}",
+            json.display()
+        );
+    }
+    assert!(
+        !out_dir.exists(),
+        "nothing may be written for a design that fails"
+    );
+}
