@@ -19,6 +19,7 @@ use nalgebra::{DMatrix, DVector, RowDVector};
 use num_complex::Complex64;
 
 use crate::discrete::ZZpk;
+use crate::estimator::Estimator;
 use crate::numerics::{self, NumericsError};
 use crate::sos::{Cascade, Sos};
 
@@ -86,6 +87,20 @@ impl Channel {
             c,
             d,
         }
+    }
+
+    /// The channel of estimator bank `Ey_{mode,input}` (`role` EstimatorSensor: `b = L e_j`)
+    /// or `Eu_{mode,input}` (EstimatorDrive: `b = B e_l`, the ZOH input matrix).
+    ///
+    /// # Panics
+    /// For the non-estimator roles (a programming error, not an input error).
+    pub fn of_estimator(est: &Estimator, role: Role, mode: usize, input: usize) -> Channel {
+        let b = match role {
+            Role::EstimatorSensor => est.l.column(input).into_owned(),
+            Role::EstimatorDrive => est.model.b.column(input).into_owned(),
+            _ => panic!("{role:?} is not an estimator bank"),
+        };
+        Channel::estimator(&est.f_minus_identity, mode, b)
     }
 
     /// `H` at `z = 1 + δ` (δ = `z − 1`, e.g. `sos::z_minus_one_at`):

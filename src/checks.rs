@@ -67,23 +67,8 @@ pub fn run(g: &Generated) -> Checks {
     let mut banks = Vec::new();
     for b in &g.controller.banks {
         let reference: Box<dyn Fn(f64) -> Complex64> = match b.role {
-            Role::EstimatorSensor => {
-                let ch = Channel::estimator(
-                    &est.f_minus_identity,
-                    b.output_index,
-                    est.l.column(b.input_index).into_owned(),
-                );
-                Box::new(move |f| {
-                    ch.response(crate::sos::z_minus_one_at(f, fs))
-                        .unwrap_or(Complex64::new(f64::NAN, 0.0))
-                })
-            }
-            Role::EstimatorDrive => {
-                let ch = Channel::estimator(
-                    &est.f_minus_identity,
-                    b.output_index,
-                    est.model.b.column(b.input_index).into_owned(),
-                );
+            Role::EstimatorSensor | Role::EstimatorDrive => {
+                let ch = Channel::of_estimator(est, b.role, b.output_index, b.input_index);
                 Box::new(move |f| {
                     ch.response(crate::sos::z_minus_one_at(f, fs))
                         .unwrap_or(Complex64::new(f64::NAN, 0.0))

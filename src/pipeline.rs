@@ -83,46 +83,30 @@ pub fn generate(design: &Design, options: Options) -> Result<Generated, Error> {
     let mut bank_list: Vec<Bank> = Vec::new();
     let mode_name = |i: usize| format!("mode{}", i + 1);
     // Estimator banks: for each mode, the sensor banks then the drive banks.
+    let sensor_names: Vec<&str> = design.sensors.iter().map(|s| s.name.as_str()).collect();
+    let actuator_names: Vec<&str> = design.actuators.iter().map(|a| a.name.as_str()).collect();
     for i in 0..modes.len() {
-        for (j, s) in design.sensors.iter().enumerate() {
-            let name = format!("{prefix}_EST_MODE{}_{}", i + 1, s.name);
-            let ch = Channel::estimator(
-                &estimator.f_minus_identity,
-                i,
-                estimator.l.column(j).into_owned(),
-            );
-            let cascade = banks::channel_cascade(&ch, capacity, &name).map_err(stage("banks"))?;
-            bank_list.push(Bank {
-                name,
-                role: Role::EstimatorSensor,
-                input: s.name.clone(),
-                output: mode_name(i),
-                input_index: j,
-                output_index: i,
-                capacity,
-                cascade,
-                design: None,
-            });
-        }
-        for (l, a) in design.actuators.iter().enumerate() {
-            let name = format!("{prefix}_EST_MODE{}_DRV_{}", i + 1, a.name);
-            let ch = Channel::estimator(
-                &estimator.f_minus_identity,
-                i,
-                estimator.model.b.column(l).into_owned(),
-            );
-            let cascade = banks::channel_cascade(&ch, capacity, &name).map_err(stage("banks"))?;
-            bank_list.push(Bank {
-                name,
-                role: Role::EstimatorDrive,
-                input: a.name.clone(),
-                output: mode_name(i),
-                input_index: l,
-                output_index: i,
-                capacity,
-                cascade,
-                design: None,
-            });
+        for (role, infix, inputs) in [
+            (Role::EstimatorSensor, "", &sensor_names),
+            (Role::EstimatorDrive, "DRV_", &actuator_names),
+        ] {
+            for (j, input) in inputs.iter().enumerate() {
+                let name = format!("{prefix}_EST_MODE{}_{infix}{input}", i + 1);
+                let ch = Channel::of_estimator(&estimator, role, i, j);
+                let cascade =
+                    banks::channel_cascade(&ch, capacity, &name).map_err(stage("banks"))?;
+                bank_list.push(Bank {
+                    name,
+                    role,
+                    input: input.to_string(),
+                    output: mode_name(i),
+                    input_index: j,
+                    output_index: i,
+                    capacity,
+                    cascade,
+                    design: None,
+                });
+            }
         }
     }
     let mut controllers = Vec::with_capacity(modes.len());
