@@ -13,12 +13,14 @@ pub mod design;
 pub mod discrete;
 pub mod emit;
 pub mod estimator;
+pub mod foton;
 pub mod modes;
 pub mod numerics;
 pub mod output;
 pub mod pipeline;
 pub mod plant;
 pub mod realise;
+pub mod simulate;
 pub mod sos;
 pub mod zpk;
 

@@ -4,6 +4,9 @@
 //!   floats in shortest round-trip form (serde_json `float_roundtrip` + ryu).
 //! * `report.md`, the figures a reviewer checks.
 
+pub mod c;
+pub mod rust;
+
 use serde::Serialize;
 
 use crate::Error;

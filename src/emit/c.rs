@@ -1,0 +1,1 @@
+//! C99 emitter (in progress, helper E).

@@ -1,0 +1,1 @@
+//! no_std Rust emitter (in progress, helper E).

@@ -1,0 +1,1 @@
+//! LIGO foton filter files: reader, writer, merge, check (in progress, helper D).

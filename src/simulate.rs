@@ -1,0 +1,1 @@
+//! Reference simulation of the real-time controller (in progress, helper E).
