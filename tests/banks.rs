@@ -43,7 +43,8 @@ fn every_estimator_bank_matches_its_state_space_channel() {
         let est = &g.estimator;
         let fs = g.design.sample_rate_hz;
         let freqs = check_frequencies(fs);
-        let (mut worst, mut worst_bank, mut worst_f) = (0.0f64, String::new(), 0.0);
+        let (mut worst, mut worst_bank, mut worst_f, mut floor_at_worst) =
+            (0.0f64, String::new(), 0.0, 0.0);
         let mut worst_roots = 0.0f64;
         let mut worst_excess = 0.0f64;
         let root_tolerance = if name == "triple_xp" { 1e-8 } else { 1e-7 };
@@ -88,11 +89,12 @@ fn every_estimator_bank_matches_its_state_space_channel() {
                     worst = e;
                     worst_bank = b.name.clone();
                     worst_f = f;
+                    floor_at_worst = floor;
                 }
             }
         }
         println!(
-            "{name}: estimator banks vs state space: worst relative error {worst:.2e} ({worst_bank} at {worst_f:.4} Hz); \
+            "{name}: estimator banks vs state space: worst relative error {worst:.2e} ({worst_bank} at {worst_f:.4} Hz, where one ulp per coefficient allows {floor_at_worst:.2e}); \
              unrounded roots {worst_roots:.2e}; worst error / (root tolerance + rounding floor) = {worst_excess:.2}"
         );
         // The poles and zeros themselves (QZ on the Rosenbrock pencil) are accurate to 1e-8 on

@@ -142,8 +142,10 @@ fn estimator_poles_equal_the_stable_eigenvalues_of_the_symplectic_pencil() {
 fn weights_are_continuous_time_intensities() {
     // Q1 = Q1c·T, Q2 = R1·diag(r)/T (DESIGN.md §2).
     let g = generate("triple_xp");
-    let t = 1.0 / 16384.0;
+    let t = 1.0 / g.design.sample_rate_hz;
+    let r1 = g.design.estimator.measurement_weight;
+    assert_eq!(g.design.estimator.measurement_ratios, vec![1.0, 500.0]);
     assert!((g.estimator.q1[(0, 0)] - t).abs() < 1e-20);
-    assert!((g.estimator.q2[(0, 0)] - 0.03 / t).abs() < 1e-9);
-    assert!((g.estimator.q2[(1, 1)] - 0.03 * 500.0 / t).abs() < 1e-6);
+    assert!((g.estimator.q2[(0, 0)] - r1 / t).abs() < 1e-9 * r1 / t);
+    assert!((g.estimator.q2[(1, 1)] - r1 * 500.0 / t).abs() < 1e-9 * r1 * 500.0 / t);
 }
