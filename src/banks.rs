@@ -4,10 +4,10 @@
 //! `F = A − L C`, the next prediction of mode i's displacement is
 //! `η̂_i[k+1] = Σ_j Ey_ij(z) y_j[k] + Σ_l Eu_il(z) u_l[k]`,
 //! `Ey_ij(z) = e_iᵀ z (zI − F)⁻¹ L e_j`, `Eu_il(z) = e_iᵀ z (zI − F)⁻¹ B e_l`.
-//! Since `z (zI − F)⁻¹ = I + F (zI − F)⁻¹`, each is the proper state-space channel
-//! `(F, b, c = e_iᵀ F, d = e_iᵀ b)` with `b = L e_j` or `B e_l`. Its poles are the
-//! eigenvalues of F and its zeros the finite generalised eigenvalues of the Rosenbrock pencil
-//! `[[F − zI, b], [c, d]]` (QZ; never via polynomial coefficients, crates.md §2.3 rule 2).
+//! Each is `z · G(z)` with the strictly proper `G(z) = e_iᵀ (zI − F)⁻¹ b`, `b = L e_j` or
+//! `B e_l`. Its poles are the eigenvalues of F; its zeros are z = 0 (exactly, from the factor
+//! z) and the finite generalised eigenvalues of G's Rosenbrock pencil `[[F − zI, b], [e_iᵀ, 0]]`
+//! (QZ; never via polynomial coefficients, crates.md §2.3 rule 2).
 //! Both are computed as offsets from z = 1 (`F − I` is formed without cancellation), because
 //! the poles sit ~1e-4 from z = 1 at 16384 Hz. No pole–zero cancellation is dropped: the
 //! near-cancellations (1e-12…1e-8) are not exact.
@@ -15,7 +15,7 @@
 //! Then `H(z) = d · Π (1 − zₖ z⁻¹) / Π (1 − pₖ z⁻¹)`: the bank gain is the direct term d,
 //! which must be non-zero (a zero at infinity has no monic foton form).
 
-use nalgebra::{DMatrix, DVector, RowDVector};
+use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
 
 use crate::discrete::ZZpk;
@@ -64,27 +64,26 @@ pub struct Bank {
     pub design: Option<String>,
 }
 
-/// A proper SISO state-space channel `H(z) = d + c (zI − F)⁻¹ b`, with `F − I` stored.
+/// An estimator channel `H(z) = z · e_rᵀ (zI − F)⁻¹ b` (r = the row of η_i), with `F − I`
+/// stored. Its direct term is `d = lim_{z→∞} H = e_rᵀ b = b[r]`.
 #[derive(Clone, Debug)]
 pub struct Channel {
     pub f_minus_identity: DMatrix<f64>,
     pub b: DVector<f64>,
-    pub c: RowDVector<f64>,
+    /// The state row the bank outputs (2i for mode i).
+    pub row: usize,
     pub d: f64,
 }
 
 impl Channel {
-    /// The estimator channel of mode `mode` fed by column `b` (of L or of the ZOH B):
-    /// `c = e_{2i}ᵀ F = e_{2i}ᵀ (I + (F − I))`, `d = b[2i]`.
+    /// The estimator channel of mode `mode` fed by column `b` (of L or of the ZOH B).
     pub fn estimator(f_minus_identity: &DMatrix<f64>, mode: usize, b: DVector<f64>) -> Channel {
         let row = 2 * mode;
-        let mut c = f_minus_identity.row(row).into_owned();
-        c[row] += 1.0;
         let d = b[row];
         Channel {
             f_minus_identity: f_minus_identity.clone(),
             b,
-            c,
+            row,
             d,
         }
     }
@@ -104,7 +103,7 @@ impl Channel {
     }
 
     /// `H` at `z = 1 + δ` (δ = `z − 1`, e.g. `sos::z_minus_one_at`):
-    /// `d + c ((δ I − (F − I))⁻¹ b`.
+    /// `(1 + δ) · [(δ I − (F − I))⁻¹ b]_r`.
     pub fn response(&self, z_minus_one: Complex64) -> Option<Complex64> {
         let n = self.b.len();
         let m = DMatrix::from_fn(n, n, |i, j| {
@@ -117,22 +116,31 @@ impl Channel {
         });
         let rhs = self.b.map(|v| Complex64::new(v, 0.0));
         let x = m.lu().solve(&rhs)?;
-        Some(Complex64::new(self.d, 0.0) + (0..n).map(|k| x[k] * self.c[k]).sum::<Complex64>())
+        Some((z_minus_one + 1.0) * x[self.row])
     }
 
-    /// Poles and zeros as offsets from z = 1, and the gain d (module doc).
+    /// Poles and zeros as offsets from z = 1 (module doc). The factor z gives an exact zero at
+    /// z = 0 (offset −1); the others are the n − 1 finite zeros of the strictly proper
+    /// `e_rᵀ (zI − F)⁻¹ b` (relative degree 1, since `e_rᵀ b = d ≠ 0`): the finite
+    /// generalised eigenvalues of `[[(F − I) − δ I, b], [e_rᵀ, 0]]`.
     pub fn zpk_offsets(&self) -> Result<(Vec<Complex64>, Vec<Complex64>), NumericsError> {
         let n = self.b.len();
         let poles = numerics::eigenvalues(&self.f_minus_identity)?;
-        // Rosenbrock pencil in δ = z − 1: [[(F − I) − δ I, b], [c, d]].
         let mut a = DMatrix::zeros(n + 1, n + 1);
         a.view_mut((0, 0), (n, n)).copy_from(&self.f_minus_identity);
         a.view_mut((0, n), (n, 1)).copy_from(&self.b);
-        a.view_mut((n, 0), (1, n)).copy_from(&self.c);
-        a[(n, n)] = self.d;
+        a[(n, self.row)] = 1.0;
         let mut e = DMatrix::zeros(n + 1, n + 1);
         e.view_mut((0, 0), (n, n)).fill_with_identity();
-        let zeros = numerics::finite_pencil_eigenvalues(&a, &e)?;
+        let mut zeros = numerics::finite_pencil_eigenvalues(&a, &e)?;
+        if zeros.len() + 1 != n {
+            return Err(NumericsError(format!(
+                "expected {} finite zeros of the strictly proper part, found {}",
+                n - 1,
+                zeros.len()
+            )));
+        }
+        zeros.push(Complex64::new(-1.0, 0.0));
         Ok((zeros, poles))
     }
 }

@@ -455,7 +455,7 @@ pub fn foton_sections(filter: &ZZpk) -> Cascade {
         .map(|i| {
             let (a1, a2) = monic(poles.get(i).copied());
             let (b1, b2) = monic(zeros.get(i).copied());
-            Sos { a1, a2, b1, b2 }
+            Sos { a1, a2, b1, b2 }.without_negative_zeros()
         })
         .collect();
     Cascade {

@@ -56,10 +56,12 @@ impl Sos {
     /// Section from root *offsets* `δ = r − 1` (zeros and poles, 0–2 each, conjugates paired),
     /// for roots near z = 1 where `r` itself has lost the digits of `δ`:
     /// `(1 − r₁z⁻¹)(1 − r₂z⁻¹)` has `c1 = −(2 + δ₁ + δ₂)`, `c2 = 1 + δ₁ + δ₂ + δ₁δ₂`
-    /// (one root: `c1 = −(1 + δ)`, `c2 = 0`).
+    /// (one root: `c1 = −(1 + δ)`, `c2 = 0`; a root exactly at z = 0, δ = −1, is the factor 1).
     pub fn from_root_offsets(zeros: &[Complex64], poles: &[Complex64]) -> Sos {
         let quad = |d: &[Complex64]| -> (f64, f64) {
-            match d {
+            // A root exactly at z = 0 (offset −1) contributes the factor 1.
+            let d: Vec<Complex64> = d.iter().copied().filter(|d| *d != Complex64::new(-1.0, 0.0)).collect();
+            match d.as_slice() {
                 [] => (0.0, 0.0),
                 [d1] => (-(1.0 + d1.re), 0.0),
                 [d1, d2] => {
@@ -91,6 +93,13 @@ impl Sos {
             Complex64::new(c0, 0.0) + w * (d1 + w * c2)
         };
         quad(self.b1, self.b2) / quad(self.a1, self.a2)
+    }
+
+    /// The same section with every `-0.0` written as `0.0` (`x + 0.0` maps −0 to +0 and
+    /// leaves every other value unchanged), so outputs never print "-0" for an exact zero
+    /// such as `b1 = −(1 + (−1))` of a zero pair at z = ±1.
+    pub fn without_negative_zeros(self) -> Sos {
+        Sos { a1: self.a1 + 0.0, a2: self.a2 + 0.0, b1: self.b1 + 0.0, b2: self.b2 + 0.0 }
     }
 
     /// True for the pass-through section.

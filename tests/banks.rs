@@ -47,7 +47,7 @@ fn every_estimator_bank_matches_its_state_space_channel() {
             (0.0f64, String::new(), 0.0, 0.0);
         let mut worst_roots = 0.0f64;
         let mut worst_excess = 0.0f64;
-        let root_tolerance = if name == "triple_xp" { 1e-8 } else { 1e-7 };
+        let root_tolerance = 1e-8;
         for b in &g.controller.banks {
             let column = match b.role {
                 Role::EstimatorSensor => est.l.column(b.input_index).into_owned(),
@@ -97,8 +97,8 @@ fn every_estimator_bank_matches_its_state_space_channel() {
             "{name}: estimator banks vs state space: worst relative error {worst:.2e} ({worst_bank} at {worst_f:.4} Hz, where one ulp per coefficient allows {floor_at_worst:.2e}); \
              unrounded roots {worst_roots:.2e}; worst error / (root tolerance + rounding floor) = {worst_excess:.2}"
         );
-        // The poles and zeros themselves (QZ on the Rosenbrock pencil) are accurate to 1e-8 on
-        // the triple; the quad's 16-state pencils are less well conditioned (measured 3e-8) …
+        // The poles and zeros themselves (eig(F − I), QZ on the Rosenbrock pencil, the exact
+        // zero at z = 0) are accurate to better than 1e-8 …
         assert!(
             worst_roots < root_tolerance,
             "{name}: roots {worst_roots:e}"

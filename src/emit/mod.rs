@@ -231,6 +231,20 @@ fn first_null(v: &serde_json::Value, path: String) -> Option<String> {
     }
 }
 
+/// Every output file of a design, as (file name, content), in a fixed order. The CLI writes
+/// them into `<out>/<design name>/` (or compares them, with `--check`).
+pub fn render_all(
+    g: &Generated,
+    checks: &Checks,
+    settling: Option<&Settling>,
+    design_path: &str,
+) -> Result<Vec<(String, String)>, Error> {
+    Ok(vec![
+        ("coefficients.json".to_string(), coefficients_json(g, design_path)?),
+        ("report.md".to_string(), report_markdown(g, checks, settling, design_path)),
+    ])
+}
+
 fn fmt_settling(t: Option<f64>) -> String {
     match t {
         Some(t) => format!("{t:.2} s"),
