@@ -31,9 +31,14 @@ fn run_one(cli: &Cli, path: &Path) -> Result<String, modalgen::Error> {
     let shown = path.to_string_lossy().into_owned();
     let with_file = |e: modalgen::Error| match e {
         modalgen::Error::Design(_) | modalgen::Error::Io { .. } => e,
-        other => modalgen::Error::Io { path: shown.clone(), message: other.to_string() },
+        other => modalgen::Error::Io {
+            path: shown.clone(),
+            message: other.to_string(),
+        },
     };
-    let options = modalgen::Options { allow_unstable: cli.allow_unstable };
+    let options = modalgen::Options {
+        allow_unstable: cli.allow_unstable,
+    };
     let generated = modalgen::generate(&design, options).map_err(with_file)?;
     let checks = modalgen::checks::run(&generated);
     let settling = modalgen::analysis::settling(&generated);
@@ -79,5 +84,9 @@ fn main() -> ExitCode {
             }
         }
     }
-    if failed { ExitCode::FAILURE } else { ExitCode::SUCCESS }
+    if failed {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    }
 }

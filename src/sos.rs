@@ -60,7 +60,11 @@ impl Sos {
     pub fn from_root_offsets(zeros: &[Complex64], poles: &[Complex64]) -> Sos {
         let quad = |d: &[Complex64]| -> (f64, f64) {
             // A root exactly at z = 0 (offset −1) contributes the factor 1.
-            let d: Vec<Complex64> = d.iter().copied().filter(|d| *d != Complex64::new(-1.0, 0.0)).collect();
+            let d: Vec<Complex64> = d
+                .iter()
+                .copied()
+                .filter(|d| *d != Complex64::new(-1.0, 0.0))
+                .collect();
             match d.as_slice() {
                 [] => (0.0, 0.0),
                 [d1] => (-(1.0 + d1.re), 0.0),
@@ -99,7 +103,12 @@ impl Sos {
     /// leaves every other value unchanged), so outputs never print "-0" for an exact zero
     /// such as `b1 = −(1 + (−1))` of a zero pair at z = ±1.
     pub fn without_negative_zeros(self) -> Sos {
-        Sos { a1: self.a1 + 0.0, a2: self.a2 + 0.0, b1: self.b1 + 0.0, b2: self.b2 + 0.0 }
+        Sos {
+            a1: self.a1 + 0.0,
+            a2: self.a2 + 0.0,
+            b1: self.b1 + 0.0,
+            b2: self.b2 + 0.0,
+        }
     }
 
     /// True for the pass-through section.

@@ -240,8 +240,14 @@ pub fn render_all(
     design_path: &str,
 ) -> Result<Vec<(String, String)>, Error> {
     Ok(vec![
-        ("coefficients.json".to_string(), coefficients_json(g, design_path)?),
-        ("report.md".to_string(), report_markdown(g, checks, settling, design_path)),
+        (
+            "coefficients.json".to_string(),
+            coefficients_json(g, design_path)?,
+        ),
+        (
+            "report.md".to_string(),
+            report_markdown(g, checks, settling, design_path),
+        ),
     ])
 }
 
