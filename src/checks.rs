@@ -38,6 +38,8 @@ pub struct Checks {
     pub banks: Vec<BankCheck>,
     /// max over the grid of ‖K_banks − K_direct‖_F / ‖K_direct‖_F (y → u).
     pub assembled_relative_error: f64,
+    /// Spectral radius of the controller on its own, loop open (`realise::controller_alone`).
+    pub controller_alone_spectral_radius: f64,
 }
 
 fn zzpk_response(z: &ZZpk, frequency_hz: f64, fs: f64) -> Complex64 {
@@ -123,7 +125,12 @@ pub fn run(g: &Generated) -> Checks {
             assembled_relative_error = e;
         }
     }
+    let alone = realise::controller_alone(est, &cascades, &g.controller.drive);
+    let controller_alone_spectral_radius = realise::closed_loop_poles(&alone)
+        .map(|p| crate::numerics::spectral_radius(&p))
+        .unwrap_or(f64::NAN);
     Checks {
+        controller_alone_spectral_radius,
         mass_orthonormality,
         stiffness_diagonality,
         predictor_filter_gain_mismatch,

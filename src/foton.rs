@@ -1,1 +1,39 @@
-//! LIGO foton filter files: reader, writer, merge, check (in progress, helper D).
+//! LIGO foton filter files (`<IFO><MODEL>.txt`): a faithful reader and writer, the
+//! renderer of modalgen's banks, the installer that merges them into a site's file, and
+//! a checker. The format is documented in `reference/foton-format.md` (cited as §n).
+//!
+//! * [`parse()`] / [`write()`]: text ↔ [`FilterFile`]. The reader applies the RCG's parsing
+//!   rules (§1.2) and recognises foton's layout (§1.3–1.5); the writer prints foton's
+//!   layout with C printf formats ([`mod@format`]). parse → write is the identity (verified on
+//!   the foton-written L1ISIHAM4.txt, where every line is regenerated from the rules).
+//! * [`render()`]: a [`crate::Generated`] → a complete installable file, one module per bank.
+//! * [`install()`]: merge a rendered file into an existing one, module by module.
+//! * [`check()`]: RCG limits, consistency findings, and every `zpk`/`sos` DESIGN recomputed
+//!   and compared with the file's coefficients.
+//!
+//! Coefficient precision (§1.4): gains are written with `%.24e` and read back bit for bit;
+//! coefficients with `%21.16f`, which is exact for |x| in [0.5, 2) and within 5e-17 absolute
+//! otherwise. The DESIGN lines carry the exact values: `sos(...)` in `%.17g`, and zpk
+//! strings from which foton's (and modalgen's) discretisation recomputes them.
+
+pub mod check;
+mod error;
+pub mod format;
+pub mod install;
+mod model;
+mod parse;
+pub mod render;
+
+pub use check::{
+    CheckOptions, CheckReport, DesignKind, DesignProblem, Deviation, Finding, SectionCheck,
+    SectionOutcome, check, check_file, evaluate_design, parse_sos_design,
+};
+pub use error::{FotonError, LineProblem};
+pub use install::{ChangeKind, ModuleChange, install};
+pub use model::{
+    DESIGN_CHUNK_CHARS, DesignLine, FilterFile, Item, ModuleBlock, ModulesList, RowLayout,
+    SamplingRate, Section, SectionLayout, banner, continuation_line, declaration_line,
+    design_lines, modules_lines, sampling_rate_line, separator, write, write_block,
+};
+pub use parse::{MAX_LINE_CHARS, MAX_MODULE_NAME_CHARS, MAX_SECTION_NAME_CHARS, MAX_SOS, parse};
+pub use render::{discrete_design, filter_file, render};

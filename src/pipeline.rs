@@ -257,21 +257,25 @@ fn check_sample_rate(design: &Design, modes: &Modes) -> Result<(), Error> {
     Ok(())
 }
 
-/// foton design string of an s-plane zpk, in the "s" plane (rad/s), 17 significant digits,
-/// no spaces (pyDARM's reader breaks on spaces, foton-format.md §1.5).
+/// foton design string of an s-plane zpk, in the "s" plane (rad/s), numbers as C's `%.17g`
+/// (17 significant digits: round trip), complex roots `re±i*im`, no spaces (pyDARM's reader
+/// breaks on spaces, foton-format.md §1.5).
 pub fn zpk_design_string(s: &crate::zpk::SZpk) -> String {
+    let num = |x: f64| crate::foton::format::c_general(x, 17);
     let root = |r: &Complex64| {
         if r.im == 0.0 {
-            format!("{:.16e}", r.re)
+            num(r.re)
+        } else if r.im > 0.0 {
+            format!("{}+i*{}", num(r.re), num(r.im))
         } else {
-            format!("{:.16e}+i*{:.16e}", r.re, r.im)
+            format!("{}-i*{}", num(r.re), num(-r.im))
         }
     };
     let list = |v: &[Complex64]| v.iter().map(root).collect::<Vec<_>>().join(";");
     format!(
-        "zpk([{}],[{}],{:.16e},\"s\")",
+        "zpk([{}],[{}],{},\"s\")",
         list(&s.zeros),
         list(&s.poles),
-        s.gain
+        num(s.gain)
     )
 }

@@ -251,3 +251,44 @@ pub fn closed_loop_poles(a_minus_identity: &DMatrix<f64>) -> Result<Vec<Complex6
     numerics::sort_complex(&mut poles);
     Ok(poles)
 }
+
+/// The controller on its own, loop open (y = 0): the state-space estimator driven by its own
+/// drives, `q̂' = F q̂ + B u`, with the modal controllers `f_i = C_i(η̂_i)` in biquad form and
+/// `u = D f`, as `A − I`. An observer-based controller need not be stable by itself even
+/// when the closed loop is; if its poles are outside the unit circle, its state grows
+/// whenever the loop is opened (outputs off, saturation, a watchdog trip).
+pub fn controller_alone(
+    estimator: &Estimator,
+    controllers: &[Cascade],
+    drive: &DMatrix<f64>,
+) -> DMatrix<f64> {
+    let model = &estimator.model;
+    let nq = model.state_count();
+    let realisations: Vec<StateSpace> = controllers.iter().map(cascade_state_space).collect();
+    let n = nq
+        + realisations
+            .iter()
+            .map(|r| r.a_minus_identity.nrows())
+            .sum::<usize>();
+    let mut a = DMatrix::zeros(n, n);
+    a.view_mut((0, 0), (nq, nq))
+        .copy_from(&estimator.f_minus_identity);
+    let mut f_rows = DMatrix::zeros(controllers.len(), n);
+    let mut off = nq;
+    for (i, r) in realisations.iter().enumerate() {
+        let k = r.a_minus_identity.nrows();
+        a.view_mut((off, off), (k, k))
+            .copy_from(&r.a_minus_identity);
+        for row in 0..k {
+            a[(off + row, 2 * i)] += r.b[(row, 0)];
+        }
+        for j in 0..k {
+            f_rows[(i, off + j)] = r.c[(0, j)];
+        }
+        f_rows[(i, 2 * i)] += r.d[(0, 0)];
+        off += k;
+    }
+    let bu = &model.b * drive * f_rows;
+    a.view_mut((0, 0), (nq, n)).add_assign(&bu);
+    a
+}

@@ -1,1 +1,390 @@
-//! Reference simulation of the real-time controller (in progress, helper E).
+//! Reference simulation of the assembled real-time controller (DESIGN.md §2 "Per sample"),
+//! in f64, with exactly the operations, in exactly the order, of the emitted C and Rust
+//! (`emit::c`, `emit::rust`), so that the three give bit-identical outputs.
+//!
+//! # The computation, per sample k
+//!
+//! Every bank runs its cascade in the RCG biquad form (foton-format.md §2.3): `v = x · gain`,
+//! then, per section in cascade order with state (w, u):
+//! `w' = (v + a11·w) + a12·u`, `v ← (v + c1·w) + c2·u`, `u' = w + u`; the bank's output is
+//! the last `v`. The constants `a11 = −a1 − 1`, `a12 = −a2 − a1 − 1`, `c1 = b1 − a1`,
+//! `c2 = b2 − a2 + b1 − a1` are computed once, here ([`Biquad::from_sos`], grouped so that
+//! each is rounded once), and the emitters print the resulting doubles as literals that
+//! read back exactly, so nothing is converted at run time.
+//!
+//! Then, with η̂ the delayed modal estimates (zero after reset):
+//! 1. `f_i = 0`; for each modal_controller bank b, in [`Layout::banks`] order:
+//!    `f[out_b] = f[out_b] + bank_b(η̂[in_b])`.
+//! 2. `e_i = 0`; for each estimator_sensor bank: `e[out_b] = e[out_b] + bank_b(y[in_b])`.
+//! 3. For each actuator l: `acc = 0`, then for each mode i in order `acc = acc + D[l][i]·f[i]`;
+//!    `u[l] = acc` (D = the drive matrix, sign included).
+//! 4. For each estimator_drive bank: `e[out_b] = e[out_b] + bank_b(u[in_b])`.
+//! 5. `η̂ = e` (the one-sample delay); output u.
+//!
+//! This is DESIGN.md §2's order (f, then u, then η̂[k+1]) except that the sensor banks run
+//! before the drive sum: they are independent of u, so no result changes, and the emitted C
+//! has read all of `y` before it writes `u` (a caller may pass the same array for both).
+//! Every sum starts from `0.0` and adds left to right; there is no fused multiply-add (Rust
+//! never contracts; the C must be compiled with `-ffp-contract=off`, GCC's default in ISO C
+//! mode). Classic banks (role `classic`) are not part of this controller: they are the
+//! separate baseline that runs in the foton filter file.
+
+use std::ops::Range;
+
+use crate::banks::{Bank, Role};
+use crate::realise::Controller;
+use crate::sos::Sos;
+
+/// One second-order section in the RCG biquad form (foton-format.md §2.3).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Biquad {
+    pub a11: f64,
+    pub a12: f64,
+    pub c1: f64,
+    pub c2: f64,
+}
+
+impl Biquad {
+    /// The biquad constants of a foton SOS (foton-format.md §2.3):
+    /// `a11 = −a1 − 1`, `a12 = −a2 − a1 − 1`, `c1 = b1 − a1`, `c2 = b2 − a2 + b1 − a1`,
+    /// evaluated as `a11 = −(1 + a1)`, `a12 = −D₁`, `c1 = b1 − a1`, `c2 = N₁ − D₁` with
+    /// `D₁ = (1 + a1) + a2` and `N₁ = (1 + b1) + b2` (denominator and numerator at z = 1).
+    ///
+    /// Why this grouping: for a section near z = 1 (a1 ≈ −2, a2 ≈ 1) D₁ and N₁ are tiny
+    /// (~1e-8) and both sums are exact (Sterbenz, as in `Sos::response_at_w`), so a12 and c2
+    /// are correctly rounded. RCG's left-to-right `((b2 − a2) + b1) − a1` instead rounds
+    /// the intermediate at the magnitude of b1 ≈ −2 (4e-16 absolute), a relative error of
+    /// ~1e-7 in c2; the assembled controller's response then differs from coefficients.json
+    /// by up to 1e-8 relative below 1 Hz (measured on quad_xp), against ~1e-12 with this
+    /// grouping. a11 and c1 are bit for bit RCG's.
+    pub fn from_sos(s: &Sos) -> Biquad {
+        let d1 = (1.0 + s.a1) + s.a2;
+        let n1 = (1.0 + s.b1) + s.b2;
+        Biquad {
+            a11: -(1.0 + s.a1),
+            a12: -d1,
+            c1: s.b1 - s.a1,
+            c2: n1 - d1,
+        }
+    }
+
+    /// The constants in the order the emitted tables store them.
+    pub fn to_array(self) -> [f64; 4] {
+        [self.a11, self.a12, self.c1, self.c2]
+    }
+
+    /// One sample through the section; `state = [w, u]`.
+    #[inline]
+    pub fn step(&self, state: &mut [f64; 2], v: f64) -> f64 {
+        let [w, u] = *state;
+        let new_w = v + self.a11 * w + self.a12 * u;
+        let y = v + self.c1 * w + self.c2 * u;
+        *state = [new_w, w + u];
+        y
+    }
+}
+
+/// One bank as the real-time code runs it.
+#[derive(Clone, Debug)]
+pub struct LayoutBank {
+    pub name: String,
+    pub role: Role,
+    /// Index into η̂ (controllers), y (estimator_sensor) or u (estimator_drive).
+    pub input: usize,
+    /// Index into f (controllers) or the next η̂ (estimator banks).
+    pub output: usize,
+    pub gain: f64,
+    /// The bank's sections in [`Layout::biquads`] (and its state slots).
+    pub sections: Range<usize>,
+    /// The sections as stored in coefficients.json, for the emitters' comments.
+    pub sos: Vec<Sos>,
+    /// Where the bank's signals come from and go, for comments: `mode1 -> mode1_force`.
+    pub signals: String,
+}
+
+/// The coefficient tables of the real-time controller, in execution order: what the
+/// emitters print and what [`RtController`] runs. Configuration only; the state is in
+/// [`RtController`].
+#[derive(Clone, Debug)]
+pub struct Layout {
+    pub sample_rate_hz: f64,
+    pub sensor_count: usize,
+    pub actuator_count: usize,
+    pub mode_count: usize,
+    /// Modal controllers, then estimator_sensor banks, then estimator_drive banks, each
+    /// group in the order of `Controller::banks`. Classic banks are left out.
+    pub banks: Vec<LayoutBank>,
+    /// Index ranges of the three groups in `banks`.
+    pub controller_banks: Range<usize>,
+    pub sensor_banks: Range<usize>,
+    pub drive_banks: Range<usize>,
+    /// Every section of every bank, bank after bank.
+    pub biquads: Vec<Biquad>,
+    /// `u = drive · f`, row-major (actuators × modes), sign included.
+    pub drive: Vec<Vec<f64>>,
+}
+
+impl Layout {
+    /// # Panics
+    /// If a bank's input or output index is out of range for its role (the pipeline builds
+    /// consistent banks; this guards the emitted code against reading out of bounds).
+    pub fn new(c: &Controller) -> Layout {
+        let mut banks = Vec::new();
+        let mut biquads = Vec::new();
+        let mut group = |role: Role, inputs: usize, outputs: usize| {
+            let start = banks.len();
+            for b in c.banks.iter().filter(|b| b.role == role) {
+                assert!(
+                    b.input_index < inputs && b.output_index < outputs,
+                    "bank {}: input {} / output {} out of range",
+                    b.name,
+                    b.input_index,
+                    b.output_index
+                );
+                let first = biquads.len();
+                biquads.extend(b.cascade.sections.iter().map(Biquad::from_sos));
+                banks.push(layout_bank(b, first..biquads.len()));
+            }
+            start..banks.len()
+        };
+        let (ny, nu, nm) = (c.sensor_count, c.actuator_count, c.mode_count);
+        let controller_banks = group(Role::ModalController, nm, nm);
+        let sensor_banks = group(Role::EstimatorSensor, ny, nm);
+        let drive_banks = group(Role::EstimatorDrive, nu, nm);
+        Layout {
+            sample_rate_hz: c.sample_rate_hz,
+            sensor_count: ny,
+            actuator_count: nu,
+            mode_count: nm,
+            banks,
+            controller_banks,
+            sensor_banks,
+            drive_banks,
+            biquads,
+            drive: c
+                .drive
+                .row_iter()
+                .map(|r| r.iter().copied().collect())
+                .collect(),
+        }
+    }
+
+    pub fn section_count(&self) -> usize {
+        self.biquads.len()
+    }
+}
+
+fn layout_bank(b: &Bank, sections: Range<usize>) -> LayoutBank {
+    LayoutBank {
+        name: b.name.clone(),
+        role: b.role,
+        input: b.input_index,
+        output: b.output_index,
+        gain: b.cascade.gain,
+        sections,
+        sos: b.cascade.sections.clone(),
+        signals: format!("{} -> {}", b.input, b.output),
+    }
+}
+
+/// The real-time controller, simulated: [`Layout`] plus state. Allocation-free per step
+/// through [`RtController::step_into`].
+#[derive(Clone, Debug)]
+pub struct RtController {
+    layout: Layout,
+    /// `[w, u]` of every section, in [`Layout::biquads`] order.
+    sections: Vec<[f64; 2]>,
+    /// The delayed modal estimates η̂[k].
+    eta: Vec<f64>,
+    /// Scratch: modal forces and the next estimates.
+    f: Vec<f64>,
+    eta_next: Vec<f64>,
+}
+
+impl RtController {
+    pub fn new(c: &Controller) -> RtController {
+        RtController::from_layout(Layout::new(c))
+    }
+
+    pub fn from_layout(layout: Layout) -> RtController {
+        let n = layout.mode_count;
+        RtController {
+            sections: vec![[0.0; 2]; layout.section_count()],
+            eta: vec![0.0; n],
+            f: vec![0.0; n],
+            eta_next: vec![0.0; n],
+            layout,
+        }
+    }
+
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// All state to zero (the emitted `init` / `reset`).
+    pub fn reset(&mut self) {
+        self.sections.fill([0.0; 2]);
+        self.eta.fill(0.0);
+    }
+
+    /// One sample: sensors `y` (design order) → drives u (design order).
+    ///
+    /// # Panics
+    /// If `y` does not hold one value per sensor.
+    pub fn step(&mut self, y: &[f64]) -> Vec<f64> {
+        let mut u = vec![0.0; self.layout.actuator_count];
+        self.step_into(y, &mut u);
+        u
+    }
+
+    /// [`RtController::step`] into a caller's buffer (for benchmarks: no allocation).
+    ///
+    /// # Panics
+    /// If `y` or `u` has the wrong length.
+    pub fn step_into(&mut self, y: &[f64], u: &mut [f64]) {
+        let l = &self.layout;
+        assert_eq!(y.len(), l.sensor_count, "one value per sensor");
+        assert_eq!(u.len(), l.actuator_count, "one value per actuator");
+        let run = |bank: &LayoutBank, sections: &mut [[f64; 2]], x: f64| {
+            let mut v = x * bank.gain;
+            for (q, s) in l.biquads[bank.sections.clone()]
+                .iter()
+                .zip(&mut sections[bank.sections.clone()])
+            {
+                v = q.step(s, v);
+            }
+            v
+        };
+        self.f.fill(0.0);
+        for bank in &l.banks[l.controller_banks.clone()] {
+            self.f[bank.output] += run(bank, &mut self.sections, self.eta[bank.input]);
+        }
+        self.eta_next.fill(0.0);
+        for bank in &l.banks[l.sensor_banks.clone()] {
+            self.eta_next[bank.output] += run(bank, &mut self.sections, y[bank.input]);
+        }
+        for (u_l, row) in u.iter_mut().zip(&l.drive) {
+            let mut acc = 0.0;
+            for (d, f_i) in row.iter().zip(&self.f) {
+                acc += d * f_i;
+            }
+            *u_l = acc;
+        }
+        for bank in &l.banks[l.drive_banks.clone()] {
+            self.eta_next[bank.output] += run(bank, &mut self.sections, u[bank.input]);
+        }
+        std::mem::swap(&mut self.eta, &mut self.eta_next);
+    }
+
+    /// Run `y` (samples × sensors, row-major) from the current state; returns samples ×
+    /// actuators, row-major.
+    pub fn run(&mut self, y: &[f64]) -> Vec<f64> {
+        let (ny, nu) = (self.layout.sensor_count, self.layout.actuator_count);
+        let mut out = vec![0.0; y.len() / ny * nu];
+        for (yk, uk) in y.chunks_exact(ny).zip(out.chunks_exact_mut(nu)) {
+            self.step_into(yk, uk);
+        }
+        out
+    }
+}
+
+/// The test inputs of the equivalence tests and benchmarks, so that the generator, the
+/// tests and the compiled harnesses agree on them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stimulus {
+    /// 1 on every sensor at k = 0, then 0.
+    Impulse,
+    /// 1 on every sensor from k = 0 on.
+    Step,
+    /// Independent uniform values in [−1, 1) per sensor and sample, from xorshift64*
+    /// seeded with `seed` (a zero seed is replaced by a fixed non-zero one).
+    Random { seed: u64 },
+}
+
+impl Stimulus {
+    /// `samples` × `sensors` values, row-major.
+    pub fn samples(self, sensors: usize, samples: usize) -> Vec<f64> {
+        let n = sensors * samples;
+        match self {
+            Stimulus::Impulse => {
+                let mut v = vec![0.0; n];
+                v[..sensors.min(n)].fill(1.0);
+                v
+            }
+            Stimulus::Step => vec![1.0; n],
+            Stimulus::Random { seed } => {
+                let mut x = if seed == 0 {
+                    0x9e37_79b9_7f4a_7c15
+                } else {
+                    seed
+                };
+                (0..n)
+                    .map(|_| {
+                        x ^= x >> 12;
+                        x ^= x << 25;
+                        x ^= x >> 27;
+                        let r = x.wrapping_mul(0x2545_f491_4f6c_dd1d);
+                        // 53 random bits → [0, 1) exactly, then [−1, 1) exactly.
+                        (r >> 11) as f64 * (2.0 / (1u64 << 53) as f64) - 1.0
+                    })
+                    .collect()
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sos::Cascade;
+
+    #[test]
+    fn biquad_form_matches_direct_form_ii() {
+        // Two forms of the same transfer function (foton-format.md §2.3 "check by
+        // simulation"): the biquad cascade against `Cascade::filter` (RCG DF-II).
+        let cascade = Cascade {
+            gain: 0.7,
+            sections: vec![
+                Sos {
+                    a1: -1.6,
+                    a2: 0.8,
+                    b1: -1.2,
+                    b2: 0.5,
+                },
+                Sos {
+                    a1: -0.3,
+                    a2: 0.0,
+                    b1: 0.4,
+                    b2: 0.0,
+                },
+            ],
+        };
+        let x = Stimulus::Random { seed: 7 }.samples(1, 500);
+        let reference = cascade.filter(&x);
+        let quads: Vec<Biquad> = cascade.sections.iter().map(Biquad::from_sos).collect();
+        let mut state = vec![[0.0; 2]; quads.len()];
+        for (k, &xk) in x.iter().enumerate() {
+            let mut v = xk * cascade.gain;
+            for (q, s) in quads.iter().zip(&mut state) {
+                v = q.step(s, v);
+            }
+            assert!(
+                (v - reference[k]).abs() <= 1e-13 * (1.0 + reference[k].abs()),
+                "k = {k}: {v} vs {}",
+                reference[k]
+            );
+        }
+    }
+
+    #[test]
+    fn random_stimulus_is_in_range_and_seeded() {
+        let a = Stimulus::Random { seed: 1 }.samples(2, 1000);
+        let b = Stimulus::Random { seed: 1 }.samples(2, 1000);
+        let c = Stimulus::Random { seed: 2 }.samples(2, 1000);
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+        assert!(a.iter().all(|v| (-1.0..1.0).contains(v)));
+        let mean = a.iter().sum::<f64>() / a.len() as f64;
+        assert!(mean.abs() < 0.1, "{mean}");
+    }
+}

@@ -213,3 +213,36 @@ fn direct_form_simulation_agrees_with_the_cascade_response() {
     let h = c.response(f, fs).norm();
     assert!((amp - h).abs() < 1e-3 * h, "{amp} vs {h}");
 }
+
+#[test]
+fn controller_alone_growth_matches_a_simulation_of_the_emitted_banks() {
+    // The report's "controller on its own" spectral radius (a small state-space model) against
+    // the envelope growth of the bank-level reference simulation with the loop open.
+    for name in ["triple_xp", "triple_x"] {
+        let g = generate(name);
+        let checks = modalgen::checks::run(&g);
+        let fs = g.design.sample_rate_hz;
+        let rate = checks.controller_alone_spectral_radius.ln() * fs; // 1/s
+        let mut rt = modalgen::simulate::RtController::new(&g.controller);
+        let ny = g.controller.sensor_count;
+        let window = (5.0 * fs) as usize;
+        let mut peaks = [0.0f64; 4];
+        let mut y = vec![0.0; ny];
+        y[0] = 1.0;
+        for k in 0..4 * window {
+            let u = rt.step(&y);
+            y.iter_mut().for_each(|v| *v = 0.0);
+            let m = u.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            peaks[k / window] = peaks[k / window].max(m);
+        }
+        let measured = (peaks[3] / peaks[2]).ln() / 5.0;
+        println!(
+            "{name}: controller alone: growth rate {rate:.4}/s from its poles, {measured:.4}/s simulated (5 s windows)"
+        );
+        // Other poles still contribute after 15 s, hence 10 %.
+        assert!(
+            (measured - rate).abs() < 0.1 * rate.abs(),
+            "{name}: {measured} vs {rate}"
+        );
+    }
+}

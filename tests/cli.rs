@@ -99,7 +99,9 @@ fn a_failed_run_leaves_earlier_outputs_intact_and_check_detects_staleness() {
         .unwrap()
         .map(|e| e.unwrap().file_name())
         .collect();
-    assert_eq!(leftovers.len(), 2, "{leftovers:?}");
+    // coefficients.json, report.md, triple_x.h, triple_x.c, triple_x.rs, SUS_TRIPLEX.txt;
+    // no temporaries.
+    assert_eq!(leftovers.len(), 6, "{leftovers:?}");
     // A changed design makes the check mode fail with instructions.
     v["output"]["sections_per_bank"] = 9.into();
     std::fs::write(&bad, serde_json::to_string(&v).unwrap()).unwrap();
@@ -156,4 +158,91 @@ fn bad_input_is_an_error_message_not_a_panic() {
     let out = modalgen(&["designs/does_not_exist.json"]);
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("does_not_exist.json"));
+}
+
+#[test]
+fn foton_check_accepts_the_real_foton_file() {
+    let out = modalgen(&["foton", "check", "tests/data/foton/L1ISIHAM4.txt"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("230"), "{stdout}");
+    let out = modalgen(&[
+        "foton",
+        "check",
+        "generated/triple_xp/SUS_TRIPLE.txt",
+        "--sample-rate-hz",
+        "16384",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+}
+
+#[test]
+fn install_merges_backs_up_is_idempotent_and_refuses_a_rate_mismatch() {
+    let dir = scratch("install");
+    let original = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/foton/L1ISIHAM4.txt"),
+    )
+    .unwrap();
+    // The real file runs at 4096 Hz: installing a 16384 Hz design must be refused untouched.
+    let at_4096 = dir.join("L1ISIHAM4.txt");
+    std::fs::write(&at_4096, &original).unwrap();
+    let out = modalgen(&[
+        "install",
+        "designs/triple_xp.json",
+        "--filter-file",
+        at_4096.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("16384"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(std::fs::read_to_string(&at_4096).unwrap(), original);
+    assert!(!dir.join("L1ISIHAM4.txt.bak").exists());
+    // The same file at 16384 Hz: modules are added, a backup is kept, a second run is a no-op.
+    let at_16384 = original.replace("# SAMPLING RATE 4096", "# SAMPLING RATE 16384");
+    let site = dir.join("L1SUS.txt");
+    std::fs::write(&site, &at_16384).unwrap();
+    let out = modalgen(&[
+        "install",
+        "designs/triple_xp.json",
+        "--filter-file",
+        site.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("SUS_TRIPLE_CTRL_MODE1: Added"), "{stdout}");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("L1SUS.txt.bak")).unwrap(),
+        at_16384
+    );
+    let installed = std::fs::read_to_string(&site).unwrap();
+    assert!(installed.contains("### SUS_TRIPLE_EST_MODE1_M1_X "));
+    assert!(
+        installed.contains(
+            "HAM4_CPSINF_H1 0 24 1    300   8192 Crs_Cal_V2 2.777578901428052748912023e+00"
+        )
+    );
+    let out = modalgen(&[
+        "install",
+        "designs/triple_xp.json",
+        "--filter-file",
+        site.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("unchanged"));
+    assert_eq!(std::fs::read_to_string(&site).unwrap(), installed);
 }

@@ -239,6 +239,8 @@ pub fn render_all(
     settling: Option<&Settling>,
     design_path: &str,
 ) -> Result<Vec<(String, String)>, Error> {
+    let (header, source) = c::render_c(g, design_path)?;
+    let (header_name, source_name) = c::file_names(g);
     Ok(vec![
         (
             "coefficients.json".to_string(),
@@ -247,6 +249,13 @@ pub fn render_all(
         (
             "report.md".to_string(),
             report_markdown(g, checks, settling, design_path),
+        ),
+        (header_name, header),
+        (source_name, source),
+        (rust::file_name(g), rust::render_rust(g, design_path)?),
+        (
+            format!("{}.txt", g.design.output.module_prefix),
+            crate::foton::render(g, design_path)?,
         ),
     ])
 }
@@ -367,6 +376,22 @@ pub fn report_markdown(
             "UNSTABLE"
         }
     );
+    let alone = checks.controller_alone_spectral_radius;
+    let fs = d.sample_rate_hz;
+    if alone >= 1.0 {
+        let _ = writeln!(
+            r,
+            "\nThe controller on its own (loop open, y = 0) is **unstable**: spectral radius \
+             {alone:.12} (its state grows by e every {:.3} s). Stop or reset it whenever the \
+             loop is opened (outputs off, saturation, a watchdog trip).",
+            1.0 / (alone.ln() * fs)
+        );
+    } else {
+        let _ = writeln!(
+            r,
+            "\nThe controller on its own (loop open, y = 0) is stable: spectral radius {alone:.12}."
+        );
+    }
     let _ = writeln!(r, "\n## Banks\n");
     let _ = writeln!(
         r,
