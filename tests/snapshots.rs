@@ -1,0 +1,52 @@
+//! Snapshot tests over every design in `designs/` (insta glob): a readable summary (modes,
+//! banks and their sections) and the coefficient file, so that a coefficient change shows as
+//! a reviewable snapshot diff. Kept in its own test binary: insta's `glob!` keeps a
+//! process-global failure collector (crates.md §5).
+//!
+//! After an intended change: `INSTA_UPDATE=always cargo test --test snapshots` (or
+//! `cargo insta review`) and commit `tests/snapshots/`.
+
+use std::fmt::Write;
+
+fn summary(g: &modalgen::Generated) -> String {
+    let mut s = String::new();
+    let d = &g.design;
+    let _ = writeln!(s, "design {} at {} Hz, {} modes", d.name, d.sample_rate_hz, g.modes.len());
+    for i in 0..g.modes.len() {
+        let _ = writeln!(
+            s,
+            "mode{:<2} {:>10.6} Hz  {:<6} gain {:e}",
+            i + 1,
+            g.modes.frequency_hz(i),
+            g.modes.characters[i],
+            d.control.modes[i].gain
+        );
+    }
+    let _ = writeln!(s, "estimator max |eig(A−LC)| {:.12}", g.estimator.spectral_radius());
+    let _ = writeln!(s, "closed loop max |z| {:.12}", g.closed_loop_spectral_radius());
+    for b in &g.controller.banks {
+        let _ = writeln!(
+            s,
+            "{:<40} {:<16} {:>8} -> {:<12} {:>2} SOS  gain {:e}",
+            b.name,
+            b.role.as_str(),
+            b.input,
+            b.output,
+            b.cascade.sections.len(),
+            b.cascade.gain
+        );
+    }
+    s
+}
+
+#[test]
+fn every_design_snapshots() {
+    insta::glob!("../designs", "*.json", |path| {
+        let design = modalgen::design::load(path).unwrap();
+        let g = modalgen::generate(&design, Default::default()).unwrap();
+        insta::assert_snapshot!("summary", summary(&g));
+        let json = modalgen::emit::coefficients_json(&g, &format!("designs/{}.json", design.name)).unwrap();
+        let value: serde_json::Value = serde_json::from_str(&json).unwrap();
+        insta::assert_json_snapshot!("coefficients", value);
+    });
+}
