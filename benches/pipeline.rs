@@ -2,7 +2,7 @@
 //! `cargo bench`). Prints medians over repeated runs, measured in the same process:
 //! * generation: design parse + plant + modes + estimator + banks + closed-loop check;
 //! * checks: the bank and assembled-controller response checks (report.md);
-//! * emit: coefficients.json + report.md rendering;
+//! * emit: every output file (coefficients.json, report.md, C, Rust, foton) rendered;
 //! * settling: the 100 s closed-loop simulations (analysis, not part of generation).
 
 use std::time::{Duration, Instant};
@@ -37,26 +37,20 @@ fn main() {
     });
     let t_checks = time(runs, || modalgen::checks::run(&g));
     let t_emit = time(runs, || {
-        (
-            modalgen::emit::coefficients_json(&g, "designs/triple_xp.json").unwrap(),
-            modalgen::emit::report_markdown(&g, &checks, None, "designs/triple_xp.json"),
-        )
+        modalgen::emit::render_all(&g, &checks, None, "designs/triple_xp.json").unwrap()
     });
     let t_total = time(runs, || {
         let d = modalgen::design::parse(&text, "designs/triple_xp.json").unwrap();
         let g = modalgen::generate(&d, Default::default()).unwrap();
         let c = modalgen::checks::run(&g);
-        (
-            modalgen::emit::coefficients_json(&g, "designs/triple_xp.json").unwrap(),
-            modalgen::emit::report_markdown(&g, &c, None, "designs/triple_xp.json"),
-        )
+        modalgen::emit::render_all(&g, &c, None, "designs/triple_xp.json").unwrap()
     });
     let t_settling = time(5, || modalgen::analysis::settling(&g));
     println!("triple_xp, medians of {runs} runs:");
     println!("  parse + validate          {t_parse:>10.3?}");
     println!("  generate (incl. closed-loop eigenvalues) {t_generate:>10.3?}");
     println!("  checks (bank + assembled responses)      {t_checks:>10.3?}");
-    println!("  emit (JSON + report)      {t_emit:>10.3?}");
+    println!("  emit (all output files)   {t_emit:>10.3?}");
     println!("  whole generation          {t_total:>10.3?}");
     println!("  settling analysis (5 runs) {t_settling:>10.3?}");
 }
