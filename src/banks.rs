@@ -18,7 +18,6 @@
 use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
 
-use crate::discrete::ZZpk;
 use crate::estimator::Estimator;
 use crate::numerics::{self, NumericsError};
 use crate::sos::{Cascade, Sos};
@@ -135,9 +134,11 @@ impl Channel {
         let mut zeros = numerics::finite_pencil_eigenvalues(&a, &e)?;
         if zeros.len() + 1 != n {
             return Err(NumericsError(format!(
-                "expected {} finite zeros of the strictly proper part, found {}",
-                n - 1,
-                zeros.len()
+                "{} finite zeros for {} poles although the direct term is {:e}; the channel \
+                 is too close to strictly proper to be written in foton's monic form",
+                zeros.len() + 1,
+                n,
+                self.d
             )));
         }
         zeros.push(Complex64::new(-1.0, 0.0));
@@ -284,15 +285,6 @@ pub fn channel_cascade(channel: &Channel, capacity: usize, bank: &str) -> Result
     let (zeros, poles) = channel
         .zpk_offsets()
         .map_err(|e| format!("bank {bank}: {e}"))?;
-    if zeros.len() != poles.len() {
-        return Err(format!(
-            "bank {bank}: {} finite zeros for {} poles although the direct term is {:e}; the \
-             channel is too close to strictly proper to be written in foton's form",
-            zeros.len(),
-            poles.len(),
-            channel.d
-        ));
-    }
     let groups = pair_sections(&zeros, &poles).map_err(|e| format!("bank {bank}: {e}"))?;
     if groups.len() > capacity {
         return Err(format!(
@@ -308,16 +300,6 @@ pub fn channel_cascade(channel: &Channel, capacity: usize, bank: &str) -> Result
     Ok(Cascade {
         gain: channel.d,
         sections,
-    })
-}
-
-/// The z-plane zpk of a channel (roots, not offsets), for reports and tests.
-pub fn channel_zzpk(channel: &Channel) -> Result<ZZpk, NumericsError> {
-    let (zeros, poles) = channel.zpk_offsets()?;
-    Ok(ZZpk {
-        zeros: zeros.iter().map(|z| z + 1.0).collect(),
-        poles: poles.iter().map(|p| p + 1.0).collect(),
-        gain: channel.d,
     })
 }
 

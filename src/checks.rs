@@ -42,13 +42,16 @@ pub struct Checks {
     pub controller_alone_spectral_radius: f64,
 }
 
+/// `gain · Π(1 − z_k z⁻¹)/Π(1 − p_k z⁻¹)` at `z⁻¹ = 1 + w`, each factor as
+/// `(1 − r) − r w` so that nothing cancels for roots near z = 1.
 fn zzpk_response(z: &ZZpk, frequency_hz: f64, fs: f64) -> Complex64 {
-    let zinv = crate::sos::w_at(frequency_hz, fs) + 1.0;
+    let w = crate::sos::w_at(frequency_hz, fs);
+    let factor = |r: &Complex64| (1.0 - r) - r * w;
     let num = z
         .zeros
         .iter()
-        .fold(Complex64::new(z.gain, 0.0), |a, r| a * (1.0 - r * zinv));
-    z.poles.iter().fold(num, |a, r| a / (1.0 - r * zinv))
+        .fold(Complex64::new(z.gain, 0.0), |a, r| a * factor(r));
+    z.poles.iter().fold(num, |a, r| a / factor(r))
 }
 
 pub fn run(g: &Generated) -> Checks {
@@ -91,7 +94,8 @@ pub fn run(g: &Generated) -> Checks {
                 });
                 match z {
                     Some(z) => Box::new(move |f| zzpk_response(&z, f, fs)),
-                    None => continue,
+                    // No reference: the row stays, with NaN (reported, never skipped).
+                    None => Box::new(|_| Complex64::new(f64::NAN, 0.0)),
                 }
             }
         };
@@ -99,7 +103,12 @@ pub fn run(g: &Generated) -> Checks {
         for &f in &freqs {
             let h_ref = reference(f);
             let h = b.cascade.response(f, fs);
-            let e = (h - h_ref).norm() / h_ref.norm();
+            // A bank and reference that are both exactly zero (a modal gain of 0) agree.
+            let e = if h == h_ref {
+                0.0
+            } else {
+                (h - h_ref).norm() / h_ref.norm()
+            };
             if e.is_nan() || e > worst {
                 worst = e;
                 at = f;
@@ -148,9 +157,4 @@ impl Checks {
                 _ => Some(b),
             })
     }
-}
-
-/// Roles whose banks are checked against the estimator state space.
-pub fn is_estimator(role: Role) -> bool {
-    matches!(role, Role::EstimatorSensor | Role::EstimatorDrive)
 }

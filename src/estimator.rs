@@ -68,24 +68,23 @@ pub struct DiscreteModel {
 }
 
 /// ZOH of one mode block, exact (closed form), with `A − I` free of cancellation.
-/// With `λ = −ζω + jω_d`, `ω_d = ω√(1−ζ²)`, `a = ζω`, `c = cos ω_d T`, `s = sin ω_d T`:
-/// `e^{AT} = e^{−aT} [[c + (a/ω_d)s, s/ω_d], [−(ω²/ω_d)s, c − (a/ω_d)s]]`,
-/// `Γ = ∫₀ᵀ e^{Aτ} dτ [0; 1] = [Im(T φ₁(λT))/ω_d; e^{−aT} s/ω_d]`, `φ₁(x) = (eˣ − 1)/x`.
+/// With `λ = −ζω + jω_d`, `ω_d = ω√(1−ζ²)`, `a = ζω`:
+/// `Γ = ∫₀ᵀ e^{Aτ} dτ [0; 1] = [Γ₀; Γ₁] = [Im(T φ₁(λT))/ω_d; e^{−aT} sin(ω_d T)/ω_d]`,
+/// `φ₁(x) = (eˣ − 1)/x`, and, since `e^{AT} − I = A ∫₀ᵀ e^{Aτ} dτ = (∫₀ᵀ e^{Aτ} dτ) A` for the
+/// companion block `A = [[0, 1], [−ω², −2ζω]]`,
+/// `e^{AT} − I = [[−ω²Γ₀, Γ₁], [−ω²Γ₁, −ω²Γ₀ − 2ζωΓ₁]]`: every entry a product or a sum of
+/// same-sign terms, so nothing cancels although the entries are ~1e-8 at 16384 Hz.
 /// Returns (`e^{AT} − I`, Γ).
 pub fn zoh_mode_block(omega: f64, zeta: f64, period_s: f64) -> ([[f64; 2]; 2], [f64; 2]) {
     let a = zeta * omega;
     let wd = omega * (1.0 - zeta * zeta).sqrt();
     let lambda_t = Complex64::new(-a * period_s, wd * period_s);
     let decay = (-a * period_s).exp();
-    let (s, _) = (wd * period_s).sin_cos();
-    let re_expm1 = expm1_complex(lambda_t).re; // e^{−aT} c − 1
-    let k = decay * (a / wd) * s;
-    let phi_minus_i = [
-        [re_expm1 + k, decay * s / wd],
-        [-(omega * omega / wd) * decay * s, re_expm1 - k],
-    ];
-    let gamma = [(period_s * phi1(lambda_t)).im / wd, decay * s / wd];
-    (phi_minus_i, gamma)
+    let g0 = (period_s * phi1(lambda_t)).im / wd;
+    let g1 = decay * (wd * period_s).sin() / wd;
+    let w2 = omega * omega;
+    let phi_minus_i = [[-w2 * g0, g1], [-w2 * g1, -w2 * g0 - 2.0 * a * g1]];
+    (phi_minus_i, [g0, g1])
 }
 
 /// `eᶻ − 1` for complex z without cancellation:

@@ -1,6 +1,8 @@
-//! Writing outputs atomically: every file goes to a temporary file in the target directory
-//! and is renamed into place only after all files were written, so a failed run leaves the
-//! earlier outputs intact. Files whose content is unchanged are not rewritten.
+//! Writing outputs atomically: every file goes to a temporary file in the target directory;
+//! only when all of them are written and synced are they renamed into place. If a rename
+//! fails, the files already replaced are put back from hard-linked copies of the previous
+//! versions, so a failed run leaves the earlier outputs as they were. Files whose content is
+//! unchanged are not rewritten.
 
 use std::fs;
 use std::io::Write;
@@ -15,14 +17,25 @@ fn io(path: &Path, e: std::io::Error) -> Error {
     }
 }
 
-/// Write `files` (name, content) into `dir`, all or nothing as far as the filesystem allows:
-/// all temporaries are written and synced first, then renamed one by one.
+struct Staged {
+    tmp: PathBuf,
+    target: PathBuf,
+    /// A hard link to the previous version of `target`, if there was one.
+    previous: Option<PathBuf>,
+}
+
+/// Write `files` (name, content) into `dir`, all or nothing (see the module doc). Returns
+/// the files that changed.
 pub fn write_all(dir: &Path, files: &[(&str, String)]) -> Result<Vec<PathBuf>, Error> {
     fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
-    let mut staged: Vec<(PathBuf, PathBuf)> = Vec::new();
-    let cleanup = |staged: &[(PathBuf, PathBuf)]| {
-        for (tmp, _) in staged {
-            let _ = fs::remove_file(tmp);
+    let pid = std::process::id();
+    let mut staged: Vec<Staged> = Vec::new();
+    let discard = |staged: &[Staged]| {
+        for s in staged {
+            let _ = fs::remove_file(&s.tmp);
+            if let Some(p) = &s.previous {
+                let _ = fs::remove_file(p);
+            }
         }
     };
     for (name, content) in files {
@@ -33,29 +46,68 @@ pub fn write_all(dir: &Path, files: &[(&str, String)]) -> Result<Vec<PathBuf>, E
         {
             continue;
         }
-        let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-        let result = fs::File::create(&tmp).and_then(|mut f| {
+        let tmp = dir.join(format!(".{name}.tmp-{pid}"));
+        let written = fs::File::create(&tmp).and_then(|mut f| {
             f.write_all(content.as_bytes())?;
             f.sync_all()
         });
-        if let Err(e) = result {
-            cleanup(&staged);
-            let _ = fs::remove_file(&tmp);
-            return Err(io(&tmp, e));
+        let previous = dir.join(format!(".{name}.old-{pid}"));
+        let _ = fs::remove_file(&previous);
+        let previous = match written {
+            Err(e) => {
+                let _ = fs::remove_file(&tmp);
+                discard(&staged);
+                return Err(io(&tmp, e));
+            }
+            Ok(()) if target.is_file() => match fs::hard_link(&target, &previous) {
+                Ok(()) => Some(previous),
+                Err(e) => {
+                    let _ = fs::remove_file(&tmp);
+                    discard(&staged);
+                    return Err(io(&previous, e));
+                }
+            },
+            Ok(()) => None,
+        };
+        staged.push(Staged {
+            tmp,
+            target,
+            previous,
+        });
+    }
+    for (k, s) in staged.iter().enumerate() {
+        if let Err(e) = fs::rename(&s.tmp, &s.target) {
+            // Put back what was already replaced; a file that was new is removed again.
+            for done in &staged[..k] {
+                match &done.previous {
+                    Some(p) => {
+                        let _ = fs::rename(p, &done.target);
+                    }
+                    None => {
+                        let _ = fs::remove_file(&done.target);
+                    }
+                }
+            }
+            discard(&staged[k..]);
+            return Err(io(&s.target, e));
         }
-        staged.push((tmp, target));
     }
-    let mut written = Vec::new();
-    for (tmp, target) in &staged {
-        fs::rename(tmp, target).map_err(|e| io(target, e))?;
-        written.push(target.clone());
+    for s in &staged {
+        if let Some(p) = &s.previous {
+            let _ = fs::remove_file(p);
+        }
     }
-    Ok(written)
+    if let Ok(d) = fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+    Ok(staged.into_iter().map(|s| s.target).collect())
 }
 
-/// Names of the files in `dir` whose content differs from `files` (or that are missing).
+/// What `--check` reports for `dir`: files whose content differs from `files` or that are
+/// missing, and files in `dir` that this design does not produce (left over, e.g. after a
+/// change of `output.module_prefix`).
 pub fn stale_files(dir: &Path, files: &[(&str, String)]) -> Vec<String> {
-    files
+    let mut stale: Vec<String> = files
         .iter()
         .filter(|(name, content)| {
             fs::read(dir.join(name))
@@ -63,5 +115,53 @@ pub fn stale_files(dir: &Path, files: &[(&str, String)]) -> Vec<String> {
                 .unwrap_or(true)
         })
         .map(|(name, _)| name.to_string())
-        .collect()
+        .collect();
+    if let Ok(entries) = fs::read_dir(dir) {
+        let mut extra: Vec<String> = entries
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_type().map(|t| t.is_file()).unwrap_or(false))
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| !files.iter().any(|(name, _)| name == n))
+            .map(|n| format!("{n} (not produced by this design)"))
+            .collect();
+        extra.sort();
+        stale.extend(extra);
+    }
+    stale
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_failed_rename_puts_back_the_files_already_replaced() {
+        let dir = std::env::temp_dir().join(format!("modalgen-output-test-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        fs::write(dir.join("a.txt"), "old a").unwrap();
+        // "b" is a non-empty directory: renaming a file over it fails.
+        fs::create_dir_all(dir.join("b").join("inside")).unwrap();
+        let err = write_all(&dir, &[("a.txt", "new a".into()), ("b", "new b".into())]);
+        assert!(err.is_err());
+        assert_eq!(fs::read_to_string(dir.join("a.txt")).unwrap(), "old a");
+        let mut left: Vec<String> = fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(
+            left,
+            vec!["a.txt".to_string(), "b".to_string()],
+            "no temporaries left"
+        );
+        // And the check mode lists extra files.
+        fs::write(dir.join("stray.txt"), "x").unwrap();
+        let stale = stale_files(&dir, &[("a.txt", "old a".into())]);
+        assert_eq!(
+            stale,
+            vec!["stray.txt (not produced by this design)".to_string()]
+        );
+        fs::remove_dir_all(&dir).unwrap();
+    }
 }

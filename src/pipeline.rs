@@ -153,6 +153,16 @@ pub fn generate(design: &Design, options: Options) -> Result<Generated, Error> {
             design: Some(cl.design.clone()),
         });
     }
+    let mut names: Vec<&str> = bank_list.iter().map(|b| b.name.as_str()).collect();
+    names.sort_unstable();
+    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+        return Err(stage("banks")(format!(
+            "two banks would both be named {}: rename a sensor or actuator (an actuator named \
+             like `DRV_<sensor>` collides with that sensor's estimator bank) or remove a \
+             duplicate classic entry",
+            w[0]
+        )));
+    }
     for b in &bank_list {
         if b.name.len() > 39 {
             return Err(stage("banks")(format!(
@@ -208,22 +218,23 @@ fn check_capacity(name: &str, cascade: &Cascade, capacity: usize) -> Result<(), 
     Ok(())
 }
 
-/// A mode that no sensor sees (|C_m| column ≤ 1e-12 of the largest entry) and that is
-/// undamped cannot be estimated: the DARE has no stabilising solution (A − L C keeps a pole
-/// on the unit circle).
+/// A mode that no sensor sees (|C_m| column ≤ 1e-12 of the largest entry) cannot be
+/// estimated: undamped, the DARE has no stabilising solution (A − L C keeps a pole on the
+/// unit circle); damped, its estimator rows are zero and so are its estimator banks.
 fn check_detectable(design: &Design, modes: &Modes, modal: &ModalModel) -> Result<(), Error> {
-    if design.modal_damping_ratio > 0.0 {
-        return Ok(());
-    }
     let scale = modal.output.amax();
     for i in 0..modes.len() {
         if modal.output.column(i).amax() <= 1e-12 * scale {
+            let consequence = if design.modal_damping_ratio > 0.0 {
+                ", so its estimate would stay zero and its estimator banks would be identically zero"
+            } else {
+                " and is undamped (plant.modal_damping_ratio = 0), so no estimator can track it"
+            };
             return Err(Error::Invalid {
                 path: "sensors",
                 message: format!(
-                    "mode {} ({:.6} Hz, {}) is seen by no sensor and is undamped \
-                     (plant.modal_damping_ratio = 0), so no estimator can track it: add a \
-                     sensor that sees it or give the plant some damping",
+                    "mode {} ({:.6} Hz, {}) is seen by no sensor{consequence}; add a sensor \
+                     that sees it",
                     i + 1,
                     modes.frequency_hz(i),
                     modes.characters[i]
@@ -238,6 +249,17 @@ fn check_detectable(design: &Design, modes: &Modes, modal: &ModalModel) -> Resul
 /// `tan(|r|/2fs)` diverges at fs/2, and above fs/4 the warp exceeds 27 %.
 fn check_sample_rate(design: &Design, modes: &Modes) -> Result<(), Error> {
     let fs = design.sample_rate_hz;
+    // Front-end rates are whole numbers of Hz (foton's `# SAMPLING RATE` is an integer); the
+    // bound keeps the 100 s settling simulation finite.
+    if fs.fract() != 0.0 || fs > 1.0e6 {
+        return Err(Error::Invalid {
+            path: "sample_rate_hz",
+            message: format!(
+                "must be a whole number of Hz no larger than 1000000 (front-end rates such as \
+                 16384), found {fs}"
+            ),
+        });
+    }
     for (i, mc) in design.control.modes.iter().enumerate() {
         let f_mode = modes.frequency_hz(i);
         let f_pole = mc.pole_ratio * f_mode;

@@ -1,7 +1,8 @@
 //! The plant: `M q̈ + D q̇ + K q = B_u u + B_w w`, `y = C_y q`, `z = C_z q` (DESIGN.md §2).
 //!
-//! Damping is uniform modal damping and needs the modes, so it is added in `modes`; this
-//! stage builds M, K and the input/output maps from the design.
+//! Damping is uniform modal damping: it needs the modes, and the modal model uses ζ directly
+//! (`Modes::damping_matrix` gives the physical D). This stage builds M, K and the
+//! input/output maps from the design.
 //!
 //! Pendulum model: pendulum-model.md §2 (Torrie/Barton lumped-mass model in the x–pitch
 //! plane). Coordinates per stage, top to bottom: `x_i` (c.o.m. displacement, m) and, for

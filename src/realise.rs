@@ -10,6 +10,7 @@ use num_complex::Complex64;
 use crate::banks::{Bank, Role};
 use crate::estimator::{DiscreteModel, Estimator};
 use crate::numerics::{self, NumericsError};
+use crate::simulate::Biquad;
 use crate::sos::{self, Cascade};
 
 /// Banks, drive matrix and signal counts: everything the front end runs.
@@ -102,10 +103,11 @@ pub struct StateSpace {
     pub d: DMatrix<f64>,
 }
 
-/// A cascade in the RCG biquad form (foton-format.md §2.3), state (w, u) per section:
-/// `w' = v + a11 w + a12 u`, `y = v + c1 w + c2 u`, `u' = w + u`, with
-/// `a11 = −a1 − 1`, `a12 = −a2 − a1 − 1`, `c1 = b1 − a1`, `c2 = b2 − a2 + b1 − a1`.
-/// Its `A − I = [[−a1 − 2, −(a2 + a1 + 1)], [1, 0]]` is cancellation-free for poles near 1.
+/// A cascade in the RCG biquad form (foton-format.md §2.3), state (w, u) per section, with
+/// exactly the constants the emitted code runs (`simulate::Biquad::from_sos`):
+/// `w' = v + a11 w + a12 u`, `y = v + c1 w + c2 u`, `u' = w + u`.
+/// Its `A − I = [[a11 − 1, a12], [1, 0]]`; `a11 − 1 = −(1 + a1) − 1` and
+/// `a12 = −((1 + a1) + a2)` are exact for poles near z = 1 (Sterbenz).
 /// Sections in series: `v₁ = g·x`, `v_{k+1} = y_k = v_k + C_k s_k`, so
 /// `v_k = g x + Σ_{m<k} C_m s_m` and the output is `g x + Σ_m C_m s_m`.
 pub fn cascade_state_space(cascade: &Cascade) -> StateSpace {
@@ -114,24 +116,20 @@ pub fn cascade_state_space(cascade: &Cascade) -> StateSpace {
     let mut am = DMatrix::zeros(n, n);
     let mut b = DMatrix::zeros(n, 1);
     let mut cc = DMatrix::zeros(1, n);
-    let rows: Vec<[f64; 2]> = cascade
-        .sections
-        .iter()
-        .map(|s| [s.b1 - s.a1, s.b2 - s.a2 + s.b1 - s.a1])
-        .collect();
-    for (i, s) in cascade.sections.iter().enumerate() {
+    let biquads: Vec<Biquad> = cascade.sections.iter().map(Biquad::from_sos).collect();
+    for (i, q) in biquads.iter().enumerate() {
         let r = 2 * i;
-        am[(r, r)] = -s.a1 - 2.0;
-        am[(r, r + 1)] = -(s.a2 + s.a1 + 1.0);
+        am[(r, r)] = q.a11 - 1.0;
+        am[(r, r + 1)] = q.a12;
         am[(r + 1, r)] = 1.0;
         // w' gets v_i = g x + Σ_{m<i} C_m s_m.
         b[(r, 0)] = cascade.gain;
-        for m in 0..i {
-            am[(r, 2 * m)] += rows[m][0];
-            am[(r, 2 * m + 1)] += rows[m][1];
+        for (m, prev) in biquads.iter().enumerate().take(i) {
+            am[(r, 2 * m)] += prev.c1;
+            am[(r, 2 * m + 1)] += prev.c2;
         }
-        cc[(0, r)] = rows[i][0];
-        cc[(0, r + 1)] = rows[i][1];
+        cc[(0, r)] = q.c1;
+        cc[(0, r + 1)] = q.c2;
     }
     StateSpace {
         a_minus_identity: am,
@@ -143,12 +141,17 @@ pub fn cascade_state_space(cascade: &Cascade) -> StateSpace {
 
 /// The closed loop of the assembled controller (banks in biquad form, the one-sample delay,
 /// the drive matrix) with the plant `plant` (the ZOH model), as `A_cl − I`.
-/// State order: plant, then each bank's states in bank order, then the delay (η̂).
+/// State order: plant, then each estimator and modal-controller bank's states in bank order,
+/// then the delay (η̂). Classic banks are a separate baseline loop, not part of it.
 pub fn closed_loop(plant: &DiscreteModel, controller: &Controller) -> DMatrix<f64> {
     let np = plant.state_count();
     let nm = controller.mode_count;
-    let realisations: Vec<StateSpace> = controller
+    let loop_banks: Vec<&Bank> = controller
         .banks
+        .iter()
+        .filter(|b| b.role != Role::Classic)
+        .collect();
+    let realisations: Vec<StateSpace> = loop_banks
         .iter()
         .map(|b| cascade_state_space(&b.cascade))
         .collect();
@@ -167,11 +170,7 @@ pub fn closed_loop(plant: &DiscreteModel, controller: &Controller) -> DMatrix<f6
         .view_mut((0, 0), (controller.sensor_count, np))
         .copy_from(&plant.c);
     let mut f_rows = DMatrix::zeros(nm, n);
-    for (bank, (r, &off)) in controller
-        .banks
-        .iter()
-        .zip(realisations.iter().zip(&offsets))
-    {
+    for (bank, (r, &off)) in loop_banks.iter().zip(realisations.iter().zip(&offsets)) {
         if bank.role == Role::ModalController {
             let k = r.c.ncols();
             let mut row = f_rows.row_mut(bank.output_index);
@@ -190,11 +189,7 @@ pub fn closed_loop(plant: &DiscreteModel, controller: &Controller) -> DMatrix<f6
     for i in 0..nm {
         acl[(delay + i, delay + i)] = -1.0;
     }
-    for (bank, (r, &off)) in controller
-        .banks
-        .iter()
-        .zip(realisations.iter().zip(&offsets))
-    {
+    for (bank, (r, &off)) in loop_banks.iter().zip(realisations.iter().zip(&offsets)) {
         let k = r.a_minus_identity.nrows();
         acl.view_mut((off, off), (k, k))
             .add_assign(&r.a_minus_identity);

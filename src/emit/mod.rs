@@ -1,7 +1,7 @@
 //! Emitters: one view-model per output, rendered to strings (no I/O here).
 //!
 //! * `coefficients.json` (schema `modalgen/coefficients/v1`, DESIGN.md §6) from serde_json,
-//!   floats in shortest round-trip form (serde_json `float_roundtrip` + ryu).
+//!   floats in shortest round-trip form (ryu; `float_roundtrip` makes reading them back exact).
 //! * `report.md`, the figures a reviewer checks.
 
 pub mod c;
@@ -17,17 +17,29 @@ use crate::pipeline::Generated;
 pub const GENERATOR_NAME: &str = "modalgen";
 pub const GENERATOR_VERSION: &str = env!("CARGO_PKG_VERSION");
 
-/// How the outputs say they were made: the design path as given (relative), used in the
-/// "regenerate with" line. Absolute paths are reduced to the file name (outputs must not
-/// depend on where the checkout lives).
+/// How the outputs say they were made: the design path as given, normalised lexically
+/// (`./designs/x.json` and `designs/../designs/x.json` both read `designs/x.json`, so the
+/// bytes do not depend on how the path was typed). Absolute paths are reduced to the file
+/// name (outputs must not depend on where the checkout lives).
 pub fn regenerate_command(design_path: &str) -> String {
+    use std::path::Component;
     let p = std::path::Path::new(design_path);
     let shown = if p.is_absolute() {
         p.file_name()
             .map(|f| f.to_string_lossy().into_owned())
             .unwrap_or_default()
     } else {
-        design_path.replace('\\', "/")
+        let mut parts: Vec<String> = Vec::new();
+        for c in p.components() {
+            match c {
+                Component::CurDir => {}
+                Component::ParentDir if parts.last().is_some_and(|l| l != "..") => {
+                    parts.pop();
+                }
+                other => parts.push(other.as_os_str().to_string_lossy().into_owned()),
+            }
+        }
+        parts.join("/")
     };
     format!("modalgen {shown}")
 }
@@ -378,7 +390,12 @@ pub fn report_markdown(
     );
     let alone = checks.controller_alone_spectral_radius;
     let fs = d.sample_rate_hz;
-    if alone >= 1.0 {
+    if alone.is_nan() {
+        let _ = writeln!(
+            r,
+            "\nThe spectral radius of the controller on its own could not be computed."
+        );
+    } else if alone >= 1.0 {
         let _ = writeln!(
             r,
             "\nThe controller on its own (loop open, y = 0) is **unstable**: spectral radius \
@@ -456,4 +473,23 @@ pub fn report_markdown(
         );
     }
     r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::regenerate_command;
+
+    #[test]
+    fn regenerate_command_does_not_depend_on_how_the_path_is_spelled() {
+        for p in [
+            "designs/x.json",
+            "./designs/x.json",
+            "designs/../designs/x.json",
+            "designs//x.json",
+        ] {
+            assert_eq!(regenerate_command(p), "modalgen designs/x.json", "{p}");
+        }
+        assert_eq!(regenerate_command("/abs/where/x.json"), "modalgen x.json");
+        assert_eq!(regenerate_command("../x.json"), "modalgen ../x.json");
+    }
 }
