@@ -11,7 +11,13 @@ use std::fmt::Write;
 fn summary(g: &modalgen::Generated) -> String {
     let mut s = String::new();
     let d = &g.design;
-    let _ = writeln!(s, "design {} at {} Hz, {} modes", d.name, d.sample_rate_hz, g.modes.len());
+    let _ = writeln!(
+        s,
+        "design {} at {} Hz, {} modes",
+        d.name,
+        d.sample_rate_hz,
+        g.modes.len()
+    );
     for i in 0..g.modes.len() {
         let _ = writeln!(
             s,
@@ -22,8 +28,16 @@ fn summary(g: &modalgen::Generated) -> String {
             d.control.modes[i].gain
         );
     }
-    let _ = writeln!(s, "estimator max |eig(A−LC)| {:.12}", g.estimator.spectral_radius());
-    let _ = writeln!(s, "closed loop max |z| {:.12}", g.closed_loop_spectral_radius());
+    let _ = writeln!(
+        s,
+        "estimator max |eig(A−LC)| {:.12}",
+        g.estimator.spectral_radius()
+    );
+    let _ = writeln!(
+        s,
+        "closed loop max |z| {:.12}",
+        g.closed_loop_spectral_radius()
+    );
     for b in &g.controller.banks {
         let _ = writeln!(
             s,
@@ -45,7 +59,8 @@ fn every_design_snapshots() {
         let design = modalgen::design::load(path).unwrap();
         let g = modalgen::generate(&design, Default::default()).unwrap();
         insta::assert_snapshot!("summary", summary(&g));
-        let json = modalgen::emit::coefficients_json(&g, &format!("designs/{}.json", design.name)).unwrap();
+        let json = modalgen::emit::coefficients_json(&g, &format!("designs/{}.json", design.name))
+            .unwrap();
         let value: serde_json::Value = serde_json::from_str(&json).unwrap();
         insta::assert_json_snapshot!("coefficients", value);
     });
