@@ -13,6 +13,7 @@ pub mod design;
 pub mod discrete;
 pub mod emit;
 pub mod estimator;
+pub mod fixed;
 pub mod foton;
 pub mod modes;
 pub mod numerics;

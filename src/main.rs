@@ -36,6 +36,73 @@ enum Tool {
         #[arg(long)]
         allow_unstable: bool,
     },
+    /// Closed-loop analysis of a design (DESIGN.md §3): sensor-noise and ground transmission
+    /// to the target, noise at the target, settling times, per-mode contributions, the classic
+    /// baseline, and optionally Monte-Carlo robustness.
+    Analyze {
+        design: PathBuf,
+        /// Machine-readable report (schema modalgen/analysis/v1).
+        #[arg(long)]
+        json: bool,
+        /// Extra transmission frequencies in Hz, comma-separated (20 Hz is always included).
+        #[arg(long, value_delimiter = ',')]
+        frequencies: Vec<f64>,
+        /// Monte-Carlo spreads to add to the report, comma-separated (e.g. 0.05,0.1,0.2).
+        #[arg(long, value_delimiter = ',')]
+        montecarlo_spreads: Vec<f64>,
+        /// Trials per Monte-Carlo spread.
+        #[arg(long, default_value_t = 1000)]
+        trials: usize,
+        /// Monte-Carlo seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Analyse even when the closed loop is unstable.
+        #[arg(long)]
+        allow_unstable: bool,
+    },
+    /// Monte-Carlo robustness (DESIGN.md §3): plant parameters perturbed by U[1 − p, 1 + p],
+    /// controller and estimator nominal; unstable fraction with a 95 % Wilson interval.
+    Montecarlo {
+        design: PathBuf,
+        #[arg(long, default_value_t = 1000)]
+        trials: usize,
+        /// p: each factor is drawn from U[1 − p, 1 + p].
+        #[arg(long, default_value_t = 0.2)]
+        spread: f64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Perturbed parameters, comma-separated: all, masses, inertias, lengths, break_offs,
+        /// mass, pitch_inertia, wire_length, break_off_above, break_off_below,
+        /// wire_half_separation, wire_radius, youngs_modulus.
+        #[arg(long, default_value = "all")]
+        parameters: String,
+        /// Also compute the settling times of the stable trials (slower).
+        #[arg(long)]
+        settling: bool,
+        /// Worker threads (default: rayon's, one per core); results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Trade-off sweep over log grids of R1 and R2 (paper §5.3, Fig. 19–20): noise at 20 Hz
+    /// per sensor, settling, the 10 s mark, ±5 % Monte-Carlo unstable fraction, best point.
+    Sweep {
+        design: PathBuf,
+        /// R1 grid A:B:N (log-spaced, inclusive).
+        #[arg(long)]
+        r1: String,
+        /// R2 grid A:B:N (log-spaced, inclusive); sets measurement_ratios = [1, R2, R2, …].
+        #[arg(long)]
+        r2: String,
+        /// Monte-Carlo trials per point at ±5 % (0 = none).
+        #[arg(long, default_value_t = 50)]
+        trials: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        json: bool,
+    },
     /// foton filter-file tools.
     Foton {
         #[command(subcommand)]
@@ -188,6 +255,127 @@ fn install(
     Ok(())
 }
 
+fn load_generated(
+    path: &Path,
+    allow_unstable: bool,
+) -> Result<modalgen::Generated, modalgen::Error> {
+    let design = modalgen::design::load(path)?;
+    modalgen::generate(&design, modalgen::Options { allow_unstable }).map_err(|e| {
+        modalgen::Error::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        }
+    })
+}
+
+fn print_value(v: &serde_json::Value) -> Result<(), modalgen::Error> {
+    let text = serde_json::to_string_pretty(v).map_err(|e| modalgen::Error::Stage {
+        stage: "analysis",
+        message: e.to_string(),
+    })?;
+    println!("{text}");
+    Ok(())
+}
+
+/// `modalgen analyze`.
+#[allow(clippy::too_many_arguments)]
+fn analyze(
+    path: &Path,
+    json: bool,
+    frequencies: &[f64],
+    spreads: &[f64],
+    trials: usize,
+    seed: u64,
+    allow_unstable: bool,
+) -> Result<(), modalgen::Error> {
+    use modalgen::analysis::{montecarlo, report};
+    let g = load_generated(path, allow_unstable)?;
+    let mut options = report::AnalyzeOptions::default();
+    options.frequencies_hz.extend_from_slice(frequencies);
+    let a = report::analyze(&g, &options)?;
+    let mut mc = Vec::new();
+    for &p in spreads {
+        let (s, _) = montecarlo::run(&g, &montecarlo::Options::new(trials, p, seed), None)?;
+        mc.push(s);
+    }
+    if json {
+        print_value(&report::to_json(&a, &mc))
+    } else {
+        print!("{}", report::to_text(&a, &mc));
+        Ok(())
+    }
+}
+
+/// `modalgen montecarlo`.
+#[allow(clippy::too_many_arguments)]
+fn montecarlo(
+    path: &Path,
+    trials: usize,
+    spread: f64,
+    seed: u64,
+    parameters: &str,
+    settling: bool,
+    threads: Option<usize>,
+    json: bool,
+) -> Result<(), modalgen::Error> {
+    use modalgen::analysis::montecarlo;
+    let g = load_generated(path, false)?;
+    let mut options = montecarlo::Options::new(trials, spread, seed);
+    options.parameters = montecarlo::Parameter::parse_list(parameters).map_err(|message| {
+        modalgen::Error::Invalid {
+            path: "--parameters",
+            message,
+        }
+    })?;
+    options.settling = settling;
+    let t0 = std::time::Instant::now();
+    let (s, _) = montecarlo::run(&g, &options, threads)?;
+    let elapsed = t0.elapsed();
+    if json {
+        print_value(&serde_json::json!({
+            "schema": "modalgen/montecarlo/v1",
+            "design": g.design.name,
+            "montecarlo": [montecarlo::to_json(&s)],
+        }))
+    } else {
+        print!("{}", montecarlo::to_text(&s));
+        eprintln!("{} trials in {:.3} s", trials, elapsed.as_secs_f64());
+        Ok(())
+    }
+}
+
+/// `modalgen sweep`.
+fn sweep(
+    path: &Path,
+    r1: &str,
+    r2: &str,
+    trials: usize,
+    seed: u64,
+    json: bool,
+) -> Result<(), modalgen::Error> {
+    use modalgen::analysis::sweep;
+    let g = load_generated(path, true)?;
+    let grid = |text: &str, name: &'static str| {
+        sweep::parse_grid(text).map_err(|message| modalgen::Error::Invalid {
+            path: name,
+            message,
+        })
+    };
+    let options = sweep::Options {
+        r1: grid(r1, "--r1")?,
+        r2: grid(r2, "--r2")?,
+        trials,
+        seed,
+    };
+    let result = sweep::run(&g, &options)?;
+    if json {
+        print_value(&sweep::to_json(&g, &result))
+    } else {
+        print!("{}", sweep::to_text(&g, &result));
+        Ok(())
+    }
+}
+
 /// `modalgen foton check`.
 fn foton_check(
     path: &Path,
@@ -227,6 +415,45 @@ fn main() -> ExitCode {
                     tolerance,
                 },
         }) => foton_check(path, *sample_rate_hz, *tolerance),
+        Some(Tool::Analyze {
+            design,
+            json,
+            frequencies,
+            montecarlo_spreads,
+            trials,
+            seed,
+            allow_unstable,
+        }) => analyze(
+            design,
+            *json,
+            frequencies,
+            montecarlo_spreads,
+            *trials,
+            *seed,
+            *allow_unstable,
+        )
+        .map(|()| true),
+        Some(Tool::Montecarlo {
+            design,
+            trials,
+            spread,
+            seed,
+            parameters,
+            settling,
+            threads,
+            json,
+        }) => montecarlo(
+            design, *trials, *spread, *seed, parameters, *settling, *threads, *json,
+        )
+        .map(|()| true),
+        Some(Tool::Sweep {
+            design,
+            r1,
+            r2,
+            trials,
+            seed,
+            json,
+        }) => sweep(design, r1, r2, *trials, *seed, *json).map(|()| true),
         None => return generate_all(&command.generate),
     };
     match result {

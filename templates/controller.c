@@ -120,3 +120,213 @@ void {{ m.name }}_step({{ m.name }}_state *s, const double y[{{ upper }}_N_SENSO
         s->eta[i] = next[i];
     }
 }
+{% if let Some(fx) = m.fixed %}
+/* ------------------------------------------------------------------------------------
+ * Fixed-point controller ({{ fx.coefficient_bits }}-bit coefficients), integer only,
+ * bit-identical to modalgen's model (fixed.rs, FixedController). Every quantity is an
+ * integer n standing for n * 2^E (exponents in {{ m.name }}.h). Coefficients are
+ * {m, r} terms: a term applied to a node value x gives round(m * x * 2^-r), in 128 bits,
+ * rounded half away from zero; every store saturates (never wraps) and counts in
+ * s->saturations. Per section, with state (w, u) and input v (offset biquad form):
+ *   w' = v + w + alpha*w + beta*u;  y = v + gamma*w + beta*u + nu*u;  u' = w + u
+ * with alpha = -(2 + a1), beta = -(1 + a1 + a2), gamma = b1 - a1, nu = 1 + b1 + b2.
+ * Needs a compiler with __int128 (GCC, Clang on 64-bit targets).
+ */
+__extension__ typedef __int128 {{ m.name }}_i128;
+__extension__ typedef unsigned __int128 {{ m.name }}_u128;
+#define {{ upper }}_I128_MAX (({{ m.name }}_i128)(~({{ m.name }}_u128)0 >> 1))
+
+/* round(m * x * 2^-r) */
+typedef struct {
+    int32_t m;
+    int32_t r;
+} {{ m.name }}_term;
+
+/* gain term, input limit (full scale, counts), output shift, shift to the destination
+ * signal, first section, section count, input, output */
+typedef struct {
+    {{ m.name }}_term gain;
+    int32_t input_limit;
+    int32_t out_r;
+    int32_t dest_r;
+    unsigned int first;
+    unsigned int count;
+    unsigned int input;
+    unsigned int output;
+} {{ m.name }}_fixed_bank;
+
+static const {{ m.name }}_fixed_bank {{ m.name }}_fixed_banks[{{ upper }}_N_BANKS] = {
+{% for b in fx.banks %}    { { {{ b.gain_m }}, {{ b.gain_r }} }, {{ b.input_limit }}, {{ b.out_r }}, {{ b.dest_r }}, {{ b.first }}u, {{ b.count }}u, {{ b.input }}u, {{ b.output }}u }, /* {{ b.comment }} */
+{% endfor %}};
+
+/* Per section: v->w, alpha, beta->w, v->y, gamma, beta->y, nu. */
+static const {{ m.name }}_term {{ m.name }}_fixed_sections[{{ upper }}_N_SECTIONS][7] = {
+{% for s in fx.sections %}    /* {{ s.comment }} */
+    { {{ s.values }} },
+{% endfor %}};
+
+/* u = drive * f: f[i] -> u[l] terms. */
+static const {{ m.name }}_term {{ m.name }}_fixed_drive[{{ upper }}_N_ACTUATORS][{{ upper }}_N_MODES] = {
+{% for r in fx.drive %}    { {{ r.values }} }, /* {{ r.comment }} */
+{% endfor %}};
+
+static const int32_t {{ m.name }}_sensor_limit[{{ upper }}_N_SENSORS] = { {{ fx.sensor_limit }} };
+static const int32_t {{ m.name }}_actuator_limit[{{ upper }}_N_ACTUATORS] = { {{ fx.actuator_limit }} };
+
+static void {{ m.name }}_count(uint64_t *sat)
+{
+    if (*sat != UINT64_MAX) {
+        *sat += 1u;
+    }
+}
+
+/* round(x * 2^-r), half away from zero; r <= 0: exact left shift, saturating at
+ * +-I128_MAX; r >= 127: 0. */
+static {{ m.name }}_i128 {{ m.name }}_round_shift({{ m.name }}_i128 x, int32_t r)
+{
+    if (r <= -127) {
+        return x > 0 ? {{ upper }}_I128_MAX : (x < 0 ? -{{ upper }}_I128_MAX : 0);
+    }
+    if (r <= 0) {
+        const int k = -r;
+        const {{ m.name }}_i128 lim = {{ upper }}_I128_MAX >> k;
+        if (x > lim) {
+            return {{ upper }}_I128_MAX;
+        }
+        if (x < -lim) {
+            return -{{ upper }}_I128_MAX;
+        }
+        return x * (({{ m.name }}_i128)1 << k);
+    }
+    if (r >= 127) {
+        return 0;
+    }
+    {
+        const {{ m.name }}_i128 half = ({{ m.name }}_i128)1 << (r - 1);
+        if (x >= 0) {
+            return (x + half) >> r;
+        }
+        return -((half - x) >> r);
+    }
+}
+
+static {{ m.name }}_i128 {{ m.name }}_add({{ m.name }}_i128 a, {{ m.name }}_i128 b)
+{
+    if (b > 0 && a > {{ upper }}_I128_MAX - b) {
+        return {{ upper }}_I128_MAX;
+    }
+    if (b < 0 && a < (-{{ upper }}_I128_MAX - 1) - b) {
+        return -{{ upper }}_I128_MAX - 1;
+    }
+    return a + b;
+}
+
+static {{ m.name }}_i128 {{ m.name }}_apply(const {{ m.name }}_term *t, int64_t x)
+{
+    return {{ m.name }}_round_shift(({{ m.name }}_i128)t->m * ({{ m.name }}_i128)x, t->r);
+}
+
+static int64_t {{ m.name }}_sat64({{ m.name }}_i128 x, uint64_t *sat)
+{
+    if (x > ({{ m.name }}_i128)INT64_MAX) {
+        {{ m.name }}_count(sat);
+        return INT64_MAX;
+    }
+    if (x < ({{ m.name }}_i128)INT64_MIN) {
+        {{ m.name }}_count(sat);
+        return INT64_MIN;
+    }
+    return (int64_t)x;
+}
+
+static int32_t {{ m.name }}_sat_to({{ m.name }}_i128 x, int32_t limit, uint64_t *sat)
+{
+    if (x > ({{ m.name }}_i128)limit) {
+        {{ m.name }}_count(sat);
+        return limit;
+    }
+    if (x < -({{ m.name }}_i128)limit) {
+        {{ m.name }}_count(sat);
+        return -limit;
+    }
+    return (int32_t)x;
+}
+
+void {{ m.name }}_init_fixed({{ m.name }}_fixed_state *s)
+{
+    unsigned int k;
+    for (k = 0u; k < {{ upper }}_N_SECTIONS; k++) {
+        s->section[k][0] = 0;
+        s->section[k][1] = 0;
+    }
+    for (k = 0u; k < {{ upper }}_N_MODES; k++) {
+        s->eta[k] = 0;
+    }
+    s->saturations = 0u;
+}
+
+/* One sample of fixed-point bank b on input x (counts); returns the output counts
+ * shifted to the destination signal. */
+static {{ m.name }}_i128 {{ m.name }}_run_bank_fixed(const {{ m.name }}_fixed_bank *b, int64_t section[][2], int32_t x, uint64_t *sat)
+{
+    const {{ m.name }}_term (*c)[7] = &{{ m.name }}_fixed_sections[b->first];
+    int64_t (*st)[2] = &section[b->first];
+    const int32_t xc = {{ m.name }}_sat_to(({{ m.name }}_i128)x, b->input_limit, sat);
+    int64_t v = {{ m.name }}_sat64({{ m.name }}_apply(&b->gain, (int64_t)xc), sat);
+    int32_t out;
+    unsigned int k;
+    for (k = 0u; k < b->count; k++) {
+        const int64_t w = st[k][0];
+        const int64_t u = st[k][1];
+        const {{ m.name }}_i128 new_w = {{ m.name }}_add({{ m.name }}_add({{ m.name }}_add({{ m.name }}_apply(&c[k][0], v), ({{ m.name }}_i128)w), {{ m.name }}_apply(&c[k][1], w)), {{ m.name }}_apply(&c[k][2], u));
+        const {{ m.name }}_i128 y = {{ m.name }}_add({{ m.name }}_add({{ m.name }}_add({{ m.name }}_apply(&c[k][3], v), {{ m.name }}_apply(&c[k][4], w)), {{ m.name }}_apply(&c[k][5], u)), {{ m.name }}_apply(&c[k][6], u));
+        st[k][0] = {{ m.name }}_sat64(new_w, sat);
+        st[k][1] = {{ m.name }}_sat64(({{ m.name }}_i128)w + ({{ m.name }}_i128)u, sat);
+        v = {{ m.name }}_sat64(y, sat);
+    }
+    out = {{ m.name }}_sat_to({{ m.name }}_round_shift(({{ m.name }}_i128)v, b->out_r), INT32_MAX, sat);
+    return {{ m.name }}_round_shift(({{ m.name }}_i128)out, b->dest_r);
+}
+
+void {{ m.name }}_step_fixed({{ m.name }}_fixed_state *s, const int32_t y[{{ upper }}_N_SENSORS], int32_t u[{{ upper }}_N_ACTUATORS])
+{
+    int32_t yc[{{ upper }}_N_SENSORS];
+    int32_t f[{{ upper }}_N_MODES];
+    {{ m.name }}_i128 acc[{{ upper }}_N_MODES];
+    {{ m.name }}_i128 next[{{ upper }}_N_MODES];
+    unsigned int b, i, j, l;
+
+    for (j = 0u; j < {{ upper }}_N_SENSORS; j++) {
+        yc[j] = {{ m.name }}_sat_to(({{ m.name }}_i128)y[j], {{ m.name }}_sensor_limit[j], &s->saturations);
+    }
+    for (i = 0u; i < {{ upper }}_N_MODES; i++) {
+        acc[i] = 0;
+        next[i] = 0;
+    }
+    for (b = 0u; b < {{ upper }}_END_CONTROLLER_BANKS; b++) {
+        const {{ m.name }}_fixed_bank *bank = &{{ m.name }}_fixed_banks[b];
+        acc[bank->output] = {{ m.name }}_add(acc[bank->output], {{ m.name }}_run_bank_fixed(bank, s->section, s->eta[bank->input], &s->saturations));
+    }
+    for (i = 0u; i < {{ upper }}_N_MODES; i++) {
+        f[i] = {{ m.name }}_sat_to(acc[i], INT32_MAX, &s->saturations);
+    }
+    for (b = {{ upper }}_END_CONTROLLER_BANKS; b < {{ upper }}_END_SENSOR_BANKS; b++) {
+        const {{ m.name }}_fixed_bank *bank = &{{ m.name }}_fixed_banks[b];
+        next[bank->output] = {{ m.name }}_add(next[bank->output], {{ m.name }}_run_bank_fixed(bank, s->section, yc[bank->input], &s->saturations));
+    }
+    for (l = 0u; l < {{ upper }}_N_ACTUATORS; l++) {
+        {{ m.name }}_i128 sum = 0;
+        for (i = 0u; i < {{ upper }}_N_MODES; i++) {
+            sum = {{ m.name }}_add(sum, {{ m.name }}_apply(&{{ m.name }}_fixed_drive[l][i], (int64_t)f[i]));
+        }
+        u[l] = {{ m.name }}_sat_to(sum, {{ m.name }}_actuator_limit[l], &s->saturations);
+    }
+    for (b = {{ upper }}_END_SENSOR_BANKS; b < {{ upper }}_N_BANKS; b++) {
+        const {{ m.name }}_fixed_bank *bank = &{{ m.name }}_fixed_banks[b];
+        next[bank->output] = {{ m.name }}_add(next[bank->output], {{ m.name }}_run_bank_fixed(bank, s->section, u[bank->input], &s->saturations));
+    }
+    for (i = 0u; i < {{ upper }}_N_MODES; i++) {
+        s->eta[i] = {{ m.name }}_sat_to(next[i], INT32_MAX, &s->saturations);
+    }
+}
+{% endif %}

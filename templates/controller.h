@@ -21,7 +21,9 @@
 #ifndef {{ guard }}
 #define {{ guard }}
 
-#ifdef __cplusplus
+{% if m.fixed.is_some() %}#include <stdint.h>
+
+{% endif %}#ifdef __cplusplus
 extern "C" {
 #endif
 
@@ -55,7 +57,35 @@ typedef struct {
     double eta[{{ upper }}_N_MODES];
 } {{ m.name }}_state;
 
-/* Zero all state (also resets a running controller). */
+{% if let Some(fx) = m.fixed %}/* Fixed-point controller ({{ fx.coefficient_bits }}-bit coefficients, see {{ m.name }}.c): sensors and
+ * drives are int32_t counts, value = count * 2^E with these exponents E (design units);
+ * sensors are clamped to their full scale in counts ({{ upper }}_FIXED_SENSOR_LIMITS), drives
+ * saturate at theirs. Modal estimates and forces use the exponents listed after them. */
+#define {{ upper }}_FIXED_COEFFICIENT_BITS {{ fx.coefficient_bits }}
+#define {{ upper }}_FIXED_SENSOR_EXPONENTS { {{ fx.sensor_exp }} }
+#define {{ upper }}_FIXED_SENSOR_LIMITS { {{ fx.sensor_limit }} }
+#define {{ upper }}_FIXED_ACTUATOR_EXPONENTS { {{ fx.actuator_exp }} }
+#define {{ upper }}_FIXED_ACTUATOR_LIMITS { {{ fx.actuator_limit }} }
+#define {{ upper }}_FIXED_ETA_EXPONENTS { {{ fx.eta_exp }} }
+#define {{ upper }}_FIXED_FORCE_EXPONENTS { {{ fx.force_exp }} }
+
+/* The fixed-point controller's state; initialise with {{ m.name }}_init_fixed. */
+typedef struct {
+    /* [w, u] of every second-order section (int64, per-section exponent). */
+    int64_t section[{{ upper }}_N_SECTIONS][2];
+    /* The delayed modal estimates (counts). */
+    int32_t eta[{{ upper }}_N_MODES];
+    /* Saturated stores since the last init (non-zero: the output was clipped somewhere). */
+    uint64_t saturations;
+} {{ m.name }}_fixed_state;
+
+/* Zero all fixed-point state and the saturation counter. */
+void {{ m.name }}_init_fixed({{ m.name }}_fixed_state *s);
+
+/* One fixed-point sample: sensor counts y -> drive counts u (integer only). */
+void {{ m.name }}_step_fixed({{ m.name }}_fixed_state *s, const int32_t y[{{ upper }}_N_SENSORS], int32_t u[{{ upper }}_N_ACTUATORS]);
+
+{% endif %}/* Zero all state (also resets a running controller). */
 void {{ m.name }}_init({{ m.name }}_state *s);
 
 /* One sample: sensors y (sensor order above) -> actuator drives u (actuator order). */

@@ -172,3 +172,232 @@ fn run_bank(bank: &Bank, sections: &mut [[f64; 2]; N_SECTIONS], x: f64) -> f64 {
     }
     v
 }
+{% if let Some(fx) = m.fixed %}
+// ---------------------------------------------------------------------------------------
+// Fixed-point controller ({{ fx.coefficient_bits }}-bit coefficients), integer only, bit-identical to
+// modalgen's model (fixed.rs, FixedController) and to `{{ m.name }}_step_fixed` in the C.
+// Every quantity is an integer n standing for n * 2^E. A term (m, r) applied to a node
+// value x gives round(m * x * 2^-r) in i128, rounded half away from zero; every store
+// saturates (never wraps) and counts in `saturations()`. Per section, state (w, u), input v
+// (offset biquad form):
+//   w' = v + w + alpha*w + beta*u;  y = v + gamma*w + beta*u + nu*u;  u' = w + u
+// with alpha = -(2 + a1), beta = -(1 + a1 + a2), gamma = b1 - a1, nu = 1 + b1 + b2.
+
+/// Coefficient word length of the fixed-point tables.
+pub const FIXED_COEFFICIENT_BITS: u32 = {{ fx.coefficient_bits }};
+/// Sensor counts: value = count * 2^E with these exponents (design units).
+pub const FIXED_SENSOR_EXPONENTS: [i32; N_SENSORS] = [{{ fx.sensor_exp }}];
+/// Sensor full scale in counts (inputs are clamped to it).
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+pub const FIXED_SENSOR_LIMITS: [i32; N_SENSORS] = [{{ fx.sensor_limit }}];
+/// Drive counts: value = count * 2^E with these exponents (design units).
+pub const FIXED_ACTUATOR_EXPONENTS: [i32; N_ACTUATORS] = [{{ fx.actuator_exp }}];
+/// Drive full scale in counts (the drives saturate there).
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+pub const FIXED_ACTUATOR_LIMITS: [i32; N_ACTUATORS] = [{{ fx.actuator_limit }}];
+/// Exponents of the modal estimates.
+pub const FIXED_ETA_EXPONENTS: [i32; N_MODES] = [{{ fx.eta_exp }}];
+/// Exponents of the modal forces.
+pub const FIXED_FORCE_EXPONENTS: [i32; N_MODES] = [{{ fx.force_exp }}];
+
+/// `round(m * x * 2^-r)`.
+#[derive(Clone, Copy)]
+struct Term {
+    m: i32,
+    r: i32,
+}
+
+/// A fixed-point bank: gain term, input limit, output shift, shift to the destination,
+/// sections, input, output.
+struct FixedBank {
+    gain: Term,
+    input_limit: i32,
+    out_r: i32,
+    dest_r: i32,
+    first: usize,
+    count: usize,
+    input: usize,
+    output: usize,
+}
+
+const fn t(m: i32, r: i32) -> Term {
+    Term { m, r }
+}
+
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+const FIXED_BANKS: [FixedBank; N_BANKS] = [
+{% for b in fx.banks %}    // {{ b.comment }}
+    FixedBank { gain: t({{ b.gain_m }}, {{ b.gain_r }}), input_limit: {{ b.input_limit }}, out_r: {{ b.out_r }}, dest_r: {{ b.dest_r }}, first: {{ b.first }}, count: {{ b.count }}, input: {{ b.input }}, output: {{ b.output }} },
+{% endfor %}];
+
+// Per section: v->w, alpha, beta->w, v->y, gamma, beta->y, nu.
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
+{% for s in fx.sections %}    // {{ s.comment }}
+    [{{ s.values }}],
+{% endfor %}];
+
+// u = drive * f: f[i] -> u[l] terms.
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+const FIXED_DRIVE: [[Term; N_MODES]; N_ACTUATORS] = [
+{% for r in fx.drive %}    // {{ r.comment }}
+    [{{ r.values }}],
+{% endfor %}];
+
+/// `round(x * 2^-r)`, half away from zero; `r <= 0`: exact left shift saturating at
+/// `±i128::MAX`; `r >= 127`: 0.
+fn round_shift(x: i128, r: i32) -> i128 {
+    if r <= -127 {
+        return x.signum() * i128::MAX;
+    }
+    if r <= 0 {
+        let k = r.unsigned_abs();
+        let lim = i128::MAX >> k;
+        return if x > lim {
+            i128::MAX
+        } else if x < -lim {
+            -i128::MAX
+        } else {
+            x * (1i128 << k)
+        };
+    }
+    if r >= 127 {
+        return 0;
+    }
+    let k = r.unsigned_abs();
+    let half = 1i128 << (k - 1);
+    if x >= 0 { (x + half) >> k } else { -((half - x) >> k) }
+}
+
+fn apply(t: Term, x: i64) -> i128 {
+    round_shift(i128::from(t.m) * i128::from(x), t.r)
+}
+
+fn sat64(x: i128, sat: &mut u64) -> i64 {
+    if let Ok(v) = i64::try_from(x) {
+        v
+    } else {
+        *sat = sat.saturating_add(1);
+        if x > 0 { i64::MAX } else { i64::MIN }
+    }
+}
+
+fn sat_to(x: i128, limit: i32, sat: &mut u64) -> i32 {
+    let l = i128::from(limit);
+    if x > l {
+        *sat = sat.saturating_add(1);
+        limit
+    } else if x < -l {
+        *sat = sat.saturating_add(1);
+        -limit
+    } else {
+        // |x| <= limit: always Ok.
+        i32::try_from(x).unwrap_or(limit)
+    }
+}
+
+/// The fixed-point controller's state (same tables for every instance).
+#[derive(Clone, Debug)]
+pub struct ControllerFixed {
+    /// `[w, u]` of every second-order section.
+    sections: [[i64; 2]; N_SECTIONS],
+    /// The delayed modal estimates (counts).
+    eta: [i32; N_MODES],
+    saturations: u64,
+}
+
+impl ControllerFixed {
+    /// A controller at rest.
+    #[must_use]
+    pub const fn new() -> Self {
+        Self {
+            sections: [[0; 2]; N_SECTIONS],
+            eta: [0; N_MODES],
+            saturations: 0,
+        }
+    }
+
+    /// Back to rest (state and saturation counter zero).
+    pub fn reset(&mut self) {
+        *self = Self::new();
+    }
+
+    /// Saturated stores since the last reset (non-zero: something was clipped).
+    #[must_use]
+    pub const fn saturations(&self) -> u64 {
+        self.saturations
+    }
+
+    /// One sample: sensor counts -> drive counts (integer only).
+    pub fn step(&mut self, y: &[i32; N_SENSORS]) -> [i32; N_ACTUATORS] {
+        let sat = &mut self.saturations;
+        let mut yc = [0i32; N_SENSORS];
+        for ((c, &v), &lim) in yc.iter_mut().zip(y).zip(&FIXED_SENSOR_LIMITS) {
+            *c = sat_to(i128::from(v), lim, sat);
+        }
+        let mut acc = [0i128; N_MODES];
+        for bank in &FIXED_BANKS[..END_CONTROLLER_BANKS] {
+            let o = run_bank_fixed(bank, &mut self.sections, self.eta[bank.input], sat);
+            acc[bank.output] = acc[bank.output].saturating_add(o);
+        }
+        let mut f = [0i32; N_MODES];
+        for (f_i, &a) in f.iter_mut().zip(&acc) {
+            *f_i = sat_to(a, i32::MAX, sat);
+        }
+        let mut next = [0i128; N_MODES];
+        for bank in &FIXED_BANKS[END_CONTROLLER_BANKS..END_SENSOR_BANKS] {
+            let o = run_bank_fixed(bank, &mut self.sections, yc[bank.input], sat);
+            next[bank.output] = next[bank.output].saturating_add(o);
+        }
+        let mut u = [0i32; N_ACTUATORS];
+        for ((u_l, row), &lim) in u.iter_mut().zip(&FIXED_DRIVE).zip(&FIXED_ACTUATOR_LIMITS) {
+            let mut sum = 0i128;
+            for (&term, &f_i) in row.iter().zip(&f) {
+                sum = sum.saturating_add(apply(term, i64::from(f_i)));
+            }
+            *u_l = sat_to(sum, lim, sat);
+        }
+        for bank in &FIXED_BANKS[END_SENSOR_BANKS..] {
+            let o = run_bank_fixed(bank, &mut self.sections, u[bank.input], sat);
+            next[bank.output] = next[bank.output].saturating_add(o);
+        }
+        for (e, &n) in self.eta.iter_mut().zip(&next) {
+            *e = sat_to(n, i32::MAX, sat);
+        }
+        u
+    }
+}
+
+impl Default for ControllerFixed {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// One sample of a fixed-point bank; returns its output shifted to the destination.
+fn run_bank_fixed(
+    bank: &FixedBank,
+    sections: &mut [[i64; 2]; N_SECTIONS],
+    input: i32,
+    sat: &mut u64,
+) -> i128 {
+    let range = bank.first..bank.first + bank.count;
+    let clamped = sat_to(i128::from(input), bank.input_limit, sat);
+    let mut node = sat64(apply(bank.gain, i64::from(clamped)), sat);
+    for (state, terms) in sections[range.clone()].iter_mut().zip(&FIXED_SECTIONS[range]) {
+        let [w, u] = *state;
+        let new_w = apply(terms[0], node)
+            .saturating_add(i128::from(w))
+            .saturating_add(apply(terms[1], w))
+            .saturating_add(apply(terms[2], u));
+        let out = apply(terms[3], node)
+            .saturating_add(apply(terms[4], w))
+            .saturating_add(apply(terms[5], u))
+            .saturating_add(apply(terms[6], u));
+        *state = [sat64(new_w, sat), sat64(i128::from(w) + i128::from(u), sat)];
+        node = sat64(out, sat);
+    }
+    let out = sat_to(round_shift(i128::from(node), bank.out_r), i32::MAX, sat);
+    round_shift(i128::from(out), bank.dest_r)
+}
+{% endif %}

@@ -21,6 +21,8 @@
 #ifndef QUAD_XP_H
 #define QUAD_XP_H
 
+#include <stdint.h>
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -58,6 +60,34 @@ typedef struct {
     /* The delayed modal estimates: eta[i] is mode i+1's estimate for this sample. */
     double eta[QUAD_XP_N_MODES];
 } quad_xp_state;
+
+/* Fixed-point controller (32-bit coefficients, see quad_xp.c): sensors and
+ * drives are int32_t counts, value = count * 2^E with these exponents E (design units);
+ * sensors are clamped to their full scale in counts (QUAD_XP_FIXED_SENSOR_LIMITS), drives
+ * saturate at theirs. Modal estimates and forces use the exponents listed after them. */
+#define QUAD_XP_FIXED_COEFFICIENT_BITS 32
+#define QUAD_XP_FIXED_SENSOR_EXPONENTS { -30, -30 }
+#define QUAD_XP_FIXED_SENSOR_LIMITS { 1073741824, 1073741824 }
+#define QUAD_XP_FIXED_ACTUATOR_EXPONENTS { -30, -30 }
+#define QUAD_XP_FIXED_ACTUATOR_LIMITS { 1073741824, 1073741824 }
+#define QUAD_XP_FIXED_ETA_EXPONENTS { -27, -24, -25, -28, -29, -26, -30, -26 }
+#define QUAD_XP_FIXED_FORCE_EXPONENTS { -19, -15, -18, -21, -25, -21, -23, -21 }
+
+/* The fixed-point controller's state; initialise with quad_xp_init_fixed. */
+typedef struct {
+    /* [w, u] of every second-order section (int64, per-section exponent). */
+    int64_t section[QUAD_XP_N_SECTIONS][2];
+    /* The delayed modal estimates (counts). */
+    int32_t eta[QUAD_XP_N_MODES];
+    /* Saturated stores since the last init (non-zero: the output was clipped somewhere). */
+    uint64_t saturations;
+} quad_xp_fixed_state;
+
+/* Zero all fixed-point state and the saturation counter. */
+void quad_xp_init_fixed(quad_xp_fixed_state *s);
+
+/* One fixed-point sample: sensor counts y -> drive counts u (integer only). */
+void quad_xp_step_fixed(quad_xp_fixed_state *s, const int32_t y[QUAD_XP_N_SENSORS], int32_t u[QUAD_XP_N_ACTUATORS]);
 
 /* Zero all state (also resets a running controller). */
 void quad_xp_init(quad_xp_state *s);

@@ -782,3 +782,837 @@ fn run_bank(bank: &Bank, sections: &mut [[f64; 2]; N_SECTIONS], x: f64) -> f64 {
     }
     v
 }
+
+// ---------------------------------------------------------------------------------------
+// Fixed-point controller (32-bit coefficients), integer only, bit-identical to
+// modalgen's model (fixed.rs, FixedController) and to `quad_xp_step_fixed` in the C.
+// Every quantity is an integer n standing for n * 2^E. A term (m, r) applied to a node
+// value x gives round(m * x * 2^-r) in i128, rounded half away from zero; every store
+// saturates (never wraps) and counts in `saturations()`. Per section, state (w, u), input v
+// (offset biquad form):
+//   w' = v + w + alpha*w + beta*u;  y = v + gamma*w + beta*u + nu*u;  u' = w + u
+// with alpha = -(2 + a1), beta = -(1 + a1 + a2), gamma = b1 - a1, nu = 1 + b1 + b2.
+
+/// Coefficient word length of the fixed-point tables.
+pub const FIXED_COEFFICIENT_BITS: u32 = 32;
+/// Sensor counts: value = count * 2^E with these exponents (design units).
+pub const FIXED_SENSOR_EXPONENTS: [i32; N_SENSORS] = [-30, -30];
+/// Sensor full scale in counts (inputs are clamped to it).
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+pub const FIXED_SENSOR_LIMITS: [i32; N_SENSORS] = [1073741824, 1073741824];
+/// Drive counts: value = count * 2^E with these exponents (design units).
+pub const FIXED_ACTUATOR_EXPONENTS: [i32; N_ACTUATORS] = [-30, -30];
+/// Drive full scale in counts (the drives saturate there).
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+pub const FIXED_ACTUATOR_LIMITS: [i32; N_ACTUATORS] = [1073741824, 1073741824];
+/// Exponents of the modal estimates.
+pub const FIXED_ETA_EXPONENTS: [i32; N_MODES] = [-27, -24, -25, -28, -29, -26, -30, -26];
+/// Exponents of the modal forces.
+pub const FIXED_FORCE_EXPONENTS: [i32; N_MODES] = [-19, -15, -18, -21, -25, -21, -23, -21];
+
+/// `round(m * x * 2^-r)`.
+#[derive(Clone, Copy)]
+struct Term {
+    m: i32,
+    r: i32,
+}
+
+/// A fixed-point bank: gain term, input limit, output shift, shift to the destination,
+/// sections, input, output.
+struct FixedBank {
+    gain: Term,
+    input_limit: i32,
+    out_r: i32,
+    dest_r: i32,
+    first: usize,
+    count: usize,
+    input: usize,
+    output: usize,
+}
+
+const fn t(m: i32, r: i32) -> Term {
+    Term { m, r }
+}
+
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+const FIXED_BANKS: [FixedBank; N_BANKS] = [
+    // SUS_QUAD_CTRL_MODE1 (modal_controller, mode1 -> mode1_force): input 2^-27, output 2^-19
+    FixedBank { gain: t(1783479982, 0), input_limit: 836608974, out_r: 31, dest_r: 0, first: 0, count: 1, input: 0, output: 0 },
+    // SUS_QUAD_CTRL_MODE2 (modal_controller, mode2 -> mode2_force): input 2^-24, output 2^-15
+    FixedBank { gain: t(1298275820, -1), input_limit: 833906473, out_r: 31, dest_r: 0, first: 1, count: 1, input: 1, output: 1 },
+    // SUS_QUAD_CTRL_MODE3 (modal_controller, mode3 -> mode3_force): input 2^-25, output 2^-18
+    FixedBank { gain: t(1686956281, 0), input_limit: 742788950, out_r: 31, dest_r: 0, first: 2, count: 1, input: 2, output: 2 },
+    // SUS_QUAD_CTRL_MODE4 (modal_controller, mode4 -> mode4_force): input 2^-28, output 2^-21
+    FixedBank { gain: t(1419187677, -1), input_limit: 600969240, out_r: 31, dest_r: 0, first: 3, count: 1, input: 3, output: 3 },
+    // SUS_QUAD_CTRL_MODE5 (modal_controller, mode5 -> mode5_force): input 2^-29, output 2^-25
+    FixedBank { gain: t(1982157894, 0), input_limit: 643171184, out_r: 31, dest_r: 0, first: 4, count: 1, input: 4, output: 4 },
+    // SUS_QUAD_CTRL_MODE6 (modal_controller, mode6 -> mode6_force): input 2^-26, output 2^-21
+    FixedBank { gain: t(1132241892, -1), input_limit: 649063524, out_r: 31, dest_r: 0, first: 5, count: 1, input: 5, output: 5 },
+    // SUS_QUAD_CTRL_MODE7 (modal_controller, mode7 -> mode7_force): input 2^-30, output 2^-23
+    FixedBank { gain: t(2134618435, 0), input_limit: 908751326, out_r: 31, dest_r: 0, first: 6, count: 1, input: 6, output: 6 },
+    // SUS_QUAD_CTRL_MODE8 (modal_controller, mode8 -> mode8_force): input 2^-26, output 2^-21
+    FixedBank { gain: t(1186085922, -1), input_limit: 571433355, out_r: 31, dest_r: 0, first: 7, count: 1, input: 7, output: 7 },
+    // SUS_QUAD_EST_MODE1_TOP_X (estimator_sensor, TOP_X -> mode1): input 2^-30, output 2^-28
+    FixedBank { gain: t(-1784874498, 0), input_limit: 1073741824, out_r: 31, dest_r: 1, first: 8, count: 8, input: 0, output: 0 },
+    // SUS_QUAD_EST_MODE1_TOP_P (estimator_sensor, TOP_P -> mode1): input 2^-30, output 2^-28
+    FixedBank { gain: t(1177060491, 0), input_limit: 1073741824, out_r: 31, dest_r: 1, first: 16, count: 8, input: 1, output: 0 },
+    // SUS_QUAD_EST_MODE2_TOP_X (estimator_sensor, TOP_X -> mode2): input 2^-30, output 2^-24
+    FixedBank { gain: t(1554903354, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 24, count: 8, input: 0, output: 1 },
+    // SUS_QUAD_EST_MODE2_TOP_P (estimator_sensor, TOP_P -> mode2): input 2^-30, output 2^-33
+    FixedBank { gain: t(1522508767, 0), input_limit: 1073741824, out_r: 31, dest_r: 9, first: 32, count: 8, input: 1, output: 1 },
+    // SUS_QUAD_EST_MODE3_TOP_X (estimator_sensor, TOP_X -> mode3): input 2^-30, output 2^-25
+    FixedBank { gain: t(-1493527947, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 40, count: 8, input: 0, output: 2 },
+    // SUS_QUAD_EST_MODE3_TOP_P (estimator_sensor, TOP_P -> mode3): input 2^-30, output 2^-33
+    FixedBank { gain: t(1512720007, 0), input_limit: 1073741824, out_r: 31, dest_r: 8, first: 48, count: 8, input: 1, output: 2 },
+    // SUS_QUAD_EST_MODE4_TOP_X (estimator_sensor, TOP_X -> mode4): input 2^-30, output 2^-29
+    FixedBank { gain: t(1572007201, 0), input_limit: 1073741824, out_r: 31, dest_r: 1, first: 56, count: 8, input: 0, output: 3 },
+    // SUS_QUAD_EST_MODE4_TOP_P (estimator_sensor, TOP_P -> mode4): input 2^-30, output 2^-30
+    FixedBank { gain: t(2011039186, 0), input_limit: 1073741824, out_r: 31, dest_r: 2, first: 64, count: 8, input: 1, output: 3 },
+    // SUS_QUAD_EST_MODE5_TOP_X (estimator_sensor, TOP_X -> mode5): input 2^-30, output 2^-31
+    FixedBank { gain: t(1327999544, 0), input_limit: 1073741824, out_r: 31, dest_r: 2, first: 72, count: 8, input: 0, output: 4 },
+    // SUS_QUAD_EST_MODE5_TOP_P (estimator_sensor, TOP_P -> mode5): input 2^-30, output 2^-30
+    FixedBank { gain: t(1961675326, 0), input_limit: 1073741824, out_r: 31, dest_r: 1, first: 80, count: 8, input: 1, output: 4 },
+    // SUS_QUAD_EST_MODE6_TOP_X (estimator_sensor, TOP_X -> mode6): input 2^-30, output 2^-26
+    FixedBank { gain: t(1489802556, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 88, count: 8, input: 0, output: 5 },
+    // SUS_QUAD_EST_MODE6_TOP_P (estimator_sensor, TOP_P -> mode6): input 2^-30, output 2^-37
+    FixedBank { gain: t(-1679763606, 0), input_limit: 1073741824, out_r: 31, dest_r: 11, first: 96, count: 8, input: 1, output: 5 },
+    // SUS_QUAD_EST_MODE7_TOP_X (estimator_sensor, TOP_X -> mode7): input 2^-30, output 2^-33
+    FixedBank { gain: t(1533094622, 0), input_limit: 1073741824, out_r: 31, dest_r: 3, first: 104, count: 8, input: 0, output: 6 },
+    // SUS_QUAD_EST_MODE7_TOP_P (estimator_sensor, TOP_P -> mode7): input 2^-30, output 2^-30
+    FixedBank { gain: t(-2007287391, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 112, count: 8, input: 1, output: 6 },
+    // SUS_QUAD_EST_MODE8_TOP_X (estimator_sensor, TOP_X -> mode8): input 2^-30, output 2^-26
+    FixedBank { gain: t(1419155614, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 120, count: 8, input: 0, output: 7 },
+    // SUS_QUAD_EST_MODE8_TOP_P (estimator_sensor, TOP_P -> mode8): input 2^-30, output 2^-38
+    FixedBank { gain: t(-1532302655, 0), input_limit: 1073741824, out_r: 31, dest_r: 12, first: 128, count: 8, input: 1, output: 7 },
+    // SUS_QUAD_EST_MODE1_DRV_TOP_X (estimator_drive, TOP_X -> mode1): input 2^-30, output 2^-38
+    FixedBank { gain: t(-2077164143, 0), input_limit: 1073741824, out_r: 31, dest_r: 11, first: 136, count: 8, input: 0, output: 0 },
+    // SUS_QUAD_EST_MODE1_DRV_TOP_P (estimator_drive, TOP_P -> mode1): input 2^-30, output 2^-30
+    FixedBank { gain: t(1204611415, 0), input_limit: 1073741824, out_r: 31, dest_r: 3, first: 144, count: 8, input: 1, output: 0 },
+    // SUS_QUAD_EST_MODE2_DRV_TOP_X (estimator_drive, TOP_X -> mode2): input 2^-30, output 2^-35
+    FixedBank { gain: t(1760130739, 0), input_limit: 1073741824, out_r: 31, dest_r: 11, first: 152, count: 8, input: 0, output: 1 },
+    // SUS_QUAD_EST_MODE2_DRV_TOP_P (estimator_drive, TOP_P -> mode2): input 2^-30, output 2^-35
+    FixedBank { gain: t(1239125922, 0), input_limit: 1073741824, out_r: 31, dest_r: 11, first: 160, count: 8, input: 1, output: 1 },
+    // SUS_QUAD_EST_MODE3_DRV_TOP_X (estimator_drive, TOP_X -> mode3): input 2^-30, output 2^-36
+    FixedBank { gain: t(-1987084053, 0), input_limit: 1073741824, out_r: 31, dest_r: 11, first: 168, count: 8, input: 0, output: 2 },
+    // SUS_QUAD_EST_MODE3_DRV_TOP_P (estimator_drive, TOP_P -> mode3): input 2^-30, output 2^-35
+    FixedBank { gain: t(1257183740, 0), input_limit: 1073741824, out_r: 31, dest_r: 10, first: 176, count: 8, input: 1, output: 2 },
+    // SUS_QUAD_EST_MODE4_DRV_TOP_X (estimator_drive, TOP_X -> mode4): input 2^-30, output 2^-40
+    FixedBank { gain: t(1296208695, 0), input_limit: 1073741824, out_r: 31, dest_r: 12, first: 184, count: 8, input: 0, output: 3 },
+    // SUS_QUAD_EST_MODE4_DRV_TOP_P (estimator_drive, TOP_P -> mode4): input 2^-30, output 2^-31
+    FixedBank { gain: t(1080923294, 0), input_limit: 1073741824, out_r: 31, dest_r: 3, first: 192, count: 8, input: 1, output: 3 },
+    // SUS_QUAD_EST_MODE5_DRV_TOP_X (estimator_drive, TOP_X -> mode5): input 2^-30, output 2^-42
+    FixedBank { gain: t(1211553795, 0), input_limit: 1073741824, out_r: 31, dest_r: 13, first: 200, count: 8, input: 0, output: 4 },
+    // SUS_QUAD_EST_MODE5_DRV_TOP_P (estimator_drive, TOP_P -> mode5): input 2^-30, output 2^-32
+    FixedBank { gain: t(1342961203, 0), input_limit: 1073741824, out_r: 31, dest_r: 3, first: 208, count: 8, input: 1, output: 4 },
+    // SUS_QUAD_EST_MODE6_DRV_TOP_X (estimator_drive, TOP_X -> mode6): input 2^-30, output 2^-37
+    FixedBank { gain: t(1161903525, 0), input_limit: 1073741824, out_r: 31, dest_r: 11, first: 216, count: 8, input: 0, output: 5 },
+    // SUS_QUAD_EST_MODE6_DRV_TOP_P (estimator_drive, TOP_P -> mode6): input 2^-30, output 2^-38
+    FixedBank { gain: t(-1636881293, 0), input_limit: 1073741824, out_r: 31, dest_r: 12, first: 224, count: 8, input: 1, output: 5 },
+    // SUS_QUAD_EST_MODE7_DRV_TOP_X (estimator_drive, TOP_X -> mode7): input 2^-30, output 2^-44
+    FixedBank { gain: t(1589508629, 0), input_limit: 1073741824, out_r: 31, dest_r: 14, first: 232, count: 8, input: 0, output: 6 },
+    // SUS_QUAD_EST_MODE7_DRV_TOP_P (estimator_drive, TOP_P -> mode7): input 2^-30, output 2^-33
+    FixedBank { gain: t(-1979114492, 0), input_limit: 1073741824, out_r: 31, dest_r: 3, first: 240, count: 8, input: 1, output: 6 },
+    // SUS_QUAD_EST_MODE8_DRV_TOP_X (estimator_drive, TOP_X -> mode8): input 2^-30, output 2^-38
+    FixedBank { gain: t(1300019349, 0), input_limit: 1073741824, out_r: 31, dest_r: 12, first: 248, count: 8, input: 0, output: 7 },
+    // SUS_QUAD_EST_MODE8_DRV_TOP_P (estimator_drive, TOP_P -> mode8): input 2^-30, output 2^-40
+    FixedBank { gain: t(-1655747302, 0), input_limit: 1073741824, out_r: 31, dest_r: 14, first: 256, count: 8, input: 1, output: 7 },
+];
+
+// Per section: v->w, alpha, beta->w, v->y, gamma, beta->y, nu.
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
+    // SUS_QUAD_CTRL_MODE1 section 1: state 2^-39, output 2^-50
+    [t(1, 24), t(-1553191338, 42), t(-1123164532, 54), t(1, 13), t(2147104451, 19), t(-1123164532, 43), t(0, -11)],
+    // SUS_QUAD_CTRL_MODE2 section 1: state 2^-35, output 2^-46
+    [t(1, 24), t(-2098362237, 42), t(-2049875474, 54), t(1, 13), t(2146971353, 19), t(-2049875474, 43), t(0, -11)],
+    // SUS_QUAD_CTRL_MODE3 section 1: state 2^-40, output 2^-49
+    [t(1, 20), t(-1174522668, 40), t(-1284077093, 51), t(1, 11), t(2146336653, 21), t(-1284077093, 42), t(0, -9)],
+    // SUS_QUAD_CTRL_MODE4 section 1: state 2^-43, output 2^-52
+    [t(1, 20), t(-1420551151, 40), t(-1878164006, 51), t(1, 11), t(2146096391, 21), t(-1878164006, 42), t(0, -9)],
+    // SUS_QUAD_CTRL_MODE5 section 1: state 2^-47, output 2^-56
+    [t(1, 19), t(-1794788596, 40), t(-1498796139, 50), t(1, 10), t(2145730925, 21), t(-1498796139, 41), t(0, -9)],
+    // SUS_QUAD_CTRL_MODE6 section 1: state 2^-43, output 2^-52
+    [t(1, 19), t(-1179702154, 39), t(-1294730579, 49), t(1, 10), t(2145179542, 21), t(-1294730579, 40), t(0, -9)],
+    // SUS_QUAD_CTRL_MODE7 section 1: state 2^-46, output 2^-54
+    [t(1, 18), t(-1780427783, 39), t(-1473726007, 48), t(1, 10), t(2144006250, 22), t(-1473726007, 40), t(0, -8)],
+    // SUS_QUAD_CTRL_MODE8 section 1: state 2^-44, output 2^-52
+    [t(1, 17), t(-2021171073, 39), t(-1898800804, 48), t(1, 9), t(2143536048, 22), t(-1898800804, 40), t(0, -8)],
+    // SUS_QUAD_EST_MODE1_TOP_X section 1: state 2^-52, output 2^-73
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 1), t(-1794042994, 22), t(-1900018191, 29), t(1904237312, 29)],
+    // SUS_QUAD_EST_MODE1_TOP_X section 2: state 2^-51, output 2^-72
+    [t(1, 22), t(-1605067164, 43), t(-1296370013, 51), t(1, 1), t(-1655192502, 22), t(-1296370013, 30), t(1303393428, 30)],
+    // SUS_QUAD_EST_MODE1_TOP_X section 3: state 2^-50, output 2^-72
+    [t(1, 22), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-1533176592, 27), t(-1462601588, 30), t(1398519314, 30)],
+    // SUS_QUAD_EST_MODE1_TOP_X section 4: state 2^-49, output 2^-72
+    [t(1, 23), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(2021149713, 22), t(-1928845364, 30), t(1110182584, 29)],
+    // SUS_QUAD_EST_MODE1_TOP_X section 5: state 2^-51, output 2^-72
+    [t(1, 21), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1281483633, 27), t(-1475550758, 29), t(1476939695, 29)],
+    // SUS_QUAD_EST_MODE1_TOP_X section 6: state 2^-48, output 2^-72
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1148834607, 19), t(-1286205519, 29), t(1100241618, 29)],
+    // SUS_QUAD_EST_MODE1_TOP_X section 7: state 2^-46, output 2^-59
+    [t(1, 26), t(-1336758321, 45), t(-1133954032, 56), t(1, 13), t(2147325655, 18), t(-1133954032, 43), t(-1251806798, 32)],
+    // SUS_QUAD_EST_MODE1_TOP_X section 8: state 2^-32, output 2^-59
+    [t(1, 27), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1318072156, 19), t(-2057127736, 29), t(2068472048, 29)],
+    // SUS_QUAD_EST_MODE1_TOP_P section 1: state 2^-52, output 2^-74
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(-1457002752, 34), t(-1900018191, 28), t(1900021340, 28)],
+    // SUS_QUAD_EST_MODE1_TOP_P section 2: state 2^-51, output 2^-74
+    [t(1, 23), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1944797448, 32), t(-1296370013, 28), t(1296295962, 28)],
+    // SUS_QUAD_EST_MODE1_TOP_P section 3: state 2^-50, output 2^-73
+    [t(1, 24), t(-1224193112, 43), t(-1462601588, 52), t(1, 1), t(-1210363877, 20), t(-1462601588, 29), t(1500160915, 29)],
+    // SUS_QUAD_EST_MODE1_TOP_P section 4: state 2^-50, output 2^-73
+    [t(1, 23), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(-2008306824, 21), t(-1928845364, 30), t(1877328558, 30)],
+    // SUS_QUAD_EST_MODE1_TOP_P section 5: state 2^-51, output 2^-73
+    [t(1, 22), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1895476303, 22), t(-1475550758, 28), t(1476096394, 28)],
+    // SUS_QUAD_EST_MODE1_TOP_P section 6: state 2^-49, output 2^-73
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1107597166, 26), t(-1286205519, 29), t(1287743303, 29)],
+    // SUS_QUAD_EST_MODE1_TOP_P section 7: state 2^-46, output 2^-59
+    [t(1, 27), t(-1336758321, 45), t(-1133954032, 56), t(1, 14), t(2147373203, 18), t(-1133954032, 43), t(-1891112270, 34)],
+    // SUS_QUAD_EST_MODE1_TOP_P section 8: state 2^-33, output 2^-59
+    [t(1, 26), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1723581704, 29), t(-2057127736, 30), t(2057125976, 30)],
+    // SUS_QUAD_EST_MODE2_TOP_X section 1: state 2^-48, output 2^-69
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 1), t(-1752027146, 22), t(-1900018191, 29), t(1902283460, 29)],
+    // SUS_QUAD_EST_MODE2_TOP_X section 2: state 2^-47, output 2^-69
+    [t(1, 22), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1586424113, 21), t(-1296370013, 29), t(1296091466, 29)],
+    // SUS_QUAD_EST_MODE2_TOP_X section 3: state 2^-46, output 2^-69
+    [t(1, 23), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-1896008128, 35), t(-1462601588, 29), t(1462821183, 29)],
+    // SUS_QUAD_EST_MODE2_TOP_X section 4: state 2^-45, output 2^-69
+    [t(1, 24), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(-1097374046, 27), t(-1928845364, 29), t(1926619720, 29)],
+    // SUS_QUAD_EST_MODE2_TOP_X section 5: state 2^-47, output 2^-69
+    [t(1, 22), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(1765547456, 35), t(-1475550758, 28), t(1475545554, 28)],
+    // SUS_QUAD_EST_MODE2_TOP_X section 6: state 2^-45, output 2^-68
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 1), t(-1359606311, 21), t(-1286205519, 30), t(1286345714, 30)],
+    // SUS_QUAD_EST_MODE2_TOP_X section 7: state 2^-42, output 2^-68
+    [t(1, 26), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1548541832, 28), t(-1133954032, 30), t(1133570680, 30)],
+    // SUS_QUAD_EST_MODE2_TOP_X section 8: state 2^-42, output 2^-55
+    [t(1, 26), t(-1297676278, 45), t(-2057127736, 56), t(1, 13), t(2147340988, 18), t(-2057127736, 43), t(-2079321788, 33)],
+    // SUS_QUAD_EST_MODE2_TOP_P section 1: state 2^-57, output 2^-79
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(1941794515, 26), t(-1900018191, 28), t(1899315025, 28)],
+    // SUS_QUAD_EST_MODE2_TOP_P section 2: state 2^-56, output 2^-79
+    [t(1, 23), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(2078483209, 24), t(-1296370013, 28), t(1319805755, 28)],
+    // SUS_QUAD_EST_MODE2_TOP_P section 3: state 2^-55, output 2^-78
+    [t(1, 24), t(-1224193112, 43), t(-1462601588, 52), t(1, 1), t(-1403771378, 20), t(-1462601588, 29), t(1440975106, 29)],
+    // SUS_QUAD_EST_MODE2_TOP_P section 4: state 2^-55, output 2^-77
+    [t(1, 23), t(-2038377182, 44), t(-1928845364, 53), t(1, 1), t(-1509526879, 21), t(-1928845364, 31), t(1083315526, 30)],
+    // SUS_QUAD_EST_MODE2_TOP_P section 5: state 2^-56, output 2^-77
+    [t(1, 21), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1751486511, 23), t(-1475550758, 29), t(1481556644, 29)],
+    // SUS_QUAD_EST_MODE2_TOP_P section 6: state 2^-53, output 2^-77
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(1339163832, 20), t(-1286205519, 29), t(2137641834, 30)],
+    // SUS_QUAD_EST_MODE2_TOP_P section 7: state 2^-51, output 2^-77
+    [t(1, 26), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1757478534, 20), t(-1133954032, 30), t(1300332592, 30)],
+    // SUS_QUAD_EST_MODE2_TOP_P section 8: state 2^-51, output 2^-64
+    [t(1, 26), t(-1297676278, 45), t(-2057127736, 56), t(1, 13), t(2147277590, 18), t(-2057127736, 43), t(-2078381293, 32)],
+    // SUS_QUAD_EST_MODE3_TOP_X section 1: state 2^-48, output 2^-69
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 1), t(-1752388396, 22), t(-1900018191, 29), t(1902306605, 29)],
+    // SUS_QUAD_EST_MODE3_TOP_X section 2: state 2^-47, output 2^-69
+    [t(1, 22), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1587030510, 21), t(-1296370013, 29), t(1296171938, 29)],
+    // SUS_QUAD_EST_MODE3_TOP_X section 3: state 2^-46, output 2^-69
+    [t(1, 23), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-1135676576, 34), t(-1462601588, 29), t(1462301851, 29)],
+    // SUS_QUAD_EST_MODE3_TOP_X section 4: state 2^-46, output 2^-69
+    [t(1, 23), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(1430940646, 29), t(-1928845364, 30), t(1929127756, 30)],
+    // SUS_QUAD_EST_MODE3_TOP_X section 5: state 2^-47, output 2^-69
+    [t(1, 22), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-2027009104, 34), t(-1475550758, 28), t(1475562568, 28)],
+    // SUS_QUAD_EST_MODE3_TOP_X section 6: state 2^-45, output 2^-56
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 13), t(2147250750, 20), t(-1286205519, 42), t(-2071616839, 35)],
+    // SUS_QUAD_EST_MODE3_TOP_X section 7: state 2^-32, output 2^-56
+    [t(1, 24), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1723855860, 28), t(-1133954032, 32), t(1135571440, 32)],
+    // SUS_QUAD_EST_MODE3_TOP_X section 8: state 2^-32, output 2^-56
+    [t(1, 24), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1280901794, 21), t(-2057127736, 32), t(2049093128, 32)],
+    // SUS_QUAD_EST_MODE3_TOP_P section 1: state 2^-56, output 2^-78
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(-1831487563, 27), t(-1900018191, 28), t(1899877746, 28)],
+    // SUS_QUAD_EST_MODE3_TOP_P section 2: state 2^-55, output 2^-78
+    [t(1, 23), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1094453474, 24), t(-1296370013, 28), t(1283447064, 28)],
+    // SUS_QUAD_EST_MODE3_TOP_P section 3: state 2^-54, output 2^-77
+    [t(1, 24), t(-1224193112, 43), t(-1462601588, 52), t(1, 1), t(-1105896836, 20), t(-1462601588, 29), t(1524266069, 29)],
+    // SUS_QUAD_EST_MODE3_TOP_P section 4: state 2^-53, output 2^-77
+    [t(1, 24), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(-1680367026, 21), t(-1928845364, 29), t(1896544112, 29)],
+    // SUS_QUAD_EST_MODE3_TOP_P section 5: state 2^-55, output 2^-77
+    [t(1, 22), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1963205310, 22), t(-1475550758, 28), t(1473093045, 28)],
+    // SUS_QUAD_EST_MODE3_TOP_P section 6: state 2^-53, output 2^-64
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 13), t(2147077480, 20), t(-1286205519, 42), t(-1937327312, 33)],
+    // SUS_QUAD_EST_MODE3_TOP_P section 7: state 2^-40, output 2^-64
+    [t(1, 24), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1802266425, 21), t(-1133954032, 32), t(1973607008, 33)],
+    // SUS_QUAD_EST_MODE3_TOP_P section 8: state 2^-39, output 2^-64
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1794765767, 23), t(-2057127736, 31), t(1080329896, 30)],
+    // SUS_QUAD_EST_MODE4_TOP_X section 1: state 2^-52, output 2^-73
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 1), t(-1712555394, 22), t(-1900018191, 29), t(1900047566, 29)],
+    // SUS_QUAD_EST_MODE4_TOP_X section 2: state 2^-51, output 2^-73
+    [t(1, 22), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1512820597, 21), t(-1296370013, 29), t(1288872808, 29)],
+    // SUS_QUAD_EST_MODE4_TOP_X section 3: state 2^-50, output 2^-73
+    [t(1, 23), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-1515315759, 25), t(-1462601588, 29), t(1508799933, 29)],
+    // SUS_QUAD_EST_MODE4_TOP_X section 4: state 2^-49, output 2^-60
+    [t(1, 24), t(-2038377182, 44), t(-1928845364, 53), t(1, 13), t(2146817418, 20), t(-1928845364, 42), t(-1709689213, 32)],
+    // SUS_QUAD_EST_MODE4_TOP_X section 5: state 2^-40, output 2^-60
+    [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(1275495219, 28), t(-1475550758, 30), t(1474089729, 30)],
+    // SUS_QUAD_EST_MODE4_TOP_X section 6: state 2^-36, output 2^-60
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(1400065407, 21), t(-1286205519, 29), t(1335859039, 29)],
+    // SUS_QUAD_EST_MODE4_TOP_X section 7: state 2^-36, output 2^-60
+    [t(1, 24), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1836128973, 22), t(-1133954032, 32), t(1089510744, 32)],
+    // SUS_QUAD_EST_MODE4_TOP_X section 8: state 2^-35, output 2^-60
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1611383286, 20), t(-2057127736, 31), t(2114299952, 31)],
+    // SUS_QUAD_EST_MODE4_TOP_P section 1: state 2^-52, output 2^-75
+    [t(1, 23), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(1433073168, 33), t(-1900018191, 27), t(1900017301, 27)],
+    // SUS_QUAD_EST_MODE4_TOP_P section 2: state 2^-51, output 2^-75
+    [t(1, 24), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(1740202352, 31), t(-1296370013, 27), t(1296433602, 27)],
+    // SUS_QUAD_EST_MODE4_TOP_P section 3: state 2^-51, output 2^-73
+    [t(1, 24), t(-1224193112, 43), t(-1462601588, 52), t(1, 2), t(-1211751453, 21), t(-1462601588, 30), t(1499907785, 30)],
+    // SUS_QUAD_EST_MODE4_TOP_P section 4: state 2^-50, output 2^-61
+    [t(1, 23), t(-2038377182, 44), t(-1928845364, 53), t(1, 12), t(2146880372, 20), t(-1928845364, 42), t(-1451830761, 32)],
+    // SUS_QUAD_EST_MODE4_TOP_P section 5: state 2^-41, output 2^-61
+    [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1894601190, 24), t(-1475550758, 30), t(1476127029, 30)],
+    // SUS_QUAD_EST_MODE4_TOP_P section 6: state 2^-37, output 2^-61
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1229297766, 28), t(-1286205519, 29), t(1285843372, 29)],
+    // SUS_QUAD_EST_MODE4_TOP_P section 7: state 2^-36, output 2^-61
+    [t(1, 25), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1313910182, 20), t(-1133954032, 31), t(1124217000, 31)],
+    // SUS_QUAD_EST_MODE4_TOP_P section 8: state 2^-37, output 2^-61
+    [t(1, 24), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1184782634, 29), t(-2057127736, 32), t(2056015104, 32)],
+    // SUS_QUAD_EST_MODE5_TOP_X section 1: state 2^-55, output 2^-76
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 1), t(-1471083903, 22), t(-1900018191, 29), t(1866535004, 29)],
+    // SUS_QUAD_EST_MODE5_TOP_X section 2: state 2^-54, output 2^-76
+    [t(1, 22), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1705594556, 23), t(-1296370013, 29), t(1243810622, 29)],
+    // SUS_QUAD_EST_MODE5_TOP_X section 3: state 2^-53, output 2^-76
+    [t(1, 23), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-1761497858, 20), t(-1462601588, 29), t(1692615373, 29)],
+    // SUS_QUAD_EST_MODE5_TOP_X section 4: state 2^-52, output 2^-63
+    [t(1, 24), t(-2038377182, 44), t(-1928845364, 53), t(1, 13), t(1074049139, 19), t(-1928845364, 42), t(1768356926, 31)],
+    // SUS_QUAD_EST_MODE5_TOP_X section 5: state 2^-43, output 2^-63
+    [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(1537133977, 25), t(-1475550758, 30), t(1447272294, 30)],
+    // SUS_QUAD_EST_MODE5_TOP_X section 6: state 2^-39, output 2^-62
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 1), t(1161971623, 20), t(-1286205519, 30), t(1492768482, 31)],
+    // SUS_QUAD_EST_MODE5_TOP_X section 7: state 2^-39, output 2^-62
+    [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1332251209, 20), t(-1133954032, 33), t(1630957184, 34)],
+    // SUS_QUAD_EST_MODE5_TOP_X section 8: state 2^-37, output 2^-62
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1081099721, 19), t(-2057127736, 31), t(1192440984, 30)],
+    // SUS_QUAD_EST_MODE5_TOP_P section 1: state 2^-52, output 2^-75
+    [t(1, 23), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(1989784832, 37), t(-1900018191, 27), t(1900019462, 27)],
+    // SUS_QUAD_EST_MODE5_TOP_P section 2: state 2^-51, output 2^-75
+    [t(1, 24), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(1367410432, 36), t(-1296370013, 27), t(1296372337, 27)],
+    // SUS_QUAD_EST_MODE5_TOP_P section 3: state 2^-51, output 2^-61
+    [t(1, 24), t(-1224193112, 43), t(-1462601588, 52), t(1, 14), t(1073860930, 20), t(-1462601588, 42), t(1099954513, 32)],
+    // SUS_QUAD_EST_MODE5_TOP_P section 4: state 2^-38, output 2^-61
+    [t(1, 23), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(-2014043747, 21), t(-1928845364, 30), t(1878411456, 30)],
+    // SUS_QUAD_EST_MODE5_TOP_P section 5: state 2^-41, output 2^-61
+    [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1895000559, 24), t(-1475550758, 30), t(1476113544, 30)],
+    // SUS_QUAD_EST_MODE5_TOP_P section 6: state 2^-38, output 2^-61
+    [t(1, 23), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1328770317, 28), t(-1286205519, 30), t(1286746230, 30)],
+    // SUS_QUAD_EST_MODE5_TOP_P section 7: state 2^-37, output 2^-61
+    [t(1, 24), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1320280629, 21), t(-1133954032, 32), t(1123790176, 32)],
+    // SUS_QUAD_EST_MODE5_TOP_P section 8: state 2^-37, output 2^-61
+    [t(1, 24), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1710799608, 31), t(-2057127736, 32), t(2056525720, 32)],
+    // SUS_QUAD_EST_MODE6_TOP_X section 1: state 2^-48, output 2^-69
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 1), t(-1752163203, 22), t(-1900018191, 29), t(1902291363, 29)],
+    // SUS_QUAD_EST_MODE6_TOP_X section 2: state 2^-47, output 2^-57
+    [t(1, 22), t(-1605067164, 43), t(-1296370013, 51), t(1, 12), t(2147176868, 21), t(-1296370013, 41), t(1393985684, 35)],
+    // SUS_QUAD_EST_MODE6_TOP_X section 3: state 2^-35, output 2^-57
+    [t(1, 22), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-2032351488, 38), t(-1462601588, 30), t(1462632571, 30)],
+    // SUS_QUAD_EST_MODE6_TOP_X section 4: state 2^-35, output 2^-57
+    [t(1, 22), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(-1881769904, 31), t(-1928845364, 31), t(1927627568, 31)],
+    // SUS_QUAD_EST_MODE6_TOP_X section 5: state 2^-36, output 2^-57
+    [t(1, 21), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1697691392, 38), t(-1475550758, 29), t(1475551167, 29)],
+    // SUS_QUAD_EST_MODE6_TOP_X section 6: state 2^-35, output 2^-57
+    [t(1, 22), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1364637911, 22), t(-1286205519, 31), t(1285657114, 31)],
+    // SUS_QUAD_EST_MODE6_TOP_X section 7: state 2^-34, output 2^-57
+    [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1821690086, 30), t(-1133954032, 33), t(1133981096, 33)],
+    // SUS_QUAD_EST_MODE6_TOP_X section 8: state 2^-34, output 2^-57
+    [t(1, 23), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1283202126, 22), t(-2057127736, 33), t(2050028224, 33)],
+    // SUS_QUAD_EST_MODE6_TOP_P section 1: state 2^-60, output 2^-82
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(-1422451770, 23), t(-1900018191, 28), t(1888300473, 28)],
+    // SUS_QUAD_EST_MODE6_TOP_P section 2: state 2^-59, output 2^-80
+    [t(1, 23), t(-1605067164, 43), t(-1296370013, 51), t(1, 2), t(1529204254, 22), t(-1296370013, 30), t(1898559048, 31)],
+    // SUS_QUAD_EST_MODE6_TOP_P section 3: state 2^-58, output 2^-80
+    [t(1, 22), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-1370728024, 22), t(-1462601588, 30), t(1316376743, 30)],
+    // SUS_QUAD_EST_MODE6_TOP_P section 4: state 2^-58, output 2^-69
+    [t(1, 22), t(-2038377182, 44), t(-1928845364, 53), t(1, 11), t(2147396708, 20), t(-1928845364, 42), t(1326165286, 33)],
+    // SUS_QUAD_EST_MODE6_TOP_P section 5: state 2^-48, output 2^-69
+    [t(1, 21), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1481045813, 22), t(-1475550758, 29), t(1425188866, 29)],
+    // SUS_QUAD_EST_MODE6_TOP_P section 6: state 2^-45, output 2^-68
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 1), t(-1316098126, 19), t(-1286205519, 30), t(1579786820, 31)],
+    // SUS_QUAD_EST_MODE6_TOP_P section 7: state 2^-45, output 2^-68
+    [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1163848438, 19), t(-1133954032, 33), t(1392439312, 33)],
+    // SUS_QUAD_EST_MODE6_TOP_P section 8: state 2^-44, output 2^-68
+    [t(1, 24), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1301765357, 21), t(-2057127736, 32), t(1270559408, 31)],
+    // SUS_QUAD_EST_MODE7_TOP_X section 1: state 2^-57, output 2^-77
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 2), t(-1306864163, 22), t(-1900018191, 30), t(1798135642, 30)],
+    // SUS_QUAD_EST_MODE7_TOP_X section 2: state 2^-56, output 2^-77
+    [t(1, 21), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(1401120078, 21), t(-1296370013, 30), t(1885465364, 31)],
+    // SUS_QUAD_EST_MODE7_TOP_X section 3: state 2^-55, output 2^-77
+    [t(1, 22), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-1415386658, 22), t(-1462601588, 30), t(1383799437, 30)],
+    // SUS_QUAD_EST_MODE7_TOP_X section 4: state 2^-55, output 2^-76
+    [t(1, 22), t(-2038377182, 44), t(-1928845364, 53), t(1, 1), t(-2011870674, 22), t(-1928845364, 32), t(1381595481, 30)],
+    // SUS_QUAD_EST_MODE7_TOP_X section 5: state 2^-56, output 2^-65
+    [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, 11), t(2144597319, 22), t(-1475550758, 41), t(-1355399671, 31)],
+    // SUS_QUAD_EST_MODE7_TOP_X section 6: state 2^-42, output 2^-64
+    [t(1, 23), t(-1389999378, 44), t(-1286205519, 53), t(1, 1), t(1121231095, 20), t(-1286205519, 31), t(-1416748032, 37)],
+    // SUS_QUAD_EST_MODE7_TOP_X section 7: state 2^-41, output 2^-64
+    [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1279081651, 21), t(-1133954032, 33), t(1852255696, 32)],
+    // SUS_QUAD_EST_MODE7_TOP_X section 8: state 2^-40, output 2^-64
+    [t(1, 24), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1335435728, 20), t(-2057127736, 32), t(1345977208, 31)],
+    // SUS_QUAD_EST_MODE7_TOP_P section 1: state 2^-52, output 2^-75
+    [t(1, 23), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(-1276479488, 37), t(-1900018191, 27), t(1900019587, 27)],
+    // SUS_QUAD_EST_MODE7_TOP_P section 2: state 2^-51, output 2^-75
+    [t(1, 24), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1631081728, 34), t(-1296370013, 27), t(1296361992, 27)],
+    // SUS_QUAD_EST_MODE7_TOP_P section 3: state 2^-51, output 2^-73
+    [t(1, 24), t(-1224193112, 43), t(-1462601588, 52), t(1, 2), t(-1211017666, 21), t(-1462601588, 30), t(1500038881, 30)],
+    // SUS_QUAD_EST_MODE7_TOP_P section 4: state 2^-50, output 2^-73
+    [t(1, 23), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(-2013254103, 21), t(-1928845364, 30), t(1878283847, 30)],
+    // SUS_QUAD_EST_MODE7_TOP_P section 5: state 2^-51, output 2^-61
+    [t(1, 22), t(-1958411637, 44), t(-1475550758, 50), t(1, 12), t(1074012179, 20), t(-1475550758, 40), t(1596976216, 32)],
+    // SUS_QUAD_EST_MODE7_TOP_P section 6: state 2^-40, output 2^-61
+    [t(1, 21), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1452377866, 30), t(-1286205519, 32), t(1286858173, 32)],
+    // SUS_QUAD_EST_MODE7_TOP_P section 7: state 2^-38, output 2^-61
+    [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1321187975, 22), t(-1133954032, 33), t(1123689848, 33)],
+    // SUS_QUAD_EST_MODE7_TOP_P section 8: state 2^-39, output 2^-61
+    [t(1, 22), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1285320904, 33), t(-2057127736, 34), t(2056626912, 34)],
+    // SUS_QUAD_EST_MODE8_TOP_X section 1: state 2^-48, output 2^-57
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 13), t(1073945253, 21), t(-1900018191, 41), t(1728186516, 33)],
+    // SUS_QUAD_EST_MODE8_TOP_X section 2: state 2^-37, output 2^-57
+    [t(1, 20), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1586647035, 23), t(-1296370013, 31), t(1296113993, 31)],
+    // SUS_QUAD_EST_MODE8_TOP_X section 3: state 2^-37, output 2^-57
+    [t(1, 20), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(2090800896, 39), t(-1462601588, 32), t(1462647255, 32)],
+    // SUS_QUAD_EST_MODE8_TOP_X section 4: state 2^-37, output 2^-57
+    [t(1, 20), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(-2139206294, 33), t(-1928845364, 33), t(1927664857, 33)],
+    // SUS_QUAD_EST_MODE8_TOP_X section 5: state 2^-35, output 2^-57
+    [t(1, 22), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1900706048, 38), t(-1475550758, 28), t(1475549645, 28)],
+    // SUS_QUAD_EST_MODE8_TOP_X section 6: state 2^-36, output 2^-57
+    [t(1, 21), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1364275821, 23), t(-1286205519, 32), t(1285614172, 32)],
+    // SUS_QUAD_EST_MODE8_TOP_X section 7: state 2^-34, output 2^-57
+    [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1855989526, 30), t(-1133954032, 33), t(1134018608, 33)],
+    // SUS_QUAD_EST_MODE8_TOP_X section 8: state 2^-34, output 2^-57
+    [t(1, 23), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1283155178, 22), t(-2057127736, 33), t(2050026032, 33)],
+    // SUS_QUAD_EST_MODE8_TOP_P section 1: state 2^-64, output 2^-72
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 14), t(1077832101, 22), t(-1900018191, 42), t(1103044656, 30)],
+    // SUS_QUAD_EST_MODE8_TOP_P section 2: state 2^-51, output 2^-72
+    [t(1, 21), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1729092453, 23), t(-1296370013, 30), t(1560827227, 30)],
+    // SUS_QUAD_EST_MODE8_TOP_P section 3: state 2^-50, output 2^-72
+    [t(1, 22), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-1609059657, 22), t(-1462601588, 30), t(1337839549, 30)],
+    // SUS_QUAD_EST_MODE8_TOP_P section 4: state 2^-50, output 2^-71
+    [t(1, 22), t(-2038377182, 44), t(-1928845364, 53), t(1, 1), t(1804738644, 21), t(-1928845364, 32), t(1502639726, 31)],
+    // SUS_QUAD_EST_MODE8_TOP_P section 5: state 2^-50, output 2^-71
+    [t(1, 21), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1465273898, 21), t(-1475550758, 29), t(1846622641, 29)],
+    // SUS_QUAD_EST_MODE8_TOP_P section 6: state 2^-47, output 2^-69
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 2), t(-1965170420, 20), t(-1286205519, 31), t(1851140304, 34)],
+    // SUS_QUAD_EST_MODE8_TOP_P section 7: state 2^-46, output 2^-69
+    [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1390341545, 19), t(-1133954032, 33), t(1431980220, 31)],
+    // SUS_QUAD_EST_MODE8_TOP_P section 8: state 2^-44, output 2^-69
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1244743867, 20), t(-2057127736, 31), t(1239503436, 30)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_X section 1: state 2^-76, output 2^-97
+    [t(1, 23), t(-1789879694, 43), t(-1900018191, 50), t(1, 2), t(-1835925665, 23), t(-1900018191, 29), t(1482315491, 29)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_X section 2: state 2^-76, output 2^-95
+    [t(1, 21), t(-1605067164, 43), t(-1296370013, 51), t(1, 2), t(-2059442313, 21), t(-1296370013, 32), t(1187942437, 31)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_X section 3: state 2^-73, output 2^-95
+    [t(1, 22), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-2050048598, 23), t(-1462601588, 30), t(1340068058, 30)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_X section 4: state 2^-73, output 2^-95
+    [t(1, 22), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(1267295517, 21), t(-1928845364, 31), t(1200143622, 30)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_X section 5: state 2^-75, output 2^-95
+    [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1243630224, 22), t(-1475550758, 30), t(1177332824, 30)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_X section 6: state 2^-72, output 2^-95
+    [t(1, 23), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1759583830, 20), t(-1286205519, 30), t(1188217120, 30)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_X section 7: state 2^-70, output 2^-69
+    [t(1, 25), t(-1336758321, 45), t(-1133954032, 56), t(1, 26), t(1610592294, 30), t(-1133954032, 57), t(2147483558, 31)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_X section 8: state 2^-43, output 2^-69
+    [t(1, 26), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1186400979, 20), t(-2057127736, 30), t(2065818688, 30)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_P section 1: state 2^-68, output 2^-90
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(-1142100332, 32), t(-1900018191, 28), t(1899931590, 28)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_P section 2: state 2^-67, output 2^-90
+    [t(1, 23), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(1693541712, 32), t(-1296370013, 28), t(1296188384, 28)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_P section 3: state 2^-66, output 2^-65
+    [t(1, 24), t(-1224193112, 43), t(-1462601588, 52), t(1, 25), t(1610537972, 30), t(-1462601588, 53), t(2147483558, 31)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_P section 4: state 2^-42, output 2^-66
+    [t(1, 23), t(-2038377182, 44), t(-1928845364, 53), t(1, -1), t(-1251940052, 19), t(-1928845364, 29), t(1140519189, 28)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_P section 5: state 2^-45, output 2^-66
+    [t(1, 21), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-2092556497, 22), t(-1475550758, 29), t(1293468957, 29)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_P section 6: state 2^-41, output 2^-66
+    [t(1, 25), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1629488740, 26), t(-1286205519, 28), t(1289542826, 28)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_P section 7: state 2^-40, output 2^-61
+    [t(1, 26), t(-1336758321, 45), t(-1133954032, 56), t(1, 5), t(-1270409092, 19), t(-1133954032, 35), t(1559086928, 31)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_P section 8: state 2^-35, output 2^-61
+    [t(1, 26), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1708168264, 29), t(-2057127736, 30), t(2057284616, 30)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_X section 1: state 2^-73, output 2^-93
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 2), t(-1620739638, 24), t(-1900018191, 30), t(1475529881, 30)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_X section 2: state 2^-72, output 2^-71
+    [t(1, 21), t(-1605067164, 43), t(-1296370013, 51), t(1, 22), t(1610514710, 30), t(-1296370013, 52), t(2147483527, 31)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_X section 3: state 2^-48, output 2^-71
+    [t(1, 23), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(1665903320, 31), t(-1462601588, 29), t(1463393412, 29)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_X section 4: state 2^-48, output 2^-71
+    [t(1, 23), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(-1085257420, 27), t(-1928845364, 30), t(1923759200, 30)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_X section 5: state 2^-51, output 2^-71
+    [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1272546896, 22), t(-1475550758, 30), t(1225993800, 30)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_X section 6: state 2^-48, output 2^-71
+    [t(1, 23), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1097734748, 20), t(-1286205519, 30), t(1484813472, 30)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_X section 7: state 2^-45, output 2^-71
+    [t(1, 26), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1695531372, 28), t(-1133954032, 30), t(1133540600, 30)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_X section 8: state 2^-46, output 2^-66
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 5), t(-1987732388, 20), t(-2057127736, 36), t(2012034931, 31)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_P section 1: state 2^-73, output 2^-95
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(1406239867, 24), t(-1900018191, 28), t(1934130162, 28)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_P section 2: state 2^-72, output 2^-95
+    [t(1, 23), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1136475295, 23), t(-1296370013, 28), t(1343063439, 28)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_P section 3: state 2^-71, output 2^-94
+    [t(1, 24), t(-1224193112, 43), t(-1462601588, 52), t(1, 1), t(-1349300617, 20), t(-1462601588, 29), t(1242775063, 29)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_P section 4: state 2^-71, output 2^-70
+    [t(1, 23), t(-2038377182, 44), t(-1928845364, 53), t(1, 24), t(1610550469, 30), t(-1928845364, 54), t(2147483527, 31)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_P section 5: state 2^-50, output 2^-70
+    [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1612874127, 23), t(-1475550758, 30), t(1291879429, 30)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_P section 6: state 2^-46, output 2^-70
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(1828255508, 21), t(-1286205519, 29), t(1877629570, 30)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_P section 7: state 2^-45, output 2^-70
+    [t(1, 25), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1141984778, 20), t(-1133954032, 31), t(1251038296, 31)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_P section 8: state 2^-45, output 2^-66
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 4), t(-1915955780, 19), t(-2057127736, 35), t(1103234917, 30)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_X section 1: state 2^-71, output 2^-91
+    [t(1, 23), t(-1789879694, 43), t(-1900018191, 50), t(1, 3), t(-1225470652, 21), t(-1900018191, 30), t(1872130101, 30)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_X section 2: state 2^-70, output 2^-91
+    [t(1, 21), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1798448538, 21), t(-1296370013, 30), t(1450899062, 30)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_X section 3: state 2^-69, output 2^-91
+    [t(1, 22), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-1112672728, 32), t(-1462601588, 30), t(1461792510, 30)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_X section 4: state 2^-69, output 2^-91
+    [t(1, 22), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(1937438211, 30), t(-1928845364, 31), t(1929481007, 31)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_X section 5: state 2^-70, output 2^-91
+    [t(1, 21), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1123017240, 33), t(-1475550758, 29), t(1475567808, 29)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_X section 6: state 2^-68, output 2^-67
+    [t(1, 23), t(-1389999378, 44), t(-1286205519, 53), t(1, 24), t(1610570181, 30), t(-1286205519, 54), t(2147483377, 31)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_X section 7: state 2^-42, output 2^-67
+    [t(1, 25), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1201429923, 27), t(-1133954032, 31), t(1134084152, 31)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_X section 8: state 2^-42, output 2^-67
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1270297134, 21), t(-2057127736, 31), t(1987514072, 31)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_P section 1: state 2^-70, output 2^-92
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(-1410062150, 25), t(-1900018191, 28), t(1896872071, 28)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_P section 2: state 2^-69, output 2^-92
+    [t(1, 23), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1929254678, 27), t(-1296370013, 28), t(1267632695, 28)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_P section 3: state 2^-68, output 2^-91
+    [t(1, 24), t(-1224193112, 43), t(-1462601588, 52), t(1, 1), t(-1835601529, 20), t(-1462601588, 29), t(1808927503, 29)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_P section 4: state 2^-67, output 2^-91
+    [t(1, 24), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(-2008175243, 21), t(-1928845364, 29), t(1894223570, 29)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_P section 5: state 2^-69, output 2^-90
+    [t(1, 22), t(-1958411637, 44), t(-1475550758, 50), t(1, 1), t(-1221342935, 22), t(-1475550758, 29), t(1542120884, 29)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_P section 6: state 2^-67, output 2^-66
+    [t(1, 23), t(-1389999378, 44), t(-1286205519, 53), t(1, 24), t(1610570181, 30), t(-1286205519, 54), t(2147483378, 31)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_P section 7: state 2^-40, output 2^-66
+    [t(1, 26), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1716639585, 20), t(-1133954032, 30), t(1110623536, 30)],
+    // SUS_QUAD_EST_MODE3_DRV_TOP_P section 8: state 2^-40, output 2^-66
+    [t(1, 26), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1752701441, 23), t(-2057127736, 30), t(2113086640, 30)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_X section 1: state 2^-75, output 2^-95
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 2), t(-2017866309, 22), t(-1900018191, 30), t(2022198423, 30)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_X section 2: state 2^-74, output 2^-95
+    [t(1, 21), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1383520224, 21), t(-1296370013, 30), t(1457543967, 30)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_X section 3: state 2^-73, output 2^-95
+    [t(1, 22), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-1888857350, 27), t(-1462601588, 30), t(1573895795, 30)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_X section 4: state 2^-72, output 2^-71
+    [t(1, 23), t(-2038377182, 44), t(-1928845364, 53), t(1, 24), t(1610550366, 30), t(-1928845364, 54), t(2147483321, 31)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_X section 5: state 2^-51, output 2^-71
+    [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(1230696632, 27), t(-1475550758, 30), t(1473951598, 30)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_X section 6: state 2^-47, output 2^-71
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(1183120667, 21), t(-1286205519, 29), t(1296990743, 29)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_X section 7: state 2^-46, output 2^-71
+    [t(1, 25), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1196655748, 21), t(-1133954032, 31), t(2104382976, 32)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_X section 8: state 2^-46, output 2^-71
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1755546854, 21), t(-2057127736, 31), t(1075785856, 30)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_P section 1: state 2^-66, output 2^-88
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(1875565264, 33), t(-1900018191, 28), t(1900015723, 28)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_P section 2: state 2^-65, output 2^-88
+    [t(1, 23), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(1225935224, 32), t(-1296370013, 28), t(1296505956, 28)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_P section 3: state 2^-65, output 2^-87
+    [t(1, 23), t(-1224193112, 43), t(-1462601588, 52), t(1, 1), t(-1494447549, 21), t(-1462601588, 30), t(1776590944, 30)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_P section 4: state 2^-63, output 2^-62
+    [t(1, 24), t(-2038377182, 44), t(-1928845364, 53), t(1, 25), t(1610550366, 30), t(-1928845364, 54), t(2147483321, 31)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_P section 5: state 2^-43, output 2^-62
+    [t(1, 19), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1748941602, 25), t(-1475550758, 31), t(1541258515, 31)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_P section 6: state 2^-38, output 2^-62
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-2021682212, 29), t(-1286205519, 29), t(1285900601, 29)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_P section 7: state 2^-37, output 2^-62
+    [t(1, 25), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-2034732385, 22), t(-1133954032, 31), t(1177426256, 31)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_P section 8: state 2^-37, output 2^-62
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1093903640, 29), t(-2057127736, 31), t(2056723968, 31)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_X section 1: state 2^-77, output 2^-98
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 1), t(-1523983258, 22), t(-1900018191, 29), t(1828406624, 29)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_X section 2: state 2^-76, output 2^-98
+    [t(1, 22), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1199143095, 24), t(-1296370013, 29), t(1250358023, 29)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_X section 3: state 2^-76, output 2^-75
+    [t(1, 22), t(-1224193112, 43), t(-1462601588, 52), t(1, 23), t(1610537811, 30), t(-1462601588, 53), t(2147483235, 31)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_X section 4: state 2^-51, output 2^-74
+    [t(1, 24), t(-2038377182, 44), t(-1928845364, 53), t(1, 1), t(-1601905268, 19), t(-1928845364, 30), t(1787598814, 30)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_X section 5: state 2^-54, output 2^-74
+    [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(2055141952, 25), t(-1475550758, 30), t(1501499507, 30)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_X section 6: state 2^-50, output 2^-73
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 1), t(1098904642, 19), t(-1286205519, 30), t(1135974722, 30)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_X section 7: state 2^-49, output 2^-73
+    [t(1, 24), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1411647506, 20), t(-1133954032, 32), t(1228979116, 31)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_X section 8: state 2^-48, output 2^-73
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1470832157, 19), t(-2057127736, 31), t(1808427664, 31)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_P section 1: state 2^-66, output 2^-88
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(1687814912, 37), t(-1900018191, 28), t(1900021011, 28)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_P section 2: state 2^-65, output 2^-88
+    [t(1, 23), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1147969536, 42), t(-1296370013, 28), t(1296372637, 28)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_P section 3: state 2^-64, output 2^-63
+    [t(1, 24), t(-1224193112, 43), t(-1462601588, 52), t(1, 25), t(1610537811, 30), t(-1462601588, 53), t(2147483235, 31)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_P section 4: state 2^-40, output 2^-63
+    [t(1, 23), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(-1702797623, 21), t(-1928845364, 30), t(1509596979, 30)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_P section 5: state 2^-43, output 2^-63
+    [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1383329015, 24), t(-1475550758, 30), t(1495035983, 30)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_P section 6: state 2^-40, output 2^-63
+    [t(1, 23), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1239734659, 27), t(-1286205519, 30), t(1284526774, 30)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_P section 7: state 2^-38, output 2^-63
+    [t(1, 25), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1294286319, 25), t(-1133954032, 31), t(1850119536, 32)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_P section 8: state 2^-38, output 2^-63
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1391911888, 31), t(-2057127736, 31), t(2056846504, 31)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_X section 1: state 2^-70, output 2^-91
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 1), t(-2023505493, 22), t(-1900018191, 29), t(1980893085, 29)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_X section 2: state 2^-69, output 2^-68
+    [t(1, 22), t(-1605067164, 43), t(-1296370013, 51), t(1, 23), t(1610514499, 30), t(-1296370013, 52), t(2147483105, 31)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_X section 3: state 2^-45, output 2^-68
+    [t(1, 23), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-2102121856, 35), t(-1462601588, 29), t(1462647943, 29)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_X section 4: state 2^-45, output 2^-68
+    [t(1, 23), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(-1586014656, 31), t(-1928845364, 30), t(1927814283, 30)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_X section 5: state 2^-47, output 2^-68
+    [t(1, 21), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-2106684928, 38), t(-1475550758, 29), t(1475549532, 29)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_X section 6: state 2^-45, output 2^-68
+    [t(1, 23), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1273902187, 22), t(-1286205519, 30), t(1238791019, 30)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_X section 7: state 2^-43, output 2^-68
+    [t(1, 25), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1236938608, 30), t(-1133954032, 31), t(1133479000, 31)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_X section 8: state 2^-43, output 2^-68
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1772227042, 23), t(-2057127736, 31), t(1976131968, 31)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_P section 1: state 2^-74, output 2^-95
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 1), t(-1262792779, 22), t(-1900018191, 29), t(1843854968, 29)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_P section 2: state 2^-73, output 2^-94
+    [t(1, 22), t(-1605067164, 43), t(-1296370013, 51), t(1, 1), t(1372368440, 21), t(-1296370013, 30), t(2073205595, 31)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_P section 3: state 2^-72, output 2^-94
+    [t(1, 22), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-1674004113, 22), t(-1462601588, 30), t(1409472530, 30)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_P section 4: state 2^-72, output 2^-71
+    [t(1, 22), t(-2038377182, 44), t(-1928845364, 53), t(1, 23), t(1610550258, 30), t(-1928845364, 54), t(2147483105, 31)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_P section 5: state 2^-51, output 2^-71
+    [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1235637492, 23), t(-1475550758, 30), t(1659349117, 30)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_P section 6: state 2^-46, output 2^-69
+    [t(1, 25), t(-1389999378, 44), t(-1286205519, 53), t(1, 2), t(-1738574196, 20), t(-1286205519, 30), t(1287848208, 31)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_P section 7: state 2^-46, output 2^-69
+    [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1297055012, 21), t(-1133954032, 33), t(1631540928, 35)],
+    // SUS_QUAD_EST_MODE6_DRV_TOP_P section 8: state 2^-45, output 2^-69
+    [t(1, 24), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1754374928, 23), t(-2057127736, 32), t(1254967712, 31)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_X section 1: state 2^-79, output 2^-99
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 2), t(-1499799993, 22), t(-1900018191, 30), t(1124659287, 29)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_X section 2: state 2^-77, output 2^-98
+    [t(1, 22), t(-1605067164, 43), t(-1296370013, 51), t(1, 1), t(1859364324, 21), t(-1296370013, 30), t(2049990795, 31)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_X section 3: state 2^-76, output 2^-98
+    [t(1, 22), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-1169270774, 21), t(-1462601588, 30), t(1323677292, 30)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_X section 4: state 2^-76, output 2^-75
+    [t(1, 22), t(-2038377182, 44), t(-1928845364, 53), t(1, 23), t(1610550120, 30), t(-1928845364, 54), t(2147482828, 31)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_X section 5: state 2^-55, output 2^-76
+    [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, -1), t(-1161742049, 22), t(-1475550758, 29), t(1608325927, 30)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_X section 6: state 2^-52, output 2^-75
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 1), t(1563965063, 25), t(-1286205519, 30), t(-1822393968, 33)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_X section 7: state 2^-52, output 2^-75
+    [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1105677453, 22), t(-1133954032, 33), t(2025547256, 32)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_X section 8: state 2^-51, output 2^-75
+    [t(1, 24), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1366530420, 22), t(-2057127736, 32), t(1488846840, 31)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_P section 1: state 2^-66, output 2^-89
+    [t(1, 23), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(-1796290304, 36), t(-1900018191, 27), t(1900019856, 27)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_P section 2: state 2^-65, output 2^-89
+    [t(1, 24), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(2060783616, 38), t(-1296370013, 27), t(1296357353, 27)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_P section 3: state 2^-65, output 2^-87
+    [t(1, 24), t(-1224193112, 43), t(-1462601588, 52), t(1, 2), t(-1479414724, 21), t(-1462601588, 30), t(1396956706, 30)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_P section 4: state 2^-64, output 2^-87
+    [t(1, 23), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(-1347100734, 22), t(-1928845364, 30), t(1288447964, 30)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_P section 5: state 2^-65, output 2^-64
+    [t(1, 22), t(-1958411637, 44), t(-1475550758, 50), t(1, 23), t(1610552560, 30), t(-1475550758, 51), t(2147482828, 31)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_P section 6: state 2^-43, output 2^-64
+    [t(1, 21), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1118120110, 22), t(-1286205519, 32), t(1226150732, 32)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_P section 7: state 2^-41, output 2^-64
+    [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1847972586, 25), t(-1133954032, 33), t(1190659488, 34)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_P section 8: state 2^-41, output 2^-64
+    [t(1, 23), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1173734536, 32), t(-2057127736, 33), t(2056711888, 33)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_X section 1: state 2^-70, output 2^-69
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 23), t(1610503025, 30), t(-1900018191, 51), t(2147482718, 31)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_X section 2: state 2^-48, output 2^-69
+    [t(1, 21), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1445821378, 22), t(-1296370013, 30), t(1175330163, 30)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_X section 3: state 2^-48, output 2^-69
+    [t(1, 21), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-1226883552, 35), t(-1462601588, 31), t(1462675313, 31)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_X section 4: state 2^-48, output 2^-69
+    [t(1, 21), t(-2038377182, 44), t(-1928845364, 53), t(1, 0), t(1121602848, 34), t(-1928845364, 32), t(1927644425, 32)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_X section 5: state 2^-47, output 2^-69
+    [t(1, 22), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1220764416, 38), t(-1475550758, 28), t(1475548145, 28)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_X section 6: state 2^-47, output 2^-69
+    [t(1, 22), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1953682720, 24), t(-1286205519, 31), t(1129682620, 31)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_X section 7: state 2^-44, output 2^-69
+    [t(1, 25), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1370830948, 28), t(-1133954032, 31), t(1132160776, 31)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_X section 8: state 2^-45, output 2^-69
+    [t(1, 24), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1530550136, 24), t(-2057127736, 32), t(1789527408, 32)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_P section 1: state 2^-75, output 2^-74
+    [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 23), t(1610503025, 30), t(-1900018191, 51), t(2147482717, 31)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_P section 2: state 2^-53, output 2^-74
+    [t(1, 21), t(-1605067164, 43), t(-1296370013, 51), t(1, 0), t(-1652738907, 22), t(-1296370013, 30), t(1307534357, 30)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_P section 3: state 2^-52, output 2^-74
+    [t(1, 22), t(-1224193112, 43), t(-1462601588, 52), t(1, 0), t(-1204460097, 21), t(-1462601588, 30), t(1429078843, 30)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_P section 4: state 2^-52, output 2^-73
+    [t(1, 22), t(-2038377182, 44), t(-1928845364, 53), t(1, 1), t(1292372094, 20), t(-1928845364, 32), t(2032160073, 31)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_P section 5: state 2^-51, output 2^-73
+    [t(1, 22), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1274107885, 21), t(-1475550758, 28), t(1550624239, 28)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_P section 6: state 2^-49, output 2^-71
+    [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 2), t(2117984881, 22), t(-1286205519, 31), t(-1168515557, 31)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_P section 7: state 2^-47, output 2^-71
+    [t(1, 24), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1074718621, 21), t(-1133954032, 32), t(1380760964, 31)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_P section 8: state 2^-46, output 2^-71
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-2099671206, 19), t(-2057127736, 31), t(1313050824, 30)],
+];
+
+// u = drive * f: f[i] -> u[l] terms.
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+const FIXED_DRIVE: [[Term; N_MODES]; N_ACTUATORS] = [
+    // TOP_X
+    [t(1435190722, 24), t(-1216140472, 16), t(1372951250, 18), t(-1791198967, 25), t(-1674216592, 31), t(-1605606323, 20), t(-1098252077, 30), t(-1796466047, 20)],
+    // TOP_P
+    [t(-1372293441, 24), t(-1411612413, 25), t(-1432184094, 25), t(-1231388213, 24), t(-1529902033, 28), t(1864736201, 32), t(1127304598, 26), t(1886229227, 33)],
+];
+
+/// `round(x * 2^-r)`, half away from zero; `r <= 0`: exact left shift saturating at
+/// `±i128::MAX`; `r >= 127`: 0.
+fn round_shift(x: i128, r: i32) -> i128 {
+    if r <= -127 {
+        return x.signum() * i128::MAX;
+    }
+    if r <= 0 {
+        let k = r.unsigned_abs();
+        let lim = i128::MAX >> k;
+        return if x > lim {
+            i128::MAX
+        } else if x < -lim {
+            -i128::MAX
+        } else {
+            x * (1i128 << k)
+        };
+    }
+    if r >= 127 {
+        return 0;
+    }
+    let k = r.unsigned_abs();
+    let half = 1i128 << (k - 1);
+    if x >= 0 { (x + half) >> k } else { -((half - x) >> k) }
+}
+
+fn apply(t: Term, x: i64) -> i128 {
+    round_shift(i128::from(t.m) * i128::from(x), t.r)
+}
+
+fn sat64(x: i128, sat: &mut u64) -> i64 {
+    if let Ok(v) = i64::try_from(x) {
+        v
+    } else {
+        *sat = sat.saturating_add(1);
+        if x > 0 { i64::MAX } else { i64::MIN }
+    }
+}
+
+fn sat_to(x: i128, limit: i32, sat: &mut u64) -> i32 {
+    let l = i128::from(limit);
+    if x > l {
+        *sat = sat.saturating_add(1);
+        limit
+    } else if x < -l {
+        *sat = sat.saturating_add(1);
+        -limit
+    } else {
+        // |x| <= limit: always Ok.
+        i32::try_from(x).unwrap_or(limit)
+    }
+}
+
+/// The fixed-point controller's state (same tables for every instance).
+#[derive(Clone, Debug)]
+pub struct ControllerFixed {
+    /// `[w, u]` of every second-order section.
+    sections: [[i64; 2]; N_SECTIONS],
+    /// The delayed modal estimates (counts).
+    eta: [i32; N_MODES],
+    saturations: u64,
+}
+
+impl ControllerFixed {
+    /// A controller at rest.
+    #[must_use]
+    pub const fn new() -> Self {
+        Self {
+            sections: [[0; 2]; N_SECTIONS],
+            eta: [0; N_MODES],
+            saturations: 0,
+        }
+    }
+
+    /// Back to rest (state and saturation counter zero).
+    pub fn reset(&mut self) {
+        *self = Self::new();
+    }
+
+    /// Saturated stores since the last reset (non-zero: something was clipped).
+    #[must_use]
+    pub const fn saturations(&self) -> u64 {
+        self.saturations
+    }
+
+    /// One sample: sensor counts -> drive counts (integer only).
+    pub fn step(&mut self, y: &[i32; N_SENSORS]) -> [i32; N_ACTUATORS] {
+        let sat = &mut self.saturations;
+        let mut yc = [0i32; N_SENSORS];
+        for ((c, &v), &lim) in yc.iter_mut().zip(y).zip(&FIXED_SENSOR_LIMITS) {
+            *c = sat_to(i128::from(v), lim, sat);
+        }
+        let mut acc = [0i128; N_MODES];
+        for bank in &FIXED_BANKS[..END_CONTROLLER_BANKS] {
+            let o = run_bank_fixed(bank, &mut self.sections, self.eta[bank.input], sat);
+            acc[bank.output] = acc[bank.output].saturating_add(o);
+        }
+        let mut f = [0i32; N_MODES];
+        for (f_i, &a) in f.iter_mut().zip(&acc) {
+            *f_i = sat_to(a, i32::MAX, sat);
+        }
+        let mut next = [0i128; N_MODES];
+        for bank in &FIXED_BANKS[END_CONTROLLER_BANKS..END_SENSOR_BANKS] {
+            let o = run_bank_fixed(bank, &mut self.sections, yc[bank.input], sat);
+            next[bank.output] = next[bank.output].saturating_add(o);
+        }
+        let mut u = [0i32; N_ACTUATORS];
+        for ((u_l, row), &lim) in u.iter_mut().zip(&FIXED_DRIVE).zip(&FIXED_ACTUATOR_LIMITS) {
+            let mut sum = 0i128;
+            for (&term, &f_i) in row.iter().zip(&f) {
+                sum = sum.saturating_add(apply(term, i64::from(f_i)));
+            }
+            *u_l = sat_to(sum, lim, sat);
+        }
+        for bank in &FIXED_BANKS[END_SENSOR_BANKS..] {
+            let o = run_bank_fixed(bank, &mut self.sections, u[bank.input], sat);
+            next[bank.output] = next[bank.output].saturating_add(o);
+        }
+        for (e, &n) in self.eta.iter_mut().zip(&next) {
+            *e = sat_to(n, i32::MAX, sat);
+        }
+        u
+    }
+}
+
+impl Default for ControllerFixed {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// One sample of a fixed-point bank; returns its output shifted to the destination.
+fn run_bank_fixed(
+    bank: &FixedBank,
+    sections: &mut [[i64; 2]; N_SECTIONS],
+    input: i32,
+    sat: &mut u64,
+) -> i128 {
+    let range = bank.first..bank.first + bank.count;
+    let clamped = sat_to(i128::from(input), bank.input_limit, sat);
+    let mut node = sat64(apply(bank.gain, i64::from(clamped)), sat);
+    for (state, terms) in sections[range.clone()].iter_mut().zip(&FIXED_SECTIONS[range]) {
+        let [w, u] = *state;
+        let new_w = apply(terms[0], node)
+            .saturating_add(i128::from(w))
+            .saturating_add(apply(terms[1], w))
+            .saturating_add(apply(terms[2], u));
+        let out = apply(terms[3], node)
+            .saturating_add(apply(terms[4], w))
+            .saturating_add(apply(terms[5], u))
+            .saturating_add(apply(terms[6], u));
+        *state = [sat64(new_w, sat), sat64(i128::from(w) + i128::from(u), sat)];
+        node = sat64(out, sat);
+    }
+    let out = sat_to(round_shift(i128::from(node), bank.out_r), i32::MAX, sat);
+    round_shift(i128::from(out), bank.dest_r)
+}

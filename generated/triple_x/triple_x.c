@@ -168,3 +168,260 @@ void triple_x_step(triple_x_state *s, const double y[TRIPLE_X_N_SENSORS], double
         s->eta[i] = next[i];
     }
 }
+
+/* ------------------------------------------------------------------------------------
+ * Fixed-point controller (32-bit coefficients), integer only,
+ * bit-identical to modalgen's model (fixed.rs, FixedController). Every quantity is an
+ * integer n standing for n * 2^E (exponents in triple_x.h). Coefficients are
+ * {m, r} terms: a term applied to a node value x gives round(m * x * 2^-r), in 128 bits,
+ * rounded half away from zero; every store saturates (never wraps) and counts in
+ * s->saturations. Per section, with state (w, u) and input v (offset biquad form):
+ *   w' = v + w + alpha*w + beta*u;  y = v + gamma*w + beta*u + nu*u;  u' = w + u
+ * with alpha = -(2 + a1), beta = -(1 + a1 + a2), gamma = b1 - a1, nu = 1 + b1 + b2.
+ * Needs a compiler with __int128 (GCC, Clang on 64-bit targets).
+ */
+__extension__ typedef __int128 triple_x_i128;
+__extension__ typedef unsigned __int128 triple_x_u128;
+#define TRIPLE_X_I128_MAX ((triple_x_i128)(~(triple_x_u128)0 >> 1))
+
+/* round(m * x * 2^-r) */
+typedef struct {
+    int32_t m;
+    int32_t r;
+} triple_x_term;
+
+/* gain term, input limit (full scale, counts), output shift, shift to the destination
+ * signal, first section, section count, input, output */
+typedef struct {
+    triple_x_term gain;
+    int32_t input_limit;
+    int32_t out_r;
+    int32_t dest_r;
+    unsigned int first;
+    unsigned int count;
+    unsigned int input;
+    unsigned int output;
+} triple_x_fixed_bank;
+
+static const triple_x_fixed_bank triple_x_fixed_banks[TRIPLE_X_N_BANKS] = {
+    { { 1595033243, -1 }, 605004471, 31, 0, 0u, 1u, 0u, 0u }, /* SUS_TRIPLEX_CTRL_MODE1 (modal_controller, mode1 -> mode1_force): input 2^-25, output 2^-15 */
+    { { 1426686468, -1 }, 792662287, 31, 0, 1u, 1u, 1u, 1u }, /* SUS_TRIPLEX_CTRL_MODE2 (modal_controller, mode2 -> mode2_force): input 2^-27, output 2^-19 */
+    { { 1468872144, -1 }, 687917505, 31, 0, 2u, 1u, 2u, 2u }, /* SUS_TRIPLEX_CTRL_MODE3 (modal_controller, mode3 -> mode3_force): input 2^-28, output 2^-22 */
+    { { 1342011141, 0 }, 1073741824, 31, 0, 3u, 3u, 0u, 0u }, /* SUS_TRIPLEX_EST_MODE1_M1_X (estimator_sensor, M1_X -> mode1): input 2^-30, output 2^-25 */
+    { { 1327421931, 0 }, 1073741824, 31, 0, 6u, 3u, 0u, 1u }, /* SUS_TRIPLEX_EST_MODE2_M1_X (estimator_sensor, M1_X -> mode2): input 2^-30, output 2^-27 */
+    { { 1307670436, 0 }, 1073741824, 31, 0, 9u, 3u, 0u, 2u }, /* SUS_TRIPLEX_EST_MODE3_M1_X (estimator_sensor, M1_X -> mode3): input 2^-30, output 2^-28 */
+    { { 1206078557, 0 }, 1073741824, 31, 9, 12u, 3u, 0u, 0u }, /* SUS_TRIPLEX_EST_MODE1_DRV_M1_X (estimator_drive, M1_X -> mode1): input 2^-30, output 2^-34 */
+    { { 1876880634, 0 }, 1073741824, 31, 8, 15u, 3u, 0u, 1u }, /* SUS_TRIPLEX_EST_MODE2_DRV_M1_X (estimator_drive, M1_X -> mode2): input 2^-30, output 2^-35 */
+    { { 1137686381, 0 }, 1073741824, 31, 8, 18u, 3u, 0u, 2u }, /* SUS_TRIPLEX_EST_MODE3_DRV_M1_X (estimator_drive, M1_X -> mode3): input 2^-30, output 2^-36 */
+};
+
+/* Per section: v->w, alpha, beta->w, v->y, gamma, beta->y, nu. */
+static const triple_x_term triple_x_fixed_sections[TRIPLE_X_N_SECTIONS][7] = {
+    /* SUS_TRIPLEX_CTRL_MODE1 section 1: state 2^-36, output 2^-46 */
+    { { 1, 22 }, { -1550413261, 41 }, { -1118953497, 52 }, { 1, 12 }, { 2146726610, 20 }, { -1118953497, 42 }, { 0, -10 } },
+    /* SUS_TRIPLEX_CTRL_MODE2 section 1: state 2^-41, output 2^-50 */
+    { { 1, 20 }, { -1788935269, 40 }, { -1489040019, 50 }, { 1, 11 }, { 2145736641, 21 }, { -1489040019, 41 }, { 0, -9 } },
+    /* SUS_TRIPLEX_CTRL_MODE3 section 1: state 2^-45, output 2^-53 */
+    { { 1, 18 }, { -1669678671, 39 }, { -1296216152, 48 }, { 1, 10 }, { 2144222557, 22 }, { -1296216152, 40 }, { 0, -8 } },
+    /* SUS_TRIPLEX_EST_MODE1_M1_X section 1: state 2^-49, output 2^-70 */
+    { { 1, 22 }, { -1408911101, 42 }, { -1295248482, 50 }, { 1, 1 }, { -1394394946, 21 }, { -1295248482, 29 }, { 1298183520, 29 } },
+    /* SUS_TRIPLEX_EST_MODE1_M1_X section 2: state 2^-47, output 2^-70 */
+    { { 1, 23 }, { -1152677262, 43 }, { -1493352021, 52 }, { 1, 0 }, { -1139646874, 20 }, { -1493352021, 29 }, { 1490250639, 29 } },
+    /* SUS_TRIPLEX_EST_MODE1_M1_X section 3: state 2^-44, output 2^-56 */
+    { { 1, 26 }, { -1538389432, 45 }, { -1120773608, 54 }, { 1, 14 }, { 2147289869, 19 }, { -1120773608, 42 }, { -1636487932, 33 } },
+    /* SUS_TRIPLEX_EST_MODE2_M1_X section 1: state 2^-49, output 2^-70 */
+    { { 1, 22 }, { -1408911101, 42 }, { -1295248482, 50 }, { 1, 1 }, { -1394394946, 21 }, { -1295248482, 29 }, { 1298183520, 29 } },
+    /* SUS_TRIPLEX_EST_MODE2_M1_X section 2: state 2^-47, output 2^-58 */
+    { { 1, 23 }, { -1152677262, 43 }, { -1493352021, 52 }, { 1, 12 }, { 2147056275, 20 }, { -1493352021, 41 }, { -1195686423, 33 } },
+    /* SUS_TRIPLEX_EST_MODE2_M1_X section 3: state 2^-34, output 2^-58 */
+    { { 1, 24 }, { -1538389432, 45 }, { -1120773608, 54 }, { 1, 0 }, { -1518662286, 21 }, { -1120773608, 30 }, { 1119347694, 30 } },
+    /* SUS_TRIPLEX_EST_MODE3_M1_X section 1: state 2^-49, output 2^-59 */
+    { { 1, 22 }, { -1408911101, 42 }, { -1295248482, 50 }, { 1, 12 }, { 2147269250, 21 }, { -1295248482, 40 }, { 1939648133, 33 } },
+    /* SUS_TRIPLEX_EST_MODE3_M1_X section 2: state 2^-38, output 2^-59 */
+    { { 1, 21 }, { -1152677262, 43 }, { -1493352021, 52 }, { 1, 0 }, { -1139646874, 22 }, { -1493352021, 31 }, { 1490250639, 31 } },
+    /* SUS_TRIPLEX_EST_MODE3_M1_X section 3: state 2^-36, output 2^-59 */
+    { { 1, 23 }, { -1538389432, 45 }, { -1120773608, 54 }, { 1, 0 }, { -1518662286, 22 }, { -1120773608, 31 }, { 1119347694, 31 } },
+    /* SUS_TRIPLEX_EST_MODE1_DRV_M1_X section 1: state 2^-71, output 2^-70 */
+    { { 1, 22 }, { -1408911101, 42 }, { -1295248482, 50 }, { 1, 23 }, { 1610440660, 30 }, { -1295248482, 51 }, { 2147483469, 31 } },
+    /* SUS_TRIPLEX_EST_MODE1_DRV_M1_X section 2: state 2^-48, output 2^-70 */
+    { { 1, 22 }, { -1152677262, 43 }, { -1493352021, 52 }, { 1, 0 }, { -1726107014, 21 }, { -1493352021, 30 }, { 1837506185, 30 } },
+    /* SUS_TRIPLEX_EST_MODE1_DRV_M1_X section 3: state 2^-45, output 2^-65 */
+    { { 1, 25 }, { -1538389432, 45 }, { -1120773608, 54 }, { 1, 5 }, { -1309323390, 19 }, { -1120773608, 34 }, { 1252801165, 30 } },
+    /* SUS_TRIPLEX_EST_MODE2_DRV_M1_X section 1: state 2^-70, output 2^-90 */
+    { { 1, 22 }, { -1408911101, 42 }, { -1295248482, 50 }, { 1, 2 }, { -1701200675, 21 }, { -1295248482, 30 }, { 1449359393, 30 } },
+    /* SUS_TRIPLEX_EST_MODE2_DRV_M1_X section 2: state 2^-67, output 2^-66 */
+    { { 1, 23 }, { -1152677262, 43 }, { -1493352021, 52 }, { 1, 24 }, { 1610542176, 30 }, { -1493352021, 53 }, { 2147483236, 31 } },
+    /* SUS_TRIPLEX_EST_MODE2_DRV_M1_X section 3: state 2^-42, output 2^-66 */
+    { { 1, 24 }, { -1538389432, 45 }, { -1120773608, 54 }, { 1, 0 }, { -1246720112, 22 }, { -1120773608, 30 }, { 1091604296, 30 } },
+    /* SUS_TRIPLEX_EST_MODE3_DRV_M1_X section 1: state 2^-69, output 2^-68 */
+    { { 1, 21 }, { -1408911101, 42 }, { -1295248482, 50 }, { 1, 22 }, { 1610440365, 30 }, { -1295248482, 51 }, { 2147482879, 31 } },
+    /* SUS_TRIPLEX_EST_MODE3_DRV_M1_X section 2: state 2^-45, output 2^-68 */
+    { { 1, 23 }, { -1152677262, 43 }, { -1493352021, 52 }, { 1, 0 }, { -1963505763, 22 }, { -1493352021, 29 }, { 1380637266, 29 } },
+    /* SUS_TRIPLEX_EST_MODE3_DRV_M1_X section 3: state 2^-43, output 2^-67 */
+    { { 1, 25 }, { -1538389432, 45 }, { -1120773608, 54 }, { 1, 1 }, { -1466378676, 26 }, { -1120773608, 30 }, { 2139740168, 31 } },
+};
+
+/* u = drive * f: f[i] -> u[l] terms. */
+static const triple_x_term triple_x_fixed_drive[TRIPLE_X_N_ACTUATORS][TRIPLE_X_N_MODES] = {
+    { { -1206078764, 19 }, { -1876881405, 22 }, { -1137687305, 23 } }, /* M1_X */
+};
+
+static const int32_t triple_x_sensor_limit[TRIPLE_X_N_SENSORS] = { 1073741824 };
+static const int32_t triple_x_actuator_limit[TRIPLE_X_N_ACTUATORS] = { 1073741824 };
+
+static void triple_x_count(uint64_t *sat)
+{
+    if (*sat != UINT64_MAX) {
+        *sat += 1u;
+    }
+}
+
+/* round(x * 2^-r), half away from zero; r <= 0: exact left shift, saturating at
+ * +-I128_MAX; r >= 127: 0. */
+static triple_x_i128 triple_x_round_shift(triple_x_i128 x, int32_t r)
+{
+    if (r <= -127) {
+        return x > 0 ? TRIPLE_X_I128_MAX : (x < 0 ? -TRIPLE_X_I128_MAX : 0);
+    }
+    if (r <= 0) {
+        const int k = -r;
+        const triple_x_i128 lim = TRIPLE_X_I128_MAX >> k;
+        if (x > lim) {
+            return TRIPLE_X_I128_MAX;
+        }
+        if (x < -lim) {
+            return -TRIPLE_X_I128_MAX;
+        }
+        return x * ((triple_x_i128)1 << k);
+    }
+    if (r >= 127) {
+        return 0;
+    }
+    {
+        const triple_x_i128 half = (triple_x_i128)1 << (r - 1);
+        if (x >= 0) {
+            return (x + half) >> r;
+        }
+        return -((half - x) >> r);
+    }
+}
+
+static triple_x_i128 triple_x_add(triple_x_i128 a, triple_x_i128 b)
+{
+    if (b > 0 && a > TRIPLE_X_I128_MAX - b) {
+        return TRIPLE_X_I128_MAX;
+    }
+    if (b < 0 && a < (-TRIPLE_X_I128_MAX - 1) - b) {
+        return -TRIPLE_X_I128_MAX - 1;
+    }
+    return a + b;
+}
+
+static triple_x_i128 triple_x_apply(const triple_x_term *t, int64_t x)
+{
+    return triple_x_round_shift((triple_x_i128)t->m * (triple_x_i128)x, t->r);
+}
+
+static int64_t triple_x_sat64(triple_x_i128 x, uint64_t *sat)
+{
+    if (x > (triple_x_i128)INT64_MAX) {
+        triple_x_count(sat);
+        return INT64_MAX;
+    }
+    if (x < (triple_x_i128)INT64_MIN) {
+        triple_x_count(sat);
+        return INT64_MIN;
+    }
+    return (int64_t)x;
+}
+
+static int32_t triple_x_sat_to(triple_x_i128 x, int32_t limit, uint64_t *sat)
+{
+    if (x > (triple_x_i128)limit) {
+        triple_x_count(sat);
+        return limit;
+    }
+    if (x < -(triple_x_i128)limit) {
+        triple_x_count(sat);
+        return -limit;
+    }
+    return (int32_t)x;
+}
+
+void triple_x_init_fixed(triple_x_fixed_state *s)
+{
+    unsigned int k;
+    for (k = 0u; k < TRIPLE_X_N_SECTIONS; k++) {
+        s->section[k][0] = 0;
+        s->section[k][1] = 0;
+    }
+    for (k = 0u; k < TRIPLE_X_N_MODES; k++) {
+        s->eta[k] = 0;
+    }
+    s->saturations = 0u;
+}
+
+/* One sample of fixed-point bank b on input x (counts); returns the output counts
+ * shifted to the destination signal. */
+static triple_x_i128 triple_x_run_bank_fixed(const triple_x_fixed_bank *b, int64_t section[][2], int32_t x, uint64_t *sat)
+{
+    const triple_x_term (*c)[7] = &triple_x_fixed_sections[b->first];
+    int64_t (*st)[2] = &section[b->first];
+    const int32_t xc = triple_x_sat_to((triple_x_i128)x, b->input_limit, sat);
+    int64_t v = triple_x_sat64(triple_x_apply(&b->gain, (int64_t)xc), sat);
+    int32_t out;
+    unsigned int k;
+    for (k = 0u; k < b->count; k++) {
+        const int64_t w = st[k][0];
+        const int64_t u = st[k][1];
+        const triple_x_i128 new_w = triple_x_add(triple_x_add(triple_x_add(triple_x_apply(&c[k][0], v), (triple_x_i128)w), triple_x_apply(&c[k][1], w)), triple_x_apply(&c[k][2], u));
+        const triple_x_i128 y = triple_x_add(triple_x_add(triple_x_add(triple_x_apply(&c[k][3], v), triple_x_apply(&c[k][4], w)), triple_x_apply(&c[k][5], u)), triple_x_apply(&c[k][6], u));
+        st[k][0] = triple_x_sat64(new_w, sat);
+        st[k][1] = triple_x_sat64((triple_x_i128)w + (triple_x_i128)u, sat);
+        v = triple_x_sat64(y, sat);
+    }
+    out = triple_x_sat_to(triple_x_round_shift((triple_x_i128)v, b->out_r), INT32_MAX, sat);
+    return triple_x_round_shift((triple_x_i128)out, b->dest_r);
+}
+
+void triple_x_step_fixed(triple_x_fixed_state *s, const int32_t y[TRIPLE_X_N_SENSORS], int32_t u[TRIPLE_X_N_ACTUATORS])
+{
+    int32_t yc[TRIPLE_X_N_SENSORS];
+    int32_t f[TRIPLE_X_N_MODES];
+    triple_x_i128 acc[TRIPLE_X_N_MODES];
+    triple_x_i128 next[TRIPLE_X_N_MODES];
+    unsigned int b, i, j, l;
+
+    for (j = 0u; j < TRIPLE_X_N_SENSORS; j++) {
+        yc[j] = triple_x_sat_to((triple_x_i128)y[j], triple_x_sensor_limit[j], &s->saturations);
+    }
+    for (i = 0u; i < TRIPLE_X_N_MODES; i++) {
+        acc[i] = 0;
+        next[i] = 0;
+    }
+    for (b = 0u; b < TRIPLE_X_END_CONTROLLER_BANKS; b++) {
+        const triple_x_fixed_bank *bank = &triple_x_fixed_banks[b];
+        acc[bank->output] = triple_x_add(acc[bank->output], triple_x_run_bank_fixed(bank, s->section, s->eta[bank->input], &s->saturations));
+    }
+    for (i = 0u; i < TRIPLE_X_N_MODES; i++) {
+        f[i] = triple_x_sat_to(acc[i], INT32_MAX, &s->saturations);
+    }
+    for (b = TRIPLE_X_END_CONTROLLER_BANKS; b < TRIPLE_X_END_SENSOR_BANKS; b++) {
+        const triple_x_fixed_bank *bank = &triple_x_fixed_banks[b];
+        next[bank->output] = triple_x_add(next[bank->output], triple_x_run_bank_fixed(bank, s->section, yc[bank->input], &s->saturations));
+    }
+    for (l = 0u; l < TRIPLE_X_N_ACTUATORS; l++) {
+        triple_x_i128 sum = 0;
+        for (i = 0u; i < TRIPLE_X_N_MODES; i++) {
+            sum = triple_x_add(sum, triple_x_apply(&triple_x_fixed_drive[l][i], (int64_t)f[i]));
+        }
+        u[l] = triple_x_sat_to(sum, triple_x_actuator_limit[l], &s->saturations);
+    }
+    for (b = TRIPLE_X_END_SENSOR_BANKS; b < TRIPLE_X_N_BANKS; b++) {
+        const triple_x_fixed_bank *bank = &triple_x_fixed_banks[b];
+        next[bank->output] = triple_x_add(next[bank->output], triple_x_run_bank_fixed(bank, s->section, u[bank->input], &s->saturations));
+    }
+    for (i = 0u; i < TRIPLE_X_N_MODES; i++) {
+        s->eta[i] = triple_x_sat_to(next[i], INT32_MAX, &s->saturations);
+    }
+}

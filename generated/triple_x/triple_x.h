@@ -21,6 +21,8 @@
 #ifndef TRIPLE_X_H
 #define TRIPLE_X_H
 
+#include <stdint.h>
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -54,6 +56,34 @@ typedef struct {
     /* The delayed modal estimates: eta[i] is mode i+1's estimate for this sample. */
     double eta[TRIPLE_X_N_MODES];
 } triple_x_state;
+
+/* Fixed-point controller (32-bit coefficients, see triple_x.c): sensors and
+ * drives are int32_t counts, value = count * 2^E with these exponents E (design units);
+ * sensors are clamped to their full scale in counts (TRIPLE_X_FIXED_SENSOR_LIMITS), drives
+ * saturate at theirs. Modal estimates and forces use the exponents listed after them. */
+#define TRIPLE_X_FIXED_COEFFICIENT_BITS 32
+#define TRIPLE_X_FIXED_SENSOR_EXPONENTS { -30 }
+#define TRIPLE_X_FIXED_SENSOR_LIMITS { 1073741824 }
+#define TRIPLE_X_FIXED_ACTUATOR_EXPONENTS { -30 }
+#define TRIPLE_X_FIXED_ACTUATOR_LIMITS { 1073741824 }
+#define TRIPLE_X_FIXED_ETA_EXPONENTS { -25, -27, -28 }
+#define TRIPLE_X_FIXED_FORCE_EXPONENTS { -15, -19, -22 }
+
+/* The fixed-point controller's state; initialise with triple_x_init_fixed. */
+typedef struct {
+    /* [w, u] of every second-order section (int64, per-section exponent). */
+    int64_t section[TRIPLE_X_N_SECTIONS][2];
+    /* The delayed modal estimates (counts). */
+    int32_t eta[TRIPLE_X_N_MODES];
+    /* Saturated stores since the last init (non-zero: the output was clipped somewhere). */
+    uint64_t saturations;
+} triple_x_fixed_state;
+
+/* Zero all fixed-point state and the saturation counter. */
+void triple_x_init_fixed(triple_x_fixed_state *s);
+
+/* One fixed-point sample: sensor counts y -> drive counts u (integer only). */
+void triple_x_step_fixed(triple_x_fixed_state *s, const int32_t y[TRIPLE_X_N_SENSORS], int32_t u[TRIPLE_X_N_ACTUATORS]);
 
 /* Zero all state (also resets a running controller). */
 void triple_x_init(triple_x_state *s);

@@ -228,3 +228,287 @@ fn run_bank(bank: &Bank, sections: &mut [[f64; 2]; N_SECTIONS], x: f64) -> f64 {
     }
     v
 }
+
+// ---------------------------------------------------------------------------------------
+// Fixed-point controller (32-bit coefficients), integer only, bit-identical to
+// modalgen's model (fixed.rs, FixedController) and to `triple_x_step_fixed` in the C.
+// Every quantity is an integer n standing for n * 2^E. A term (m, r) applied to a node
+// value x gives round(m * x * 2^-r) in i128, rounded half away from zero; every store
+// saturates (never wraps) and counts in `saturations()`. Per section, state (w, u), input v
+// (offset biquad form):
+//   w' = v + w + alpha*w + beta*u;  y = v + gamma*w + beta*u + nu*u;  u' = w + u
+// with alpha = -(2 + a1), beta = -(1 + a1 + a2), gamma = b1 - a1, nu = 1 + b1 + b2.
+
+/// Coefficient word length of the fixed-point tables.
+pub const FIXED_COEFFICIENT_BITS: u32 = 32;
+/// Sensor counts: value = count * 2^E with these exponents (design units).
+pub const FIXED_SENSOR_EXPONENTS: [i32; N_SENSORS] = [-30];
+/// Sensor full scale in counts (inputs are clamped to it).
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+pub const FIXED_SENSOR_LIMITS: [i32; N_SENSORS] = [1073741824];
+/// Drive counts: value = count * 2^E with these exponents (design units).
+pub const FIXED_ACTUATOR_EXPONENTS: [i32; N_ACTUATORS] = [-30];
+/// Drive full scale in counts (the drives saturate there).
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+pub const FIXED_ACTUATOR_LIMITS: [i32; N_ACTUATORS] = [1073741824];
+/// Exponents of the modal estimates.
+pub const FIXED_ETA_EXPONENTS: [i32; N_MODES] = [-25, -27, -28];
+/// Exponents of the modal forces.
+pub const FIXED_FORCE_EXPONENTS: [i32; N_MODES] = [-15, -19, -22];
+
+/// `round(m * x * 2^-r)`.
+#[derive(Clone, Copy)]
+struct Term {
+    m: i32,
+    r: i32,
+}
+
+/// A fixed-point bank: gain term, input limit, output shift, shift to the destination,
+/// sections, input, output.
+struct FixedBank {
+    gain: Term,
+    input_limit: i32,
+    out_r: i32,
+    dest_r: i32,
+    first: usize,
+    count: usize,
+    input: usize,
+    output: usize,
+}
+
+const fn t(m: i32, r: i32) -> Term {
+    Term { m, r }
+}
+
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+const FIXED_BANKS: [FixedBank; N_BANKS] = [
+    // SUS_TRIPLEX_CTRL_MODE1 (modal_controller, mode1 -> mode1_force): input 2^-25, output 2^-15
+    FixedBank { gain: t(1595033243, -1), input_limit: 605004471, out_r: 31, dest_r: 0, first: 0, count: 1, input: 0, output: 0 },
+    // SUS_TRIPLEX_CTRL_MODE2 (modal_controller, mode2 -> mode2_force): input 2^-27, output 2^-19
+    FixedBank { gain: t(1426686468, -1), input_limit: 792662287, out_r: 31, dest_r: 0, first: 1, count: 1, input: 1, output: 1 },
+    // SUS_TRIPLEX_CTRL_MODE3 (modal_controller, mode3 -> mode3_force): input 2^-28, output 2^-22
+    FixedBank { gain: t(1468872144, -1), input_limit: 687917505, out_r: 31, dest_r: 0, first: 2, count: 1, input: 2, output: 2 },
+    // SUS_TRIPLEX_EST_MODE1_M1_X (estimator_sensor, M1_X -> mode1): input 2^-30, output 2^-25
+    FixedBank { gain: t(1342011141, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 3, count: 3, input: 0, output: 0 },
+    // SUS_TRIPLEX_EST_MODE2_M1_X (estimator_sensor, M1_X -> mode2): input 2^-30, output 2^-27
+    FixedBank { gain: t(1327421931, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 6, count: 3, input: 0, output: 1 },
+    // SUS_TRIPLEX_EST_MODE3_M1_X (estimator_sensor, M1_X -> mode3): input 2^-30, output 2^-28
+    FixedBank { gain: t(1307670436, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 9, count: 3, input: 0, output: 2 },
+    // SUS_TRIPLEX_EST_MODE1_DRV_M1_X (estimator_drive, M1_X -> mode1): input 2^-30, output 2^-34
+    FixedBank { gain: t(1206078557, 0), input_limit: 1073741824, out_r: 31, dest_r: 9, first: 12, count: 3, input: 0, output: 0 },
+    // SUS_TRIPLEX_EST_MODE2_DRV_M1_X (estimator_drive, M1_X -> mode2): input 2^-30, output 2^-35
+    FixedBank { gain: t(1876880634, 0), input_limit: 1073741824, out_r: 31, dest_r: 8, first: 15, count: 3, input: 0, output: 1 },
+    // SUS_TRIPLEX_EST_MODE3_DRV_M1_X (estimator_drive, M1_X -> mode3): input 2^-30, output 2^-36
+    FixedBank { gain: t(1137686381, 0), input_limit: 1073741824, out_r: 31, dest_r: 8, first: 18, count: 3, input: 0, output: 2 },
+];
+
+// Per section: v->w, alpha, beta->w, v->y, gamma, beta->y, nu.
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
+    // SUS_TRIPLEX_CTRL_MODE1 section 1: state 2^-36, output 2^-46
+    [t(1, 22), t(-1550413261, 41), t(-1118953497, 52), t(1, 12), t(2146726610, 20), t(-1118953497, 42), t(0, -10)],
+    // SUS_TRIPLEX_CTRL_MODE2 section 1: state 2^-41, output 2^-50
+    [t(1, 20), t(-1788935269, 40), t(-1489040019, 50), t(1, 11), t(2145736641, 21), t(-1489040019, 41), t(0, -9)],
+    // SUS_TRIPLEX_CTRL_MODE3 section 1: state 2^-45, output 2^-53
+    [t(1, 18), t(-1669678671, 39), t(-1296216152, 48), t(1, 10), t(2144222557, 22), t(-1296216152, 40), t(0, -8)],
+    // SUS_TRIPLEX_EST_MODE1_M1_X section 1: state 2^-49, output 2^-70
+    [t(1, 22), t(-1408911101, 42), t(-1295248482, 50), t(1, 1), t(-1394394946, 21), t(-1295248482, 29), t(1298183520, 29)],
+    // SUS_TRIPLEX_EST_MODE1_M1_X section 2: state 2^-47, output 2^-70
+    [t(1, 23), t(-1152677262, 43), t(-1493352021, 52), t(1, 0), t(-1139646874, 20), t(-1493352021, 29), t(1490250639, 29)],
+    // SUS_TRIPLEX_EST_MODE1_M1_X section 3: state 2^-44, output 2^-56
+    [t(1, 26), t(-1538389432, 45), t(-1120773608, 54), t(1, 14), t(2147289869, 19), t(-1120773608, 42), t(-1636487932, 33)],
+    // SUS_TRIPLEX_EST_MODE2_M1_X section 1: state 2^-49, output 2^-70
+    [t(1, 22), t(-1408911101, 42), t(-1295248482, 50), t(1, 1), t(-1394394946, 21), t(-1295248482, 29), t(1298183520, 29)],
+    // SUS_TRIPLEX_EST_MODE2_M1_X section 2: state 2^-47, output 2^-58
+    [t(1, 23), t(-1152677262, 43), t(-1493352021, 52), t(1, 12), t(2147056275, 20), t(-1493352021, 41), t(-1195686423, 33)],
+    // SUS_TRIPLEX_EST_MODE2_M1_X section 3: state 2^-34, output 2^-58
+    [t(1, 24), t(-1538389432, 45), t(-1120773608, 54), t(1, 0), t(-1518662286, 21), t(-1120773608, 30), t(1119347694, 30)],
+    // SUS_TRIPLEX_EST_MODE3_M1_X section 1: state 2^-49, output 2^-59
+    [t(1, 22), t(-1408911101, 42), t(-1295248482, 50), t(1, 12), t(2147269250, 21), t(-1295248482, 40), t(1939648133, 33)],
+    // SUS_TRIPLEX_EST_MODE3_M1_X section 2: state 2^-38, output 2^-59
+    [t(1, 21), t(-1152677262, 43), t(-1493352021, 52), t(1, 0), t(-1139646874, 22), t(-1493352021, 31), t(1490250639, 31)],
+    // SUS_TRIPLEX_EST_MODE3_M1_X section 3: state 2^-36, output 2^-59
+    [t(1, 23), t(-1538389432, 45), t(-1120773608, 54), t(1, 0), t(-1518662286, 22), t(-1120773608, 31), t(1119347694, 31)],
+    // SUS_TRIPLEX_EST_MODE1_DRV_M1_X section 1: state 2^-71, output 2^-70
+    [t(1, 22), t(-1408911101, 42), t(-1295248482, 50), t(1, 23), t(1610440660, 30), t(-1295248482, 51), t(2147483469, 31)],
+    // SUS_TRIPLEX_EST_MODE1_DRV_M1_X section 2: state 2^-48, output 2^-70
+    [t(1, 22), t(-1152677262, 43), t(-1493352021, 52), t(1, 0), t(-1726107014, 21), t(-1493352021, 30), t(1837506185, 30)],
+    // SUS_TRIPLEX_EST_MODE1_DRV_M1_X section 3: state 2^-45, output 2^-65
+    [t(1, 25), t(-1538389432, 45), t(-1120773608, 54), t(1, 5), t(-1309323390, 19), t(-1120773608, 34), t(1252801165, 30)],
+    // SUS_TRIPLEX_EST_MODE2_DRV_M1_X section 1: state 2^-70, output 2^-90
+    [t(1, 22), t(-1408911101, 42), t(-1295248482, 50), t(1, 2), t(-1701200675, 21), t(-1295248482, 30), t(1449359393, 30)],
+    // SUS_TRIPLEX_EST_MODE2_DRV_M1_X section 2: state 2^-67, output 2^-66
+    [t(1, 23), t(-1152677262, 43), t(-1493352021, 52), t(1, 24), t(1610542176, 30), t(-1493352021, 53), t(2147483236, 31)],
+    // SUS_TRIPLEX_EST_MODE2_DRV_M1_X section 3: state 2^-42, output 2^-66
+    [t(1, 24), t(-1538389432, 45), t(-1120773608, 54), t(1, 0), t(-1246720112, 22), t(-1120773608, 30), t(1091604296, 30)],
+    // SUS_TRIPLEX_EST_MODE3_DRV_M1_X section 1: state 2^-69, output 2^-68
+    [t(1, 21), t(-1408911101, 42), t(-1295248482, 50), t(1, 22), t(1610440365, 30), t(-1295248482, 51), t(2147482879, 31)],
+    // SUS_TRIPLEX_EST_MODE3_DRV_M1_X section 2: state 2^-45, output 2^-68
+    [t(1, 23), t(-1152677262, 43), t(-1493352021, 52), t(1, 0), t(-1963505763, 22), t(-1493352021, 29), t(1380637266, 29)],
+    // SUS_TRIPLEX_EST_MODE3_DRV_M1_X section 3: state 2^-43, output 2^-67
+    [t(1, 25), t(-1538389432, 45), t(-1120773608, 54), t(1, 1), t(-1466378676, 26), t(-1120773608, 30), t(2139740168, 31)],
+];
+
+// u = drive * f: f[i] -> u[l] terms.
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+const FIXED_DRIVE: [[Term; N_MODES]; N_ACTUATORS] = [
+    // M1_X
+    [t(-1206078764, 19), t(-1876881405, 22), t(-1137687305, 23)],
+];
+
+/// `round(x * 2^-r)`, half away from zero; `r <= 0`: exact left shift saturating at
+/// `±i128::MAX`; `r >= 127`: 0.
+fn round_shift(x: i128, r: i32) -> i128 {
+    if r <= -127 {
+        return x.signum() * i128::MAX;
+    }
+    if r <= 0 {
+        let k = r.unsigned_abs();
+        let lim = i128::MAX >> k;
+        return if x > lim {
+            i128::MAX
+        } else if x < -lim {
+            -i128::MAX
+        } else {
+            x * (1i128 << k)
+        };
+    }
+    if r >= 127 {
+        return 0;
+    }
+    let k = r.unsigned_abs();
+    let half = 1i128 << (k - 1);
+    if x >= 0 { (x + half) >> k } else { -((half - x) >> k) }
+}
+
+fn apply(t: Term, x: i64) -> i128 {
+    round_shift(i128::from(t.m) * i128::from(x), t.r)
+}
+
+fn sat64(x: i128, sat: &mut u64) -> i64 {
+    if let Ok(v) = i64::try_from(x) {
+        v
+    } else {
+        *sat = sat.saturating_add(1);
+        if x > 0 { i64::MAX } else { i64::MIN }
+    }
+}
+
+fn sat_to(x: i128, limit: i32, sat: &mut u64) -> i32 {
+    let l = i128::from(limit);
+    if x > l {
+        *sat = sat.saturating_add(1);
+        limit
+    } else if x < -l {
+        *sat = sat.saturating_add(1);
+        -limit
+    } else {
+        // |x| <= limit: always Ok.
+        i32::try_from(x).unwrap_or(limit)
+    }
+}
+
+/// The fixed-point controller's state (same tables for every instance).
+#[derive(Clone, Debug)]
+pub struct ControllerFixed {
+    /// `[w, u]` of every second-order section.
+    sections: [[i64; 2]; N_SECTIONS],
+    /// The delayed modal estimates (counts).
+    eta: [i32; N_MODES],
+    saturations: u64,
+}
+
+impl ControllerFixed {
+    /// A controller at rest.
+    #[must_use]
+    pub const fn new() -> Self {
+        Self {
+            sections: [[0; 2]; N_SECTIONS],
+            eta: [0; N_MODES],
+            saturations: 0,
+        }
+    }
+
+    /// Back to rest (state and saturation counter zero).
+    pub fn reset(&mut self) {
+        *self = Self::new();
+    }
+
+    /// Saturated stores since the last reset (non-zero: something was clipped).
+    #[must_use]
+    pub const fn saturations(&self) -> u64 {
+        self.saturations
+    }
+
+    /// One sample: sensor counts -> drive counts (integer only).
+    pub fn step(&mut self, y: &[i32; N_SENSORS]) -> [i32; N_ACTUATORS] {
+        let sat = &mut self.saturations;
+        let mut yc = [0i32; N_SENSORS];
+        for ((c, &v), &lim) in yc.iter_mut().zip(y).zip(&FIXED_SENSOR_LIMITS) {
+            *c = sat_to(i128::from(v), lim, sat);
+        }
+        let mut acc = [0i128; N_MODES];
+        for bank in &FIXED_BANKS[..END_CONTROLLER_BANKS] {
+            let o = run_bank_fixed(bank, &mut self.sections, self.eta[bank.input], sat);
+            acc[bank.output] = acc[bank.output].saturating_add(o);
+        }
+        let mut f = [0i32; N_MODES];
+        for (f_i, &a) in f.iter_mut().zip(&acc) {
+            *f_i = sat_to(a, i32::MAX, sat);
+        }
+        let mut next = [0i128; N_MODES];
+        for bank in &FIXED_BANKS[END_CONTROLLER_BANKS..END_SENSOR_BANKS] {
+            let o = run_bank_fixed(bank, &mut self.sections, yc[bank.input], sat);
+            next[bank.output] = next[bank.output].saturating_add(o);
+        }
+        let mut u = [0i32; N_ACTUATORS];
+        for ((u_l, row), &lim) in u.iter_mut().zip(&FIXED_DRIVE).zip(&FIXED_ACTUATOR_LIMITS) {
+            let mut sum = 0i128;
+            for (&term, &f_i) in row.iter().zip(&f) {
+                sum = sum.saturating_add(apply(term, i64::from(f_i)));
+            }
+            *u_l = sat_to(sum, lim, sat);
+        }
+        for bank in &FIXED_BANKS[END_SENSOR_BANKS..] {
+            let o = run_bank_fixed(bank, &mut self.sections, u[bank.input], sat);
+            next[bank.output] = next[bank.output].saturating_add(o);
+        }
+        for (e, &n) in self.eta.iter_mut().zip(&next) {
+            *e = sat_to(n, i32::MAX, sat);
+        }
+        u
+    }
+}
+
+impl Default for ControllerFixed {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// One sample of a fixed-point bank; returns its output shifted to the destination.
+fn run_bank_fixed(
+    bank: &FixedBank,
+    sections: &mut [[i64; 2]; N_SECTIONS],
+    input: i32,
+    sat: &mut u64,
+) -> i128 {
+    let range = bank.first..bank.first + bank.count;
+    let clamped = sat_to(i128::from(input), bank.input_limit, sat);
+    let mut node = sat64(apply(bank.gain, i64::from(clamped)), sat);
+    for (state, terms) in sections[range.clone()].iter_mut().zip(&FIXED_SECTIONS[range]) {
+        let [w, u] = *state;
+        let new_w = apply(terms[0], node)
+            .saturating_add(i128::from(w))
+            .saturating_add(apply(terms[1], w))
+            .saturating_add(apply(terms[2], u));
+        let out = apply(terms[3], node)
+            .saturating_add(apply(terms[4], w))
+            .saturating_add(apply(terms[5], u))
+            .saturating_add(apply(terms[6], u));
+        *state = [sat64(new_w, sat), sat64(i128::from(w) + i128::from(u), sat)];
+        node = sat64(out, sat);
+    }
+    let out = sat_to(round_shift(i128::from(node), bank.out_r), i32::MAX, sat);
+    round_shift(i128::from(out), bank.dest_r)
+}

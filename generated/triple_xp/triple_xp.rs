@@ -534,3 +534,589 @@ fn run_bank(bank: &Bank, sections: &mut [[f64; 2]; N_SECTIONS], x: f64) -> f64 {
     }
     v
 }
+
+// ---------------------------------------------------------------------------------------
+// Fixed-point controller (32-bit coefficients), integer only, bit-identical to
+// modalgen's model (fixed.rs, FixedController) and to `triple_xp_step_fixed` in the C.
+// Every quantity is an integer n standing for n * 2^E. A term (m, r) applied to a node
+// value x gives round(m * x * 2^-r) in i128, rounded half away from zero; every store
+// saturates (never wraps) and counts in `saturations()`. Per section, state (w, u), input v
+// (offset biquad form):
+//   w' = v + w + alpha*w + beta*u;  y = v + gamma*w + beta*u + nu*u;  u' = w + u
+// with alpha = -(2 + a1), beta = -(1 + a1 + a2), gamma = b1 - a1, nu = 1 + b1 + b2.
+
+/// Coefficient word length of the fixed-point tables.
+pub const FIXED_COEFFICIENT_BITS: u32 = 32;
+/// Sensor counts: value = count * 2^E with these exponents (design units).
+pub const FIXED_SENSOR_EXPONENTS: [i32; N_SENSORS] = [-30, -30];
+/// Sensor full scale in counts (inputs are clamped to it).
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+pub const FIXED_SENSOR_LIMITS: [i32; N_SENSORS] = [1073741824, 1073741824];
+/// Drive counts: value = count * 2^E with these exponents (design units).
+pub const FIXED_ACTUATOR_EXPONENTS: [i32; N_ACTUATORS] = [-30, -30];
+/// Drive full scale in counts (the drives saturate there).
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+pub const FIXED_ACTUATOR_LIMITS: [i32; N_ACTUATORS] = [1073741824, 1073741824];
+/// Exponents of the modal estimates.
+pub const FIXED_ETA_EXPONENTS: [i32; N_MODES] = [-26, -29, -27, -28, -31, -31];
+/// Exponents of the modal forces.
+pub const FIXED_FORCE_EXPONENTS: [i32; N_MODES] = [-21, -32, -20, -22, -33, -32];
+
+/// `round(m * x * 2^-r)`.
+#[derive(Clone, Copy)]
+struct Term {
+    m: i32,
+    r: i32,
+}
+
+/// A fixed-point bank: gain term, input limit, output shift, shift to the destination,
+/// sections, input, output.
+struct FixedBank {
+    gain: Term,
+    input_limit: i32,
+    out_r: i32,
+    dest_r: i32,
+    first: usize,
+    count: usize,
+    input: usize,
+    output: usize,
+}
+
+const fn t(m: i32, r: i32) -> Term {
+    Term { m, r }
+}
+
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+const FIXED_BANKS: [FixedBank; N_BANKS] = [
+    // SUS_TRIPLE_CTRL_MODE1 (modal_controller, mode1 -> mode1_force): input 2^-26, output 2^-21
+    FixedBank { gain: t(1313683620, -1), input_limit: 869886511, out_r: 31, dest_r: 0, first: 0, count: 1, input: 0, output: 0 },
+    // SUS_TRIPLE_CTRL_MODE2 (modal_controller, mode2 -> mode2_force): input 2^-29, output 2^-32
+    FixedBank { gain: t(1442785501, -1), input_limit: 689183132, out_r: 31, dest_r: 0, first: 1, count: 1, input: 1, output: 1 },
+    // SUS_TRIPLE_CTRL_MODE3 (modal_controller, mode3 -> mode3_force): input 2^-27, output 2^-20
+    FixedBank { gain: t(1248804593, -1), input_limit: 667028861, out_r: 31, dest_r: 0, first: 2, count: 1, input: 2, output: 2 },
+    // SUS_TRIPLE_CTRL_MODE4 (modal_controller, mode4 -> mode4_force): input 2^-28, output 2^-22
+    FixedBank { gain: t(1617287430, -1), input_limit: 677341127, out_r: 31, dest_r: 0, first: 3, count: 1, input: 3, output: 3 },
+    // SUS_TRIPLE_CTRL_MODE5 (modal_controller, mode5 -> mode5_force): input 2^-31, output 2^-33
+    FixedBank { gain: t(1159389120, -1), input_limit: 814165982, out_r: 31, dest_r: 0, first: 4, count: 1, input: 4, output: 4 },
+    // SUS_TRIPLE_CTRL_MODE6 (modal_controller, mode6 -> mode6_force): input 2^-31, output 2^-32
+    FixedBank { gain: t(1452115996, -1), input_limit: 749036372, out_r: 31, dest_r: 0, first: 5, count: 1, input: 5, output: 5 },
+    // SUS_TRIPLE_EST_MODE1_M1_X (estimator_sensor, M1_X -> mode1): input 2^-30, output 2^-26
+    FixedBank { gain: t(-1226011049, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 6, count: 6, input: 0, output: 0 },
+    // SUS_TRIPLE_EST_MODE1_M1_P (estimator_sensor, M1_P -> mode1): input 2^-30, output 2^-32
+    FixedBank { gain: t(1611226297, 0), input_limit: 1073741824, out_r: 31, dest_r: 6, first: 12, count: 6, input: 1, output: 0 },
+    // SUS_TRIPLE_EST_MODE2_M1_X (estimator_sensor, M1_X -> mode2): input 2^-30, output 2^-31
+    FixedBank { gain: t(-1285663033, 0), input_limit: 1073741824, out_r: 31, dest_r: 2, first: 18, count: 6, input: 0, output: 1 },
+    // SUS_TRIPLE_EST_MODE2_M1_P (estimator_sensor, M1_P -> mode2): input 2^-30, output 2^-32
+    FixedBank { gain: t(1916558093, 0), input_limit: 1073741824, out_r: 31, dest_r: 3, first: 24, count: 6, input: 1, output: 1 },
+    // SUS_TRIPLE_EST_MODE3_M1_X (estimator_sensor, M1_X -> mode3): input 2^-30, output 2^-27
+    FixedBank { gain: t(1326138563, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 30, count: 6, input: 0, output: 2 },
+    // SUS_TRIPLE_EST_MODE3_M1_P (estimator_sensor, M1_P -> mode3): input 2^-30, output 2^-36
+    FixedBank { gain: t(1329044059, 0), input_limit: 1073741824, out_r: 31, dest_r: 9, first: 36, count: 6, input: 1, output: 2 },
+    // SUS_TRIPLE_EST_MODE4_M1_X (estimator_sensor, M1_X -> mode4): input 2^-30, output 2^-28
+    FixedBank { gain: t(1315595303, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 42, count: 6, input: 0, output: 3 },
+    // SUS_TRIPLE_EST_MODE4_M1_P (estimator_sensor, M1_P -> mode4): input 2^-30, output 2^-38
+    FixedBank { gain: t(-1454922748, 0), input_limit: 1073741824, out_r: 31, dest_r: 10, first: 48, count: 6, input: 1, output: 3 },
+    // SUS_TRIPLE_EST_MODE5_M1_X (estimator_sensor, M1_X -> mode5): input 2^-30, output 2^-35
+    FixedBank { gain: t(1369342287, 0), input_limit: 1073741824, out_r: 31, dest_r: 4, first: 54, count: 6, input: 0, output: 4 },
+    // SUS_TRIPLE_EST_MODE5_M1_P (estimator_sensor, M1_P -> mode5): input 2^-30, output 2^-33
+    FixedBank { gain: t(1877581426, 0), input_limit: 1073741824, out_r: 31, dest_r: 2, first: 60, count: 6, input: 1, output: 4 },
+    // SUS_TRIPLE_EST_MODE6_M1_X (estimator_sensor, M1_X -> mode6): input 2^-30, output 2^-34
+    FixedBank { gain: t(1130339497, 0), input_limit: 1073741824, out_r: 31, dest_r: 3, first: 66, count: 6, input: 0, output: 5 },
+    // SUS_TRIPLE_EST_MODE6_M1_P (estimator_sensor, M1_P -> mode6): input 2^-30, output 2^-32
+    FixedBank { gain: t(1825725597, 0), input_limit: 1073741824, out_r: 31, dest_r: 1, first: 72, count: 6, input: 1, output: 5 },
+    // SUS_TRIPLE_EST_MODE1_DRV_M1_X (estimator_drive, M1_X -> mode1): input 2^-30, output 2^-34
+    FixedBank { gain: t(-1474178315, 0), input_limit: 1073741824, out_r: 31, dest_r: 8, first: 78, count: 6, input: 0, output: 0 },
+    // SUS_TRIPLE_EST_MODE1_DRV_M1_P (estimator_drive, M1_P -> mode1): input 2^-30, output 2^-30
+    FixedBank { gain: t(1970571432, 0), input_limit: 1073741824, out_r: 31, dest_r: 4, first: 84, count: 6, input: 1, output: 0 },
+    // SUS_TRIPLE_EST_MODE2_DRV_M1_X (estimator_drive, M1_X -> mode2): input 2^-30, output 2^-39
+    FixedBank { gain: t(-1244941927, 0), input_limit: 1073741824, out_r: 31, dest_r: 10, first: 90, count: 6, input: 0, output: 1 },
+    // SUS_TRIPLE_EST_MODE2_DRV_M1_P (estimator_drive, M1_P -> mode2): input 2^-30, output 2^-30
+    FixedBank { gain: t(1706581041, 0), input_limit: 1073741824, out_r: 31, dest_r: 1, first: 96, count: 6, input: 1, output: 1 },
+    // SUS_TRIPLE_EST_MODE3_DRV_M1_X (estimator_drive, M1_X -> mode3): input 2^-30, output 2^-35
+    FixedBank { gain: t(1104851008, 0), input_limit: 1073741824, out_r: 31, dest_r: 8, first: 102, count: 6, input: 0, output: 2 },
+    // SUS_TRIPLE_EST_MODE3_DRV_M1_P (estimator_drive, M1_P -> mode3): input 2^-30, output 2^-34
+    FixedBank { gain: t(1267379124, 0), input_limit: 1073741824, out_r: 31, dest_r: 7, first: 108, count: 6, input: 1, output: 2 },
+    // SUS_TRIPLE_EST_MODE4_DRV_M1_X (estimator_drive, M1_X -> mode4): input 2^-30, output 2^-36
+    FixedBank { gain: t(1094493174, 0), input_limit: 1073741824, out_r: 31, dest_r: 8, first: 114, count: 6, input: 0, output: 3 },
+    // SUS_TRIPLE_EST_MODE4_DRV_M1_P (estimator_drive, M1_P -> mode4): input 2^-30, output 2^-37
+    FixedBank { gain: t(-1183077242, 0), input_limit: 1073741824, out_r: 31, dest_r: 9, first: 120, count: 6, input: 1, output: 3 },
+    // SUS_TRIPLE_EST_MODE5_DRV_M1_X (estimator_drive, M1_X -> mode5): input 2^-30, output 2^-42
+    FixedBank { gain: t(1918078101, 0), input_limit: 1073741824, out_r: 31, dest_r: 11, first: 126, count: 6, input: 0, output: 4 },
+    // SUS_TRIPLE_EST_MODE5_DRV_M1_P (estimator_drive, M1_P -> mode5): input 2^-30, output 2^-32
+    FixedBank { gain: t(1361392012, 0), input_limit: 1073741824, out_r: 31, dest_r: 1, first: 132, count: 6, input: 1, output: 4 },
+    // SUS_TRIPLE_EST_MODE6_DRV_M1_X (estimator_drive, M1_X -> mode6): input 2^-30, output 2^-42
+    FixedBank { gain: t(1395689518, 0), input_limit: 1073741824, out_r: 31, dest_r: 11, first: 138, count: 6, input: 0, output: 5 },
+    // SUS_TRIPLE_EST_MODE6_DRV_M1_P (estimator_drive, M1_P -> mode6): input 2^-30, output 2^-32
+    FixedBank { gain: t(1185165615, 0), input_limit: 1073741824, out_r: 31, dest_r: 1, first: 144, count: 6, input: 1, output: 5 },
+];
+
+// Per section: v->w, alpha, beta->w, v->y, gamma, beta->y, nu.
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
+    // SUS_TRIPLE_CTRL_MODE1 section 1: state 2^-41, output 2^-52
+    [t(1, 23), t(-1550349726, 41), t(-1118861808, 52), t(1, 12), t(2146726641, 19), t(-1118861808, 41), t(0, -11)],
+    // SUS_TRIPLE_CTRL_MODE2 section 1: state 2^-53, output 2^-63
+    [t(1, 21), t(-1376943951, 40), t(-1764659370, 51), t(1, 11), t(2146138976, 20), t(-1764659370, 41), t(0, -10)],
+    // SUS_TRIPLE_CTRL_MODE3 section 1: state 2^-42, output 2^-51
+    [t(1, 20), t(-1787844462, 40), t(-1487225418, 50), t(1, 11), t(2145737706, 21), t(-1487225418, 41), t(0, -9)],
+    // SUS_TRIPLE_CTRL_MODE4 section 1: state 2^-45, output 2^-53
+    [t(1, 18), t(-1668808104, 39), t(-1294865837, 48), t(1, 10), t(2144224257, 22), t(-1294865837, 40), t(0, -8)],
+    // SUS_TRIPLE_CTRL_MODE5 section 1: state 2^-56, output 2^-64
+    [t(1, 17), t(-1222674834, 38), t(-1389179396, 47), t(1, 9), t(2142707574, 22), t(-1389179396, 39), t(0, -8)],
+    // SUS_TRIPLE_CTRL_MODE6 section 1: state 2^-56, output 2^-63
+    [t(1, 16), t(-1700538442, 38), t(-1342467543, 46), t(1, 9), t(2140840920, 23), t(-1342467543, 39), t(0, -7)],
+    // SUS_TRIPLE_EST_MODE1_M1_X section 1: state 2^-49, output 2^-71
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 1), t(-1351278597, 21), t(-1296515519, 28), t(1296694804, 28)],
+    // SUS_TRIPLE_EST_MODE1_M1_X section 2: state 2^-50, output 2^-71
+    [t(1, 21), t(-1234582009, 43), t(-1392267459, 49), t(1, 0), t(2092869550, 31), t(-1392267459, 28), t(1392372350, 28)],
+    // SUS_TRIPLE_EST_MODE1_M1_X section 3: state 2^-50, output 2^-71
+    [t(1, 21), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(1497512858, 30), t(-1346434055, 27), t(1346414716, 27)],
+    // SUS_TRIPLE_EST_MODE1_M1_X section 4: state 2^-47, output 2^-71
+    [t(1, 24), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(-1867810296, 31), t(-1766268519, 29), t(1766859772, 29)],
+    // SUS_TRIPLE_EST_MODE1_M1_X section 5: state 2^-48, output 2^-71
+    [t(1, 23), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(-1330020933, 21), t(-1488744612, 29), t(1486516552, 29)],
+    // SUS_TRIPLE_EST_MODE1_M1_X section 6: state 2^-45, output 2^-57
+    [t(1, 26), t(-2096807678, 46), t(-1119821290, 54), t(1, 14), t(2147365142, 19), t(-1119821290, 42), t(-1786396294, 34)],
+    // SUS_TRIPLE_EST_MODE1_M1_P section 1: state 2^-55, output 2^-78
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 0), t(-1115133907, 25), t(-1296515519, 27), t(1297126245, 27)],
+    // SUS_TRIPLE_EST_MODE1_M1_P section 2: state 2^-55, output 2^-77
+    [t(1, 23), t(-1234582009, 43), t(-1392267459, 49), t(1, 1), t(-1166054108, 21), t(-1392267459, 27), t(1391793247, 27)],
+    // SUS_TRIPLE_EST_MODE1_M1_P section 3: state 2^-56, output 2^-77
+    [t(1, 21), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(-1968654169, 23), t(-1346434055, 27), t(1346701282, 27)],
+    // SUS_TRIPLE_EST_MODE1_M1_P section 4: state 2^-53, output 2^-76
+    [t(1, 24), t(-1542324640, 44), t(-1766268519, 53), t(1, 1), t(-1535058947, 21), t(-1766268519, 30), t(1764831177, 30)],
+    // SUS_TRIPLE_EST_MODE1_M1_P section 5: state 2^-53, output 2^-76
+    [t(1, 23), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(2053926992, 25), t(-1488744612, 29), t(1496762035, 29)],
+    // SUS_TRIPLE_EST_MODE1_M1_P section 6: state 2^-51, output 2^-63
+    [t(1, 25), t(-2096807678, 46), t(-1119821290, 54), t(1, 13), t(2147328424, 19), t(-1119821290, 42), t(-1494793308, 33)],
+    // SUS_TRIPLE_EST_MODE2_M1_X section 1: state 2^-56, output 2^-78
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 1), t(-1159596801, 20), t(-1296515519, 28), t(1400070031, 28)],
+    // SUS_TRIPLE_EST_MODE2_M1_X section 2: state 2^-57, output 2^-78
+    [t(1, 21), t(-1234582009, 43), t(-1392267459, 49), t(1, 0), t(1892663927, 23), t(-1392267459, 28), t(1363467081, 28)],
+    // SUS_TRIPLE_EST_MODE2_M1_X section 3: state 2^-57, output 2^-77
+    [t(1, 21), t(-1093511290, 43), t(-1346434055, 48), t(1, 1), t(2116490852, 24), t(-1346434055, 28), t(1283935526, 28)],
+    // SUS_TRIPLE_EST_MODE2_M1_X section 4: state 2^-54, output 2^-77
+    [t(1, 23), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(-1643250573, 20), t(-1766268519, 30), t(1446371226, 30)],
+    // SUS_TRIPLE_EST_MODE2_M1_X section 5: state 2^-54, output 2^-76
+    [t(1, 23), t(-1386571833, 44), t(-1488744612, 52), t(1, 1), t(1322726292, 22), t(-1488744612, 30), t(1892838107, 31)],
+    // SUS_TRIPLE_EST_MODE2_M1_X section 6: state 2^-53, output 2^-62
+    [t(1, 23), t(-2096807678, 46), t(-1119821290, 54), t(1, 14), t(1075431527, 21), t(-1119821290, 45), t(1763018797, 31)],
+    // SUS_TRIPLE_EST_MODE2_M1_P section 1: state 2^-54, output 2^-77
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 0), t(-1429909200, 32), t(-1296515519, 27), t(1296494328, 27)],
+    // SUS_TRIPLE_EST_MODE2_M1_P section 2: state 2^-54, output 2^-75
+    [t(1, 23), t(-1234582009, 43), t(-1392267459, 49), t(1, 2), t(-1185010042, 22), t(-1392267459, 28), t(1392269754, 28)],
+    // SUS_TRIPLE_EST_MODE2_M1_P section 3: state 2^-54, output 2^-75
+    [t(1, 21), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(-2025365994, 23), t(-1346434055, 27), t(1346623926, 27)],
+    // SUS_TRIPLE_EST_MODE2_M1_P section 4: state 2^-52, output 2^-63
+    [t(1, 23), t(-1542324640, 44), t(-1766268519, 53), t(1, 12), t(2147277652, 20), t(-1766268519, 42), t(-1161573372, 36)],
+    // SUS_TRIPLE_EST_MODE2_M1_P section 5: state 2^-40, output 2^-63
+    [t(1, 23), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(-1513287432, 30), t(-1488744612, 29), t(1488875109, 29)],
+    // SUS_TRIPLE_EST_MODE2_M1_P section 6: state 2^-38, output 2^-63
+    [t(1, 25), t(-2096807678, 46), t(-1119821290, 54), t(1, 0), t(-1513103161, 23), t(-1119821290, 29), t(1115768464, 29)],
+    // SUS_TRIPLE_EST_MODE3_M1_X section 1: state 2^-49, output 2^-71
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 1), t(-1343234384, 21), t(-1296515519, 28), t(1296853320, 28)],
+    // SUS_TRIPLE_EST_MODE3_M1_X section 2: state 2^-50, output 2^-71
+    [t(1, 21), t(-1234582009, 43), t(-1392267459, 49), t(1, 0), t(-1896236312, 34), t(-1392267459, 28), t(1392251938, 28)],
+    // SUS_TRIPLE_EST_MODE3_M1_X section 3: state 2^-50, output 2^-71
+    [t(1, 21), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(-1530976460, 33), t(-1346434055, 27), t(1346434109, 27)],
+    // SUS_TRIPLE_EST_MODE3_M1_X section 4: state 2^-47, output 2^-71
+    [t(1, 24), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(1168054240, 32), t(-1766268519, 29), t(1766251901, 29)],
+    // SUS_TRIPLE_EST_MODE3_M1_X section 5: state 2^-47, output 2^-58
+    [t(1, 24), t(-1386571833, 44), t(-1488744612, 52), t(1, 13), t(2147246695, 20), t(-1488744612, 41), t(-1109096203, 34)],
+    // SUS_TRIPLE_EST_MODE3_M1_X section 6: state 2^-35, output 2^-58
+    [t(1, 23), t(-2096807678, 46), t(-1119821290, 54), t(1, 0), t(-1649124343, 23), t(-1119821290, 31), t(1118680540, 31)],
+    // SUS_TRIPLE_EST_MODE3_M1_P section 1: state 2^-58, output 2^-81
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 0), t(1364580031, 22), t(-1296515519, 27), t(1285477633, 27)],
+    // SUS_TRIPLE_EST_MODE3_M1_P section 2: state 2^-59, output 2^-80
+    [t(1, 22), t(-1234582009, 43), t(-1392267459, 49), t(1, 1), t(-1371522393, 22), t(-1392267459, 28), t(1399537783, 28)],
+    // SUS_TRIPLE_EST_MODE3_M1_P section 3: state 2^-59, output 2^-80
+    [t(1, 21), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(-1309969100, 22), t(-1346434055, 27), t(1346689240, 27)],
+    // SUS_TRIPLE_EST_MODE3_M1_P section 4: state 2^-56, output 2^-79
+    [t(1, 24), t(-1542324640, 44), t(-1766268519, 53), t(1, 1), t(-1426913765, 21), t(-1766268519, 30), t(1754546123, 30)],
+    // SUS_TRIPLE_EST_MODE3_M1_P section 5: state 2^-57, output 2^-67
+    [t(1, 22), t(-1386571833, 44), t(-1488744612, 52), t(1, 12), t(2147048688, 21), t(-1488744612, 42), t(-1088310814, 33)],
+    // SUS_TRIPLE_EST_MODE3_M1_P section 6: state 2^-44, output 2^-67
+    [t(1, 23), t(-2096807678, 46), t(-1119821290, 54), t(1, 0), t(1962975835, 20), t(-1119821290, 31), t(1329445204, 31)],
+    // SUS_TRIPLE_EST_MODE4_M1_X section 1: state 2^-49, output 2^-59
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 13), t(2147432338, 21), t(-1296515519, 40), t(1162980909, 33)],
+    // SUS_TRIPLE_EST_MODE4_M1_X section 2: state 2^-39, output 2^-59
+    [t(1, 20), t(-1234582009, 43), t(-1392267459, 49), t(1, 0), t(1373924800, 38), t(-1392267459, 29), t(1392266868, 29)],
+    // SUS_TRIPLE_EST_MODE4_M1_X section 3: state 2^-41, output 2^-59
+    [t(1, 18), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(-1541073920, 42), t(-1346434055, 30), t(1346433083, 30)],
+    // SUS_TRIPLE_EST_MODE4_M1_X section 4: state 2^-38, output 2^-59
+    [t(1, 21), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(1864079168, 37), t(-1766268519, 32), t(1766320682, 32)],
+    // SUS_TRIPLE_EST_MODE4_M1_X section 5: state 2^-38, output 2^-59
+    [t(1, 21), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(-1356878259, 23), t(-1488744612, 31), t(1488246333, 31)],
+    // SUS_TRIPLE_EST_MODE4_M1_X section 6: state 2^-37, output 2^-59
+    [t(1, 22), t(-2096807678, 46), t(-1119821290, 54), t(1, 0), t(-1704357591, 24), t(-1119821290, 32), t(1118376926, 32)],
+    // SUS_TRIPLE_EST_MODE4_M1_P section 1: state 2^-60, output 2^-70
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 13), t(1073915281, 20), t(-1296515519, 40), t(1397054842, 32)],
+    // SUS_TRIPLE_EST_MODE4_M1_P section 2: state 2^-50, output 2^-70
+    [t(1, 20), t(-1234582009, 43), t(-1392267459, 49), t(1, 0), t(-1771027600, 25), t(-1392267459, 29), t(1396258706, 29)],
+    // SUS_TRIPLE_EST_MODE4_M1_P section 3: state 2^-51, output 2^-70
+    [t(1, 19), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(1078474840, 28), t(-1346434055, 29), t(1353079322, 29)],
+    // SUS_TRIPLE_EST_MODE4_M1_P section 4: state 2^-49, output 2^-70
+    [t(1, 21), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(-1571046741, 23), t(-1766268519, 32), t(1732334744, 32)],
+    // SUS_TRIPLE_EST_MODE4_M1_P section 5: state 2^-49, output 2^-70
+    [t(1, 21), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(1317875993, 22), t(-1488744612, 31), t(1880636996, 31)],
+    // SUS_TRIPLE_EST_MODE4_M1_P section 6: state 2^-47, output 2^-69
+    [t(1, 23), t(-2096807678, 46), t(-1119821290, 54), t(1, 1), t(-1964736379, 20), t(-1119821290, 32), t(2070684492, 32)],
+    // SUS_TRIPLE_EST_MODE5_M1_X section 1: state 2^-56, output 2^-78
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 1), t(1341141285, 22), t(-1296515519, 28), t(1367376840, 28)],
+    // SUS_TRIPLE_EST_MODE5_M1_X section 2: state 2^-57, output 2^-66
+    [t(1, 21), t(-1234582009, 43), t(-1392267459, 49), t(1, 12), t(2146459769, 22), t(-1392267459, 40), t(-1479613038, 33)],
+    // SUS_TRIPLE_EST_MODE5_M1_X section 3: state 2^-47, output 2^-66
+    [t(1, 19), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(-1639570706, 24), t(-1346434055, 29), t(1341656558, 29)],
+    // SUS_TRIPLE_EST_MODE5_M1_X section 4: state 2^-46, output 2^-66
+    [t(1, 20), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(1422975197, 22), t(-1766268519, 33), t(1421832062, 33)],
+    // SUS_TRIPLE_EST_MODE5_M1_X section 5: state 2^-45, output 2^-66
+    [t(1, 21), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(1147749245, 29), t(-1488744612, 31), t(1724146695, 32)],
+    // SUS_TRIPLE_EST_MODE5_M1_X section 6: state 2^-45, output 2^-66
+    [t(1, 21), t(-2096807678, 46), t(-1119821290, 54), t(1, 0), t(-1245989342, 21), t(-1119821290, 33), t(2024357325, 31)],
+    // SUS_TRIPLE_EST_MODE5_M1_P section 1: state 2^-54, output 2^-77
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 0), t(-1250366496, 34), t(-1296515519, 27), t(1296510722, 27)],
+    // SUS_TRIPLE_EST_MODE5_M1_P section 2: state 2^-54, output 2^-64
+    [t(1, 23), t(-1234582009, 43), t(-1392267459, 49), t(1, 13), t(2147131691, 21), t(-1392267459, 39), t(-1656257612, 36)],
+    // SUS_TRIPLE_EST_MODE5_M1_P section 3: state 2^-44, output 2^-64
+    [t(1, 20), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(-2025771985, 24), t(-1346434055, 28), t(1346619131, 28)],
+    // SUS_TRIPLE_EST_MODE5_M1_P section 4: state 2^-44, output 2^-64
+    [t(1, 20), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(-1523237220, 24), t(-1766268519, 33), t(1765799055, 33)],
+    // SUS_TRIPLE_EST_MODE5_M1_P section 5: state 2^-44, output 2^-64
+    [t(1, 20), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(-1820273844, 33), t(-1488744612, 32), t(1488665941, 32)],
+    // SUS_TRIPLE_EST_MODE5_M1_P section 6: state 2^-43, output 2^-64
+    [t(1, 21), t(-2096807678, 46), t(-1119821290, 54), t(1, 0), t(-1452388669, 27), t(-1119821290, 33), t(1117858540, 33)],
+    // SUS_TRIPLE_EST_MODE6_M1_X section 1: state 2^-56, output 2^-76
+    [t(1, 22), t(-1373147119, 43), t(-1296515519, 50), t(1, 2), t(-1421598884, 22), t(-1296515519, 30), t(2122892210, 32)],
+    // SUS_TRIPLE_EST_MODE6_M1_X section 2: state 2^-55, output 2^-75
+    [t(1, 21), t(-1234582009, 43), t(-1392267459, 49), t(1, 1), t(1324244371, 25), t(-1392267459, 29), t(1333970828, 30)],
+    // SUS_TRIPLE_EST_MODE6_M1_X section 3: state 2^-55, output 2^-74
+    [t(1, 20), t(-1093511290, 43), t(-1346434055, 48), t(1, 1), t(-1254070697, 25), t(-1346434055, 29), t(1387274298, 30)],
+    // SUS_TRIPLE_EST_MODE6_M1_X section 4: state 2^-56, output 2^-74
+    [t(1, 18), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(-1237093909, 29), t(-1766268519, 35), t(1739587576, 35)],
+    // SUS_TRIPLE_EST_MODE6_M1_X section 5: state 2^-56, output 2^-74
+    [t(1, 18), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(1709901823, 24), t(-1488744612, 34), t(1208144790, 34)],
+    // SUS_TRIPLE_EST_MODE6_M1_X section 6: state 2^-55, output 2^-65
+    [t(1, 19), t(-2096807678, 46), t(-1119821290, 54), t(1, 9), t(2147367684, 21), t(-1119821290, 44), t(-1703114631, 36)],
+    // SUS_TRIPLE_EST_MODE6_M1_P section 1: state 2^-54, output 2^-77
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 0), t(-2050971904, 36), t(-1296515519, 27), t(1296511395, 27)],
+    // SUS_TRIPLE_EST_MODE6_M1_P section 2: state 2^-54, output 2^-76
+    [t(1, 23), t(-1234582009, 43), t(-1392267459, 49), t(1, 1), t(-1185200146, 21), t(-1392267459, 27), t(1392268287, 27)],
+    // SUS_TRIPLE_EST_MODE6_M1_P section 3: state 2^-55, output 2^-63
+    [t(1, 21), t(-1093511290, 43), t(-1346434055, 48), t(1, 13), t(1074006687, 22), t(-1346434055, 40), t(1631635017, 34)],
+    // SUS_TRIPLE_EST_MODE6_M1_P section 4: state 2^-45, output 2^-63
+    [t(1, 18), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(-1523281020, 26), t(-1766268519, 35), t(1765809025, 35)],
+    // SUS_TRIPLE_EST_MODE6_M1_P section 5: state 2^-45, output 2^-63
+    [t(1, 18), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(-1688030370, 35), t(-1488744612, 34), t(1488637551, 34)],
+    // SUS_TRIPLE_EST_MODE6_M1_P section 6: state 2^-43, output 2^-63
+    [t(1, 20), t(-2096807678, 46), t(-1119821290, 54), t(1, 0), t(-1496354567, 28), t(-1119821290, 34), t(1119172772, 34)],
+    // SUS_TRIPLE_EST_MODE1_DRV_M1_X section 1: state 2^-70, output 2^-90
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 3), t(-1916516294, 21), t(-1296515519, 30), t(1214416560, 30)],
+    // SUS_TRIPLE_EST_MODE1_DRV_M1_X section 2: state 2^-70, output 2^-90
+    [t(1, 20), t(-1234582009, 43), t(-1392267459, 49), t(1, 0), t(1775765444, 31), t(-1392267459, 29), t(1393623623, 29)],
+    // SUS_TRIPLE_EST_MODE1_DRV_M1_X section 3: state 2^-71, output 2^-90
+    [t(1, 19), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(1444411273, 30), t(-1346434055, 29), t(1346881316, 29)],
+    // SUS_TRIPLE_EST_MODE1_DRV_M1_X section 4: state 2^-68, output 2^-90
+    [t(1, 22), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(1434536051, 28), t(-1766268519, 31), t(1771501745, 31)],
+    // SUS_TRIPLE_EST_MODE1_DRV_M1_X section 5: state 2^-68, output 2^-90
+    [t(1, 22), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(-1642644145, 21), t(-1488744612, 30), t(1659406098, 30)],
+    // SUS_TRIPLE_EST_MODE1_DRV_M1_X section 6: state 2^-66, output 2^-65
+    [t(1, 24), t(-2096807678, 46), t(-1119821290, 54), t(1, 25), t(1610596649, 30), t(-1119821290, 55), t(2147483469, 31)],
+    // SUS_TRIPLE_EST_MODE1_DRV_M1_P section 1: state 2^-67, output 2^-89
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 1), t(-1110509241, 24), t(-1296515519, 28), t(1306217072, 28)],
+    // SUS_TRIPLE_EST_MODE1_DRV_M1_P section 2: state 2^-67, output 2^-87
+    [t(1, 22), t(-1234582009, 43), t(-1392267459, 49), t(1, 2), t(-1563370641, 21), t(-1392267459, 29), t(1461239945, 29)],
+    // SUS_TRIPLE_EST_MODE1_DRV_M1_P section 3: state 2^-67, output 2^-87
+    [t(1, 20), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(-1763439808, 22), t(-1346434055, 28), t(1244525678, 28)],
+    // SUS_TRIPLE_EST_MODE1_DRV_M1_P section 4: state 2^-65, output 2^-86
+    [t(1, 22), t(-1542324640, 44), t(-1766268519, 53), t(1, 1), t(-1077403654, 21), t(-1766268519, 32), t(1919326660, 32)],
+    // SUS_TRIPLE_EST_MODE1_DRV_M1_P section 5: state 2^-65, output 2^-86
+    [t(1, 21), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(1100634266, 25), t(-1488744612, 31), t(1518217132, 31)],
+    // SUS_TRIPLE_EST_MODE1_DRV_M1_P section 6: state 2^-62, output 2^-61
+    [t(1, 24), t(-2096807678, 46), t(-1119821290, 54), t(1, 25), t(1610596649, 30), t(-1119821290, 55), t(2147483469, 31)],
+    // SUS_TRIPLE_EST_MODE2_DRV_M1_X section 1: state 2^-76, output 2^-96
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 3), t(-1212397453, 21), t(-1296515519, 30), t(1439075531, 31)],
+    // SUS_TRIPLE_EST_MODE2_DRV_M1_X section 2: state 2^-76, output 2^-96
+    [t(1, 20), t(-1234582009, 43), t(-1392267459, 49), t(1, 0), t(1438468874, 24), t(-1392267459, 29), t(1554904960, 29)],
+    // SUS_TRIPLE_EST_MODE2_DRV_M1_X section 3: state 2^-77, output 2^-96
+    [t(1, 19), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(1949371419, 23), t(-1346434055, 29), t(1385891335, 29)],
+    // SUS_TRIPLE_EST_MODE2_DRV_M1_X section 4: state 2^-75, output 2^-74
+    [t(1, 21), t(-1542324640, 44), t(-1766268519, 53), t(1, 22), t(1610565510, 30), t(-1766268519, 54), t(2147483331, 31)],
+    // SUS_TRIPLE_EST_MODE2_DRV_M1_X section 5: state 2^-51, output 2^-73
+    [t(1, 23), t(-1386571833, 44), t(-1488744612, 52), t(1, 1), t(1116475868, 19), t(-1488744612, 30), t(1701274542, 30)],
+    // SUS_TRIPLE_EST_MODE2_DRV_M1_X section 6: state 2^-48, output 2^-70
+    [t(1, 25), t(-2096807678, 46), t(-1119821290, 54), t(1, 3), t(-1173323260, 18), t(-1119821290, 32), t(-1386140064, 31)],
+    // SUS_TRIPLE_EST_MODE2_DRV_M1_P section 1: state 2^-64, output 2^-87
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 0), t(-1288142680, 31), t(-1296515519, 27), t(1296485954, 27)],
+    // SUS_TRIPLE_EST_MODE2_DRV_M1_P section 2: state 2^-64, output 2^-85
+    [t(1, 23), t(-1234582009, 43), t(-1392267459, 49), t(1, 2), t(-1921271857, 22), t(-1392267459, 28), t(1394365626, 28)],
+    // SUS_TRIPLE_EST_MODE2_DRV_M1_P section 3: state 2^-65, output 2^-85
+    [t(1, 20), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(-1485747561, 23), t(-1346434055, 28), t(1356416919, 28)],
+    // SUS_TRIPLE_EST_MODE2_DRV_M1_P section 4: state 2^-62, output 2^-61
+    [t(1, 23), t(-1542324640, 44), t(-1766268519, 53), t(1, 24), t(1610565509, 30), t(-1766268519, 54), t(2147483331, 31)],
+    // SUS_TRIPLE_EST_MODE2_DRV_M1_P section 5: state 2^-38, output 2^-61
+    [t(1, 23), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(-1476921352, 30), t(-1488744612, 29), t(1488928360, 29)],
+    // SUS_TRIPLE_EST_MODE2_DRV_M1_P section 6: state 2^-36, output 2^-61
+    [t(1, 25), t(-2096807678, 46), t(-1119821290, 54), t(1, 0), t(-2079827165, 25), t(-1119821290, 29), t(1114369886, 29)],
+    // SUS_TRIPLE_EST_MODE3_DRV_M1_X section 1: state 2^-69, output 2^-90
+    [t(1, 22), t(-1373147119, 43), t(-1296515519, 50), t(1, 1), t(-1337616880, 21), t(-1296515519, 29), t(1332852748, 29)],
+    // SUS_TRIPLE_EST_MODE3_DRV_M1_X section 2: state 2^-69, output 2^-90
+    [t(1, 21), t(-1234582009, 43), t(-1392267459, 49), t(1, 0), t(-1442215248, 33), t(-1392267459, 28), t(1392214077, 28)],
+    // SUS_TRIPLE_EST_MODE3_DRV_M1_X section 3: state 2^-69, output 2^-90
+    [t(1, 21), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(-1224064048, 32), t(-1346434055, 27), t(1346437438, 27)],
+    // SUS_TRIPLE_EST_MODE3_DRV_M1_X section 4: state 2^-66, output 2^-90
+    [t(1, 24), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(1501105888, 31), t(-1766268519, 29), t(1765957206, 29)],
+    // SUS_TRIPLE_EST_MODE3_DRV_M1_X section 5: state 2^-67, output 2^-66
+    [t(1, 23), t(-1386571833, 44), t(-1488744612, 52), t(1, 24), t(1610570215, 30), t(-1488744612, 53), t(2147483236, 31)],
+    // SUS_TRIPLE_EST_MODE3_DRV_M1_X section 6: state 2^-41, output 2^-66
+    [t(1, 25), t(-2096807678, 46), t(-1119821290, 54), t(1, 0), t(-1276180321, 22), t(-1119821290, 29), t(1111239836, 29)],
+    // SUS_TRIPLE_EST_MODE3_DRV_M1_P section 1: state 2^-68, output 2^-91
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 0), t(1098819741, 21), t(-1296515519, 27), t(1274175972, 27)],
+    // SUS_TRIPLE_EST_MODE3_DRV_M1_P section 2: state 2^-69, output 2^-90
+    [t(1, 22), t(-1234582009, 43), t(-1392267459, 49), t(1, 1), t(-2053371732, 22), t(-1392267459, 28), t(1407564799, 28)],
+    // SUS_TRIPLE_EST_MODE3_DRV_M1_P section 3: state 2^-69, output 2^-89
+    [t(1, 21), t(-1093511290, 43), t(-1346434055, 48), t(1, 1), t(-1799250725, 23), t(-1346434055, 28), t(1359537968, 28)],
+    // SUS_TRIPLE_EST_MODE3_DRV_M1_P section 4: state 2^-66, output 2^-89
+    [t(1, 23), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(-1598954248, 21), t(-1766268519, 30), t(1698029662, 30)],
+    // SUS_TRIPLE_EST_MODE3_DRV_M1_P section 5: state 2^-66, output 2^-65
+    [t(1, 23), t(-1386571833, 44), t(-1488744612, 52), t(1, 24), t(1610570215, 30), t(-1488744612, 53), t(2147483236, 31)],
+    // SUS_TRIPLE_EST_MODE3_DRV_M1_P section 6: state 2^-41, output 2^-65
+    [t(1, 24), t(-2096807678, 46), t(-1119821290, 54), t(1, 0), t(1746582781, 20), t(-1119821290, 30), t(1213638882, 30)],
+    // SUS_TRIPLE_EST_MODE4_DRV_M1_X section 1: state 2^-68, output 2^-67
+    [t(1, 22), t(-1373147119, 43), t(-1296515519, 50), t(1, 23), t(1610528542, 30), t(-1296515519, 51), t(2147482880, 31)],
+    // SUS_TRIPLE_EST_MODE4_DRV_M1_X section 2: state 2^-47, output 2^-67
+    [t(1, 20), t(-1234582009, 43), t(-1392267459, 49), t(1, 0), t(1264293696, 38), t(-1392267459, 29), t(1392267806, 29)],
+    // SUS_TRIPLE_EST_MODE4_DRV_M1_X section 3: state 2^-48, output 2^-67
+    [t(1, 19), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(-1340304896, 41), t(-1346434055, 29), t(1346433329, 29)],
+    // SUS_TRIPLE_EST_MODE4_DRV_M1_X section 4: state 2^-44, output 2^-67
+    [t(1, 23), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(2087637952, 33), t(-1766268519, 30), t(1766410422, 30)],
+    // SUS_TRIPLE_EST_MODE4_DRV_M1_X section 5: state 2^-44, output 2^-67
+    [t(1, 23), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(-1379622092, 22), t(-1488744612, 29), t(1450318013, 29)],
+    // SUS_TRIPLE_EST_MODE4_DRV_M1_X section 6: state 2^-42, output 2^-67
+    [t(1, 25), t(-2096807678, 46), t(-1119821290, 54), t(1, 0), t(-2055070750, 24), t(-1119821290, 29), t(1100355590, 29)],
+    // SUS_TRIPLE_EST_MODE4_DRV_M1_P section 1: state 2^-69, output 2^-68
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 24), t(1610528541, 30), t(-1296515519, 51), t(2147482879, 31)],
+    // SUS_TRIPLE_EST_MODE4_DRV_M1_P section 2: state 2^-49, output 2^-68
+    [t(1, 19), t(-1234582009, 43), t(-1392267459, 49), t(1, 0), t(-1625186907, 26), t(-1392267459, 30), t(1394759825, 30)],
+    // SUS_TRIPLE_EST_MODE4_DRV_M1_P section 3: state 2^-50, output 2^-68
+    [t(1, 18), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(1075552587, 29), t(-1346434055, 30), t(1351158847, 30)],
+    // SUS_TRIPLE_EST_MODE4_DRV_M1_P section 4: state 2^-46, output 2^-68
+    [t(1, 22), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(-1526310604, 22), t(-1766268519, 31), t(1795649055, 31)],
+    // SUS_TRIPLE_EST_MODE4_DRV_M1_P section 5: state 2^-46, output 2^-68
+    [t(1, 22), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(1124836129, 21), t(-1488744612, 30), t(1714513431, 30)],
+    // SUS_TRIPLE_EST_MODE4_DRV_M1_P section 6: state 2^-44, output 2^-68
+    [t(1, 24), t(-2096807678, 46), t(-1119821290, 54), t(1, 0), t(-1941885587, 20), t(-1119821290, 30), t(1682128464, 32)],
+    // SUS_TRIPLE_EST_MODE5_DRV_M1_X section 1: state 2^-75, output 2^-97
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 1), t(1779183932, 22), t(-1296515519, 28), t(1341829677, 28)],
+    // SUS_TRIPLE_EST_MODE5_DRV_M1_X section 2: state 2^-75, output 2^-74
+    [t(1, 22), t(-1234582009, 43), t(-1392267459, 49), t(1, 23), t(1610536820, 30), t(-1392267459, 50), t(2147482522, 31)],
+    // SUS_TRIPLE_EST_MODE5_DRV_M1_X section 3: state 2^-55, output 2^-74
+    [t(1, 19), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(-1494070151, 24), t(-1346434055, 29), t(1368383155, 29)],
+    // SUS_TRIPLE_EST_MODE5_DRV_M1_X section 4: state 2^-53, output 2^-74
+    [t(1, 21), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(-1229051871, 23), t(-1766268519, 32), t(1664012156, 32)],
+    // SUS_TRIPLE_EST_MODE5_DRV_M1_X section 5: state 2^-53, output 2^-74
+    [t(1, 21), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(-2126407940, 22), t(-1488744612, 31), t(1667160301, 31)],
+    // SUS_TRIPLE_EST_MODE5_DRV_M1_X section 6: state 2^-50, output 2^-73
+    [t(1, 24), t(-2096807678, 46), t(-1119821290, 54), t(1, 1), t(1243210781, 19), t(-1119821290, 31), t(1364701966, 31)],
+    // SUS_TRIPLE_EST_MODE5_DRV_M1_P section 1: state 2^-63, output 2^-86
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 0), t(-1402469728, 34), t(-1296515519, 27), t(1296510915, 27)],
+    // SUS_TRIPLE_EST_MODE5_DRV_M1_P section 2: state 2^-64, output 2^-63
+    [t(1, 22), t(-1234582009, 43), t(-1392267459, 49), t(1, 23), t(1610536820, 30), t(-1392267459, 50), t(2147482522, 31)],
+    // SUS_TRIPLE_EST_MODE5_DRV_M1_P section 3: state 2^-44, output 2^-63
+    [t(1, 19), t(-1093511290, 43), t(-1346434055, 48), t(1, 0), t(-1808392847, 25), t(-1346434055, 29), t(1359123930, 29)],
+    // SUS_TRIPLE_EST_MODE5_DRV_M1_P section 4: state 2^-41, output 2^-63
+    [t(1, 22), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(-1881407290, 23), t(-1766268519, 31), t(1768778963, 31)],
+    // SUS_TRIPLE_EST_MODE5_DRV_M1_P section 5: state 2^-42, output 2^-63
+    [t(1, 21), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(-1172911080, 32), t(-1488744612, 31), t(1488776771, 31)],
+    // SUS_TRIPLE_EST_MODE5_DRV_M1_P section 6: state 2^-39, output 2^-63
+    [t(1, 24), t(-2096807678, 46), t(-1119821290, 54), t(1, 0), t(-1280210174, 26), t(-1119821290, 30), t(1116930996, 30)],
+    // SUS_TRIPLE_EST_MODE6_DRV_M1_X section 1: state 2^-74, output 2^-97
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 0), t(1369421596, 23), t(-1296515519, 27), t(1339226235, 27)],
+    // SUS_TRIPLE_EST_MODE6_DRV_M1_X section 2: state 2^-75, output 2^-96
+    [t(1, 22), t(-1234582009, 43), t(-1392267459, 49), t(1, 1), t(-1576185705, 23), t(-1392267459, 28), t(1359452838, 28)],
+    // SUS_TRIPLE_EST_MODE6_DRV_M1_X section 3: state 2^-75, output 2^-74
+    [t(1, 21), t(-1093511290, 43), t(-1346434055, 48), t(1, 22), t(1610545211, 30), t(-1346434055, 49), t(2147482082, 31)],
+    // SUS_TRIPLE_EST_MODE6_DRV_M1_X section 4: state 2^-53, output 2^-74
+    [t(1, 21), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(2058324509, 22), t(-1766268519, 32), t(1546422976, 32)],
+    // SUS_TRIPLE_EST_MODE6_DRV_M1_X section 5: state 2^-53, output 2^-74
+    [t(1, 21), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(-1277946510, 22), t(-1488744612, 31), t(1640508042, 32)],
+    // SUS_TRIPLE_EST_MODE6_DRV_M1_X section 6: state 2^-52, output 2^-73
+    [t(1, 22), t(-2096807678, 46), t(-1119821290, 54), t(1, 1), t(-1469444437, 22), t(-1119821290, 33), t(1218285806, 31)],
+    // SUS_TRIPLE_EST_MODE6_DRV_M1_P section 1: state 2^-63, output 2^-86
+    [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 0), t(-1902620800, 36), t(-1296515519, 27), t(1296508910, 27)],
+    // SUS_TRIPLE_EST_MODE6_DRV_M1_P section 2: state 2^-64, output 2^-85
+    [t(1, 22), t(-1234582009, 43), t(-1392267459, 49), t(1, 1), t(-1330002161, 22), t(-1392267459, 28), t(1359581419, 28)],
+    // SUS_TRIPLE_EST_MODE6_DRV_M1_P section 3: state 2^-64, output 2^-63
+    [t(1, 21), t(-1093511290, 43), t(-1346434055, 48), t(1, 22), t(1610545211, 30), t(-1346434055, 49), t(2147482082, 31)],
+    // SUS_TRIPLE_EST_MODE6_DRV_M1_P section 4: state 2^-43, output 2^-63
+    [t(1, 20), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(-2103773140, 25), t(-1766268519, 33), t(1554679665, 33)],
+    // SUS_TRIPLE_EST_MODE6_DRV_M1_P section 5: state 2^-43, output 2^-63
+    [t(1, 20), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(-1084972478, 33), t(-1488744612, 32), t(1488543002, 32)],
+    // SUS_TRIPLE_EST_MODE6_DRV_M1_P section 6: state 2^-41, output 2^-63
+    [t(1, 22), t(-2096807678, 46), t(-1119821290, 54), t(1, 0), t(-1717984572, 31), t(-1119821290, 32), t(1105539446, 32)],
+];
+
+// u = drive * f: f[i] -> u[l] terms.
+#[allow(clippy::unreadable_literal, reason = "generated integer tables")]
+const FIXED_DRIVE: [[Term; N_MODES]; N_ACTUATORS] = [
+    // M1_X
+    [t(1474178567, 25), t(1244942314, 42), t(-1104851461, 22), t(-1094494063, 23), t(-1918080508, 42), t(-1395692110, 40)],
+    // M1_P
+    [t(-1970571769, 22), t(-1706581573, 30), t(-1267379645, 22), t(1183078202, 25), t(-1361393720, 30), t(-1185167816, 29)],
+];
+
+/// `round(x * 2^-r)`, half away from zero; `r <= 0`: exact left shift saturating at
+/// `±i128::MAX`; `r >= 127`: 0.
+fn round_shift(x: i128, r: i32) -> i128 {
+    if r <= -127 {
+        return x.signum() * i128::MAX;
+    }
+    if r <= 0 {
+        let k = r.unsigned_abs();
+        let lim = i128::MAX >> k;
+        return if x > lim {
+            i128::MAX
+        } else if x < -lim {
+            -i128::MAX
+        } else {
+            x * (1i128 << k)
+        };
+    }
+    if r >= 127 {
+        return 0;
+    }
+    let k = r.unsigned_abs();
+    let half = 1i128 << (k - 1);
+    if x >= 0 { (x + half) >> k } else { -((half - x) >> k) }
+}
+
+fn apply(t: Term, x: i64) -> i128 {
+    round_shift(i128::from(t.m) * i128::from(x), t.r)
+}
+
+fn sat64(x: i128, sat: &mut u64) -> i64 {
+    if let Ok(v) = i64::try_from(x) {
+        v
+    } else {
+        *sat = sat.saturating_add(1);
+        if x > 0 { i64::MAX } else { i64::MIN }
+    }
+}
+
+fn sat_to(x: i128, limit: i32, sat: &mut u64) -> i32 {
+    let l = i128::from(limit);
+    if x > l {
+        *sat = sat.saturating_add(1);
+        limit
+    } else if x < -l {
+        *sat = sat.saturating_add(1);
+        -limit
+    } else {
+        // |x| <= limit: always Ok.
+        i32::try_from(x).unwrap_or(limit)
+    }
+}
+
+/// The fixed-point controller's state (same tables for every instance).
+#[derive(Clone, Debug)]
+pub struct ControllerFixed {
+    /// `[w, u]` of every second-order section.
+    sections: [[i64; 2]; N_SECTIONS],
+    /// The delayed modal estimates (counts).
+    eta: [i32; N_MODES],
+    saturations: u64,
+}
+
+impl ControllerFixed {
+    /// A controller at rest.
+    #[must_use]
+    pub const fn new() -> Self {
+        Self {
+            sections: [[0; 2]; N_SECTIONS],
+            eta: [0; N_MODES],
+            saturations: 0,
+        }
+    }
+
+    /// Back to rest (state and saturation counter zero).
+    pub fn reset(&mut self) {
+        *self = Self::new();
+    }
+
+    /// Saturated stores since the last reset (non-zero: something was clipped).
+    #[must_use]
+    pub const fn saturations(&self) -> u64 {
+        self.saturations
+    }
+
+    /// One sample: sensor counts -> drive counts (integer only).
+    pub fn step(&mut self, y: &[i32; N_SENSORS]) -> [i32; N_ACTUATORS] {
+        let sat = &mut self.saturations;
+        let mut yc = [0i32; N_SENSORS];
+        for ((c, &v), &lim) in yc.iter_mut().zip(y).zip(&FIXED_SENSOR_LIMITS) {
+            *c = sat_to(i128::from(v), lim, sat);
+        }
+        let mut acc = [0i128; N_MODES];
+        for bank in &FIXED_BANKS[..END_CONTROLLER_BANKS] {
+            let o = run_bank_fixed(bank, &mut self.sections, self.eta[bank.input], sat);
+            acc[bank.output] = acc[bank.output].saturating_add(o);
+        }
+        let mut f = [0i32; N_MODES];
+        for (f_i, &a) in f.iter_mut().zip(&acc) {
+            *f_i = sat_to(a, i32::MAX, sat);
+        }
+        let mut next = [0i128; N_MODES];
+        for bank in &FIXED_BANKS[END_CONTROLLER_BANKS..END_SENSOR_BANKS] {
+            let o = run_bank_fixed(bank, &mut self.sections, yc[bank.input], sat);
+            next[bank.output] = next[bank.output].saturating_add(o);
+        }
+        let mut u = [0i32; N_ACTUATORS];
+        for ((u_l, row), &lim) in u.iter_mut().zip(&FIXED_DRIVE).zip(&FIXED_ACTUATOR_LIMITS) {
+            let mut sum = 0i128;
+            for (&term, &f_i) in row.iter().zip(&f) {
+                sum = sum.saturating_add(apply(term, i64::from(f_i)));
+            }
+            *u_l = sat_to(sum, lim, sat);
+        }
+        for bank in &FIXED_BANKS[END_SENSOR_BANKS..] {
+            let o = run_bank_fixed(bank, &mut self.sections, u[bank.input], sat);
+            next[bank.output] = next[bank.output].saturating_add(o);
+        }
+        for (e, &n) in self.eta.iter_mut().zip(&next) {
+            *e = sat_to(n, i32::MAX, sat);
+        }
+        u
+    }
+}
+
+impl Default for ControllerFixed {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// One sample of a fixed-point bank; returns its output shifted to the destination.
+fn run_bank_fixed(
+    bank: &FixedBank,
+    sections: &mut [[i64; 2]; N_SECTIONS],
+    input: i32,
+    sat: &mut u64,
+) -> i128 {
+    let range = bank.first..bank.first + bank.count;
+    let clamped = sat_to(i128::from(input), bank.input_limit, sat);
+    let mut node = sat64(apply(bank.gain, i64::from(clamped)), sat);
+    for (state, terms) in sections[range.clone()].iter_mut().zip(&FIXED_SECTIONS[range]) {
+        let [w, u] = *state;
+        let new_w = apply(terms[0], node)
+            .saturating_add(i128::from(w))
+            .saturating_add(apply(terms[1], w))
+            .saturating_add(apply(terms[2], u));
+        let out = apply(terms[3], node)
+            .saturating_add(apply(terms[4], w))
+            .saturating_add(apply(terms[5], u))
+            .saturating_add(apply(terms[6], u));
+        *state = [sat64(new_w, sat), sat64(i128::from(w) + i128::from(u), sat)];
+        node = sat64(out, sat);
+    }
+    let out = sat_to(round_shift(i128::from(node), bank.out_r), i32::MAX, sat);
+    round_shift(i128::from(out), bank.dest_r)
+}

@@ -1,9 +1,25 @@
-//! Analysis of a generated controller (DESIGN.md §3): settling times.
+//! Analysis of a generated controller (DESIGN.md §3, paper §5): settling times.
 //!
+//! Submodules: `closed_loop` (the modal and classic loops as one minimal discrete state
+//! space), `settling` (settling times from exact powers of the closed-loop matrix on a coarse
+//! grid, checked against `settling()` here), `noise` (ASD tables, noise at the target),
+//! `report` (`modalgen analyze`, JSON `modalgen/analysis/v1`, report.md headline figures),
+//! `montecarlo` (robustness, paper §5.4), `sweep` (R1/R2 trade-off, paper §5.3), `plots`
+//! (SVG).
+//!
+//! This module's own simulation:
 //! The closed loop is simulated sample by sample: the plant is the ZOH modal model
 //! (exact for the nominal plant), the estimator runs in its state-space predictor form
 //! (equal to the sum of its banks, which the bank checks verify to ~1e-9), and the modal
 //! controllers run their emitted SOS cascades. The drive u[k] is applied at kT.
+
+pub mod closed_loop;
+pub mod montecarlo;
+pub mod noise;
+pub mod plots;
+pub mod report;
+pub mod settling;
+pub mod sweep;
 
 use nalgebra::DVector;
 use num_complex::Complex64;

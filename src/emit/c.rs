@@ -92,7 +92,131 @@ pub(crate) struct CodeModel {
     pub sections: Vec<SectionRow>,
     /// One per actuator: the row of the drive matrix and the actuator's name.
     pub drive: Vec<Row>,
+    /// The fixed-point controller (`fixed::FixedController`), when emitted.
+    pub fixed: Option<FixedCode>,
 }
+
+/// The fixed-point tables, every number formatted (`fixed::FixedController`).
+pub(crate) struct FixedCode {
+    pub coefficient_bits: u32,
+    /// `{m, r}` of the gain, input limit, output shift, destination shift, first, count,
+    /// input, output; and the comment.
+    pub banks: Vec<FixedBankRow>,
+    /// Per section the seven terms `{m, r}` (v→w, α, β→w, v→y, γ, β→y, ν), joined.
+    pub sections: Vec<Row>,
+    pub drive: Vec<Row>,
+    pub sensor_limit: String,
+    pub actuator_limit: String,
+    pub sensor_exp: String,
+    pub actuator_exp: String,
+    pub eta_exp: String,
+    pub force_exp: String,
+}
+
+pub(crate) struct FixedBankRow {
+    pub gain_m: i32,
+    pub gain_r: i32,
+    pub input_limit: i32,
+    pub out_r: i32,
+    pub dest_r: i32,
+    pub first: usize,
+    pub count: usize,
+    pub input: usize,
+    pub output: usize,
+    pub comment: String,
+}
+
+impl FixedCode {
+    fn new(fc: &crate::fixed::FixedController, banks: &[BankRow], lang: &str) -> Option<FixedCode> {
+        use crate::fixed::{FixedSection, Term};
+        let join = |v: &[i32]| v.iter().map(i32::to_string).collect::<Vec<_>>().join(", ");
+        let term = |t: &Term| {
+            if lang == "rs" {
+                format!("t({}, {})", t.m, t.r)
+            } else {
+                format!("{{ {}, {} }}", t.m, t.r)
+            }
+        };
+        let mut rows = Vec::new();
+        let mut sections = Vec::new();
+        for (k, (b, row)) in fc.banks.iter().zip(banks).enumerate() {
+            let (input, output, first) = fc.wiring[k];
+            rows.push(FixedBankRow {
+                gain_m: b.gain_term.m,
+                gain_r: b.gain_term.r,
+                input_limit: b.input_limit,
+                out_r: b.out_term.r,
+                dest_r: fc.to_destination[k].r,
+                first,
+                count: b.sections.len(),
+                input,
+                output,
+                comment: format!(
+                    "{}: input 2^{}, output 2^{}",
+                    row.comment, b.input_exp, b.output_exp
+                ),
+            });
+            for (i, s) in b.sections.iter().enumerate() {
+                let FixedSection::Offset {
+                    v_to_w,
+                    alpha,
+                    beta_w,
+                    v_to_y,
+                    gamma,
+                    beta_y,
+                    nu,
+                    state_exp,
+                    out_exp,
+                    ..
+                } = s
+                else {
+                    return None;
+                };
+                let values = [v_to_w, alpha, beta_w, v_to_y, gamma, beta_y, nu]
+                    .iter()
+                    .map(|t| term(t))
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                sections.push(Row {
+                    values,
+                    comment: format!(
+                        "{} section {}: state 2^{state_exp}, output 2^{out_exp}",
+                        b.name,
+                        i + 1
+                    ),
+                });
+            }
+        }
+        let drive = fc
+            .drive
+            .iter()
+            .map(|r| Row {
+                values: r
+                    .iter()
+                    .map(|(_, t)| term(t))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                comment: String::new(),
+            })
+            .collect();
+        Some(FixedCode {
+            coefficient_bits: fc.coefficient_bits,
+            banks: rows,
+            sections,
+            drive,
+            sensor_limit: join(&fc.sensor_limit),
+            actuator_limit: join(&fc.actuator_limit),
+            sensor_exp: join(&fc.sensor_exp),
+            actuator_exp: join(&fc.actuator_exp),
+            eta_exp: join(&fc.eta_exp),
+            force_exp: join(&fc.force_exp),
+        })
+    }
+}
+
+/// Whether the emitters print the fixed-point controller (`<name>_step_fixed`,
+/// `ControllerFixed`).
+pub(crate) const EMIT_FIXED: bool = true;
 
 pub(crate) struct ChannelName {
     pub index: usize,
@@ -200,7 +324,20 @@ impl CodeModel {
                 })
             })
             .collect::<Result<Vec<_>, Error>>()?;
+        let fixed = if EMIT_FIXED {
+            let cfg = crate::fixed::FixedConfig::from_design(d);
+            let fc = crate::fixed::FixedController::new(g, &cfg);
+            FixedCode::new(&fc, &banks, lang).map(|mut c| {
+                for (row, a) in c.drive.iter_mut().zip(&d.actuators) {
+                    row.comment = a.name.clone();
+                }
+                c
+            })
+        } else {
+            None
+        };
         Ok(CodeModel {
+            fixed,
             name: d.name.clone(),
             generated_by: format!(
                 "Generated by {GENERATOR_NAME} {GENERATOR_VERSION} from design {} (sha256 {}); \

@@ -1,0 +1,101 @@
+//! Timing of the analysis pieces (not a test; medians of repeated runs):
+//! `cargo run --release --example analysis_timing -- designs/triple_xp.json`.
+use std::time::Instant;
+
+use modalgen::analysis::{closed_loop, montecarlo, settling};
+
+fn median<F: FnMut()>(reps: usize, mut f: F) -> f64 {
+    let mut v: Vec<f64> = (0..reps)
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    v.sort_by(f64::total_cmp);
+    v[reps / 2]
+}
+
+fn main() {
+    let path = std::env::args()
+        .nth(1)
+        .unwrap_or("designs/triple_xp.json".into());
+    let d = modalgen::design::load(std::path::Path::new(&path)).unwrap();
+    let g = modalgen::generate(&d, Default::default()).unwrap();
+    let ms = |s: f64| s * 1e3;
+    println!(
+        "generate (DARE + bank realisation + closed loop): {:.2} ms",
+        ms(median(5, || {
+            modalgen::generate(&d, Default::default()).unwrap();
+        }))
+    );
+    let (q1, q2) = modalgen::estimator::sampled_weights(&d, g.modes.len());
+    println!(
+        "DARE (estimator::design): {:.3} ms",
+        ms(median(21, || {
+            modalgen::estimator::design(g.estimator.model.clone(), q1.clone(), q2.clone()).unwrap();
+        }))
+    );
+    let sys = closed_loop::nominal_modal(&g);
+    println!("loop states: {}", sys.state_count());
+    println!(
+        "loop build: {:.4} ms",
+        ms(median(101, || {
+            closed_loop::nominal_modal(&g);
+        }))
+    );
+    let poles = sys.poles().unwrap();
+    println!(
+        "poles (eig): {:.4} ms",
+        ms(median(101, || {
+            sys.poles().unwrap();
+        }))
+    );
+    println!(
+        "frequency response (one frequency): {:.4} ms",
+        ms(median(101, || {
+            sys.response(20.0).unwrap();
+        }))
+    );
+    println!(
+        "settling (all modes + target, fast method): {:.2} ms",
+        ms(median(5, || {
+            settling::loop_settling(&sys, &g.modal, &poles);
+        }))
+    );
+    println!(
+        "settling (16 kHz simulation, analysis::settling): {:.2} ms",
+        ms(median(3, || {
+            modalgen::analysis::settling(&g);
+        }))
+    );
+    if let modalgen::design::PlantSpec::Pendulum(p) = &g.design.plant {
+        let cascades = g.controller_cascades();
+        let f = montecarlo::draw_factors(1, 0, p.stages.len(), 0.05);
+        let all = montecarlo::Parameter::ALL;
+        println!(
+            "trial: plant rebuild (matrices, modes, ZOH) {:.4} ms",
+            ms(median(201, || {
+                montecarlo::perturbed_models(&g, p, &f, &all).unwrap();
+            }))
+        );
+        let (_, dm) = montecarlo::perturbed_models(&g, p, &f, &all).unwrap();
+        println!(
+            "trial: loop build + eig {:.4} ms",
+            ms(median(201, || {
+                closed_loop::modal_loop(&dm, &g.estimator, &cascades, &g.controller.drive)
+                    .poles()
+                    .unwrap();
+            }))
+        );
+        for threads in [1, 2] {
+            let o = montecarlo::Options::new(10_000, 0.2, 1);
+            println!(
+                "montecarlo 10000 trials, {threads} thread(s): {:.3} s",
+                median(3, || {
+                    montecarlo::run(&g, &o, Some(threads)).unwrap();
+                })
+            );
+        }
+    }
+}

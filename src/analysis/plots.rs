@@ -1,0 +1,400 @@
+//! SVG plots (plotters, SVG back end only: pure Rust, byte-deterministic output).
+//!
+//! * `noise_budget.svg`: noise at the target (paper Fig. 21): modal and classic totals, the
+//!   sensor and seismic contributions, log–log;
+//! * `mode_transmission.svg`: per-mode contributions to the sensor-noise transmission
+//!   (paper Fig. 10–11), one series per mode and sensor;
+//! * `impulse_responses.svg`: impulse responses per mode and of the target (paper
+//!   Fig. 12/18), normalised, with the 10 % band and the 10 s mark;
+//! * `montecarlo_poles.svg`: Monte-Carlo pole map (paper Fig. 17), as z − 1 offsets
+//!   (the poles sit within 1e-3 of z = 1), nominal and perturbed.
+
+use plotters::prelude::*;
+
+use super::closed_loop;
+use super::noise;
+use super::report::{self, AnalyzeOptions};
+use crate::Error;
+use crate::pipeline::Generated;
+
+fn plot_err<E: std::fmt::Debug>(e: E) -> Error {
+    Error::Stage {
+        stage: "plots",
+        message: format!("{e:?}"),
+    }
+}
+
+const COLOURS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+
+/// A log–log line chart of named series `(name, points)`.
+fn loglog(
+    title: &str,
+    y_label: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+) -> Result<String, Error> {
+    let pts = || {
+        series
+            .iter()
+            .flat_map(|(_, p)| p.iter())
+            .filter(|(x, y)| *x > 0.0 && *y > 0.0)
+    };
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for &(x, y) in pts() {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if x0 >= x1 || y0 >= y1 {
+        return Err(plot_err("nothing to plot"));
+    }
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (900, 600)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(80)
+            .build_cartesian_2d((x0..x1).log_scale(), (y0 / 2.0..y1 * 2.0).log_scale())
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("frequency (Hz)")
+            .y_desc(y_label)
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .draw()
+            .map_err(plot_err)?;
+        for (k, (name, p)) in series.iter().enumerate() {
+            let c = COLOURS[k % COLOURS.len()];
+            chart
+                .draw_series(LineSeries::new(
+                    p.iter().copied().filter(|(x, y)| *x > 0.0 && *y > 0.0),
+                    c.stroke_width(2),
+                ))
+                .map_err(plot_err)?
+                .label(name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(out)
+}
+
+/// Noise budget at the target, modal vs classic (paper Fig. 21).
+pub fn noise_budget(g: &Generated) -> Result<String, Error> {
+    let options = AnalyzeOptions {
+        frequencies_hz: vec![report::HEADLINE_FREQUENCY_HZ],
+        noise_grid_hz: noise::log_grid(0.1, 100.0, 121),
+    };
+    let a = report::analyze(g, &options)?;
+    let mut series = Vec::new();
+    for l in std::iter::once(&a.modal).chain(a.classic.as_ref()) {
+        let k = l.kind.as_str();
+        series.push((
+            format!("{k}: total"),
+            l.target_noise_asd
+                .iter()
+                .map(|n| (n.frequency_hz, n.total))
+                .collect(),
+        ));
+        for (j, s) in g.design.sensors.iter().enumerate() {
+            series.push((
+                format!("{k}: sensor {}", s.name),
+                l.target_noise_asd
+                    .iter()
+                    .map(|n| (n.frequency_hz, n.sensors[j]))
+                    .collect(),
+            ));
+        }
+        series.push((
+            format!("{k}: seismic"),
+            l.target_noise_asd
+                .iter()
+                .map(|n| (n.frequency_hz, n.ground))
+                .collect(),
+        ));
+    }
+    loglog(
+        &format!("{}: noise at the target", g.design.name),
+        "ASD (unit/√Hz)",
+        &series,
+    )
+}
+
+/// Per-mode contributions to the sensor-noise transmission (paper Fig. 10–11).
+pub fn mode_transmission(g: &Generated) -> Result<String, Error> {
+    let sys = closed_loop::nominal_modal(g);
+    let freqs = noise::log_grid(0.1, 100.0, 121);
+    let nm = g.modes.len();
+    let ny = g.design.sensors.len();
+    let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for j in 0..ny {
+        series.push((format!("total, {}", g.design.sensors[j].name), Vec::new()));
+        for i in 0..nm {
+            series.push((
+                format!("mode {}, {}", i + 1, g.design.sensors[j].name),
+                Vec::new(),
+            ));
+        }
+    }
+    for &f in &freqs {
+        let r = sys.response(f).ok_or_else(|| plot_err("singular loop"))?;
+        let pz = closed_loop::plant_target_response(&g.estimator.model, f)
+            .ok_or_else(|| plot_err("singular plant"))?;
+        let force = r.force.as_ref().ok_or_else(|| plot_err("no forces"))?;
+        for j in 0..ny {
+            series[j * (nm + 1)].1.push((f, r.sensor[j].norm()));
+            for i in 0..nm {
+                let pd: num_complex::Complex64 = (0..pz.len())
+                    .map(|l| pz[l] * g.controller.drive[(l, i)])
+                    .sum();
+                series[j * (nm + 1) + 1 + i]
+                    .1
+                    .push((f, (pd * force[(i, j)]).norm()));
+            }
+        }
+    }
+    loglog(
+        &format!("{}: sensor-noise transmission per mode", g.design.name),
+        "|z / v|",
+        &series,
+    )
+}
+
+/// Monte-Carlo pole map (paper Fig. 17) at ±`spread`, `trials` trials, `seed`.
+pub fn montecarlo_poles(
+    g: &Generated,
+    spread: f64,
+    trials: usize,
+    seed: u64,
+) -> Result<String, Error> {
+    let mut o = super::montecarlo::Options::new(trials, spread, seed);
+    o.keep_poles = true;
+    let (_, ts) = super::montecarlo::run(g, &o, None)?;
+    let nominal: Vec<(f64, f64)> = g
+        .closed_loop_poles
+        .iter()
+        .map(|p| (p.re - 1.0, p.im))
+        .collect();
+    let stable: Vec<(f64, f64)> = ts
+        .iter()
+        .filter(|t| t.stable)
+        .flat_map(|t| t.poles.iter().map(|p| (p.re - 1.0, p.im)))
+        .collect();
+    let unstable: Vec<(f64, f64)> = ts
+        .iter()
+        .filter(|t| !t.stable)
+        .flat_map(|t| t.poles.iter().map(|p| (p.re - 1.0, p.im)))
+        .collect();
+    // Zoom on the slow poles: |z − 1| < 0.01.
+    let keep = |v: Vec<(f64, f64)>| -> Vec<(f64, f64)> {
+        v.into_iter().filter(|(x, y)| x.hypot(*y) < 0.01).collect()
+    };
+    let (nominal, stable, unstable) = (keep(nominal), keep(stable), keep(unstable));
+    let all = || nominal.iter().chain(&stable).chain(&unstable);
+    let xr = all().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let yr = all().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (900, 600)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let pad = |r: (f64, f64)| {
+            let d = (r.1 - r.0).max(1e-9) * 0.05;
+            (r.0 - d)..(r.1 + d)
+        };
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "{}: closed-loop poles, ±{:.0} % ({} trials, seed {})",
+                    g.design.name,
+                    100.0 * spread,
+                    trials,
+                    seed
+                ),
+                ("sans-serif", 20),
+            )
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(80)
+            .build_cartesian_2d(pad(xr), pad(yr))
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("Re z − 1")
+            .y_desc("Im z")
+            .x_label_formatter(&|v| format!("{v:.1e}"))
+            .y_label_formatter(&|v| format!("{v:.1e}"))
+            .draw()
+            .map_err(plot_err)?;
+        for (name, pts, c) in [
+            ("stable trials", &stable, RGBColor(120, 120, 120)),
+            ("unstable trials", &unstable, RGBColor(214, 39, 40)),
+            ("nominal", &nominal, RGBColor(31, 119, 180)),
+        ] {
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 2, c.filled())))
+                .map_err(plot_err)?
+                .label(name)
+                .legend(move |(x, y)| Circle::new((x, y), 3, c.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(out)
+}
+
+/// Impulse responses per mode and of the target (paper Fig. 12/18), on the DESIGN.md §3
+/// settling inputs, sampled every 256 samples (exact powers of the closed-loop matrix) over
+/// 30 s, each normalised to its peak; the 10 % band marks the settling threshold.
+pub fn impulse_responses(g: &Generated) -> Result<String, Error> {
+    let sys = closed_loop::nominal_modal(g);
+    let n = sys.state_count();
+    let nm = g.modes.len();
+    let fs = g.design.sample_rate_hz;
+    let step = 256usize;
+    let points = (30.0 * fs) as usize / step;
+    let mut e = sys.a_minus_identity.clone();
+    let mut m = 1;
+    while m < step {
+        e = &e * 2.0 + &e * &e;
+        m *= 2;
+    }
+    let bm = &g.modal.input;
+    let run = |eta_dot: Vec<f64>, row: nalgebra::RowDVector<f64>| -> Vec<(f64, f64)> {
+        let mut x = nalgebra::DVector::zeros(n);
+        for i in 0..nm {
+            x[2 * i + 1] = eta_dot[i];
+        }
+        let mut out = Vec::with_capacity(points);
+        for k in 0..points {
+            out.push((k as f64 * step as f64 / fs, (&row * &x)[0]));
+            x += &e * &x;
+        }
+        let peak = out.iter().fold(0.0f64, |a, p| a.max(p.1.abs()));
+        if peak > 0.0 {
+            for p in &mut out {
+                p.1 /= peak;
+            }
+        }
+        out
+    };
+    let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for i in 0..nm {
+        let l = (0..bm.ncols()).fold(0, |b, l| {
+            if bm[(i, l)].abs() > bm[(i, b)].abs() {
+                l
+            } else {
+                b
+            }
+        });
+        series.push((
+            format!("mode {} ({:.2} Hz)", i + 1, g.modes.frequency_hz(i)),
+            run(
+                bm.column(l).iter().copied().collect(),
+                sys.c_modes.row(i).into_owned(),
+            ),
+        ));
+    }
+    series.push((
+        "target".to_string(),
+        run(
+            g.modal.ground_input.iter().copied().collect(),
+            sys.c_target.clone(),
+        ),
+    ));
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (900, 600)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("{}: impulse responses (normalised)", g.design.name),
+                ("sans-serif", 20),
+            )
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..30.0, -1.05..1.05)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .y_desc("response / peak")
+            .draw()
+            .map_err(plot_err)?;
+        for (k, (name, p)) in series.iter().enumerate() {
+            let c = COLOURS[k % COLOURS.len()];
+            chart
+                .draw_series(LineSeries::new(p.iter().copied(), c.stroke_width(1)))
+                .map_err(plot_err)?
+                .label(name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+        }
+        for y in [-0.1, 0.1] {
+            chart
+                .draw_series(LineSeries::new(
+                    vec![(0.0, y), (30.0, y)],
+                    BLACK.stroke_width(1),
+                ))
+                .map_err(plot_err)?;
+        }
+        chart
+            .draw_series(LineSeries::new(
+                vec![(10.0, -1.05), (10.0, 1.05)],
+                RED.stroke_width(1),
+            ))
+            .map_err(plot_err)?
+            .label("10 s requirement")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(out)
+}
+
+/// Every plot of a design as `(file name, SVG text)`; deterministic bytes.
+pub fn plots(g: &Generated) -> Result<Vec<(String, String)>, Error> {
+    let mut v = vec![
+        ("noise_budget.svg".to_string(), noise_budget(g)?),
+        ("mode_transmission.svg".to_string(), mode_transmission(g)?),
+        ("impulse_responses.svg".to_string(), impulse_responses(g)?),
+    ];
+    if matches!(g.design.plant, crate::design::PlantSpec::Pendulum(_)) {
+        v.push((
+            "montecarlo_poles.svg".to_string(),
+            montecarlo_poles(g, 0.2, 100, 1)?,
+        ));
+    }
+    Ok(v)
+}

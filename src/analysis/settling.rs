@@ -1,0 +1,370 @@
+//! Settling times (DESIGN.md §3) from exact powers of the closed-loop matrix on a coarse time
+//! grid plus full-rate refinement, instead of a 16 kHz simulation of the whole window.
+//!
+//! Definition (unchanged): the time of the last sample at which |r| ≥ 10 % of the peak |r|
+//! over the 100 s window, `None` when that is the window's last sample (or r ≡ 0).
+//!
+//! Method. The grid step is `M = 2^m` samples with `M·f_max/fs ≤ 1/16`, `f_max` the highest
+//! closed-loop pole frequency among the poles that persist over 64 samples
+//! (`|λ|^64 ≥ 0.01`); the grid states are exact samples, propagated with `A^M − I` formed by
+//! repeated squaring of `A − I` (`(I + E)² − I = 2E + E²`, no cancellation). Between grid
+//! points a response sampled 16 times per period moves by at most ≈ π/16 of its local
+//! amplitude, so
+//! * the peak is found by a full-rate scan of the grid intervals next to every grid point
+//!   with |r| ≥ 0.9 × the grid maximum (and of the first two intervals, for fast transients,
+//!   and the last one);
+//! * the last crossing lies between K₁, the last grid point with |r| ≥ 10 % of the peak (an
+//!   exact sample, so a lower bound), and K + 1, K the last grid point with |r| ≥ 8 % of the
+//!   peak; the intervals of that range with an end ≥ 8 % of the peak are scanned at full
+//!   rate.
+//! * the grid stops early once a Lyapunov bound proves that no later sample reaches 5 % of
+//!   the peak (see `settling_times`).
+//!
+//! tests/analysis.rs checks the result against `analysis::settling` (the 16 kHz simulation)
+//! on every shipped design.
+
+use nalgebra::{DMatrix, DVector};
+use num_complex::Complex64;
+
+use super::{SETTLING_FRACTION, SETTLING_WINDOW_S};
+
+/// Grid points per period of the fastest persistent closed-loop pole.
+const POINTS_PER_PERIOD: f64 = 16.0;
+
+/// Grid intervals next to grid points with |r| ≥ this × the grid maximum are scanned for
+/// the peak (a sinusoid sampled 16 times per period is within cos(π/16) = 0.98 of its
+/// peak at the nearest grid point).
+const PEAK_RATIO: f64 = 0.9;
+/// Grid intervals with an end ≥ this × the 10 % threshold are scanned for the last crossing.
+const CROSSING_RATIO: f64 = 0.8;
+
+/// Dense row-major copy of `A − I` for tight loops.
+struct Stepper {
+    n: usize,
+    e: Vec<f64>,
+    em: Vec<f64>,
+    m: usize,
+}
+
+fn dense(a: &DMatrix<f64>) -> Vec<f64> {
+    let n = a.nrows();
+    (0..n * n).map(|k| a[(k / n, k % n)]).collect()
+}
+
+impl Stepper {
+    fn step(e: &[f64], n: usize, x: &[f64], out: &mut [f64]) {
+        for r in 0..n {
+            let row = &e[r * n..(r + 1) * n];
+            let mut acc = 0.0;
+            for (a, b) in row.iter().zip(x) {
+                acc += a * b;
+            }
+            out[r] = x[r] + acc;
+        }
+    }
+}
+
+/// Grid step (a power of two) for the loop `a_minus_identity` with poles `poles`.
+pub fn grid_step(poles: &[Complex64], sample_rate_hz: f64) -> usize {
+    let f_max = poles
+        .iter()
+        .filter(|p| p.norm().powi(64) >= 0.01)
+        .map(|p| p.arg().abs() * sample_rate_hz / (2.0 * std::f64::consts::PI))
+        .fold(0.0f64, f64::max);
+    let limit = if f_max > 0.0 {
+        sample_rate_hz / (POINTS_PER_PERIOD * f_max)
+    } else {
+        1024.0
+    };
+    let mut m = 1usize;
+    while (2 * m) as f64 <= limit && m < 1024 {
+        m *= 2;
+    }
+    m
+}
+
+/// Settling times of the responses `outputs · x[k]` (one per row) from the initial state
+/// `x0`, for the loop `x[k+1] = (I + E) x[k]`, `E = a_minus_identity`; `grid` from
+/// [`grid_step`]. Window: `SETTLING_WINDOW_S` at `sample_rate_hz`.
+pub fn settling_times(
+    a_minus_identity: &DMatrix<f64>,
+    x0: &DVector<f64>,
+    outputs: &DMatrix<f64>,
+    sample_rate_hz: f64,
+    grid: usize,
+) -> Vec<Option<f64>> {
+    let n = a_minus_identity.nrows();
+    let samples = (SETTLING_WINDOW_S * sample_rate_hz).round() as usize + 1;
+    let last = samples - 1;
+    // A^M − I by squaring.
+    let mut em = a_minus_identity.clone();
+    let mut m = 1;
+    while m < grid {
+        em = &em * 2.0 + &em * &em;
+        m *= 2;
+    }
+    let st = Stepper {
+        n,
+        e: dense(a_minus_identity),
+        em: dense(&em),
+        m,
+    };
+    let out_rows: Vec<Vec<f64>> = (0..outputs.nrows())
+        .map(|r| (0..n).map(|j| outputs[(r, j)]).collect())
+        .collect();
+    // Early stop (a rigorous bound, not an approximation): with the Lyapunov matrix
+    // P = Σ_k (Aᵀ)^k A^k, V(x) = xᵀ P x never increases along the loop and
+    // |c x|² ≤ (c P⁻¹ cᵀ) V(x). Once that bound is below (2.5 % of the peak so far)² for
+    // every output, no later sample reaches 5 % of the peak, so no later grid point matters.
+    let bounds: Option<(DMatrix<f64>, Vec<f64>)> = lyapunov(a_minus_identity).and_then(|p| {
+        let chol = p.clone().cholesky()?;
+        let w: Vec<f64> = (0..outputs.nrows())
+            .map(|r| {
+                let c = outputs.row(r).transpose();
+                c.dot(&chol.solve(&c))
+            })
+            .collect();
+        Some((p, w))
+    });
+    // Grid states at k·M, k = 0..=G, G·M ≤ last.
+    let mut g_count = last / st.m + 1;
+    let mut states = vec![0.0; g_count * n];
+    states[..n].copy_from_slice(x0.as_slice());
+    let mut peaks = vec![0.0f64; out_rows.len()];
+    for k in 1..g_count {
+        let (prev, cur) = states.split_at_mut(k * n);
+        Stepper::step(&st.em, n, &prev[(k - 1) * n..], &mut cur[..n]);
+        let x = &cur[..n];
+        for (p, c) in peaks.iter_mut().zip(&out_rows) {
+            *p = p.max(dot(c, x).abs());
+        }
+        if let Some((p, w)) = &bounds
+            && k % 64 == 0
+        {
+            let xv = DVector::from_column_slice(x);
+            let v = xv.dot(&(p * &xv));
+            if w.iter()
+                .zip(&peaks)
+                .all(|(w, pk)| w * v < (0.025 * pk) * (0.025 * pk))
+            {
+                g_count = k + 1;
+                break;
+            }
+        }
+    }
+    states.truncate(g_count * n);
+    let full = g_count == last / st.m + 1;
+    responses(&st, &states, g_count, last, full, &out_rows, sample_rate_hz)
+}
+
+/// `P = Σ_{k≥0} (Aᵀ)^k A^k` by doubling, `P ← P + (A^{2^j})ᵀ P A^{2^j}` with `A^{2^j} − I`
+/// formed by squaring; `None` if it does not converge in 40 doublings (an unstable loop).
+fn lyapunov(a_minus_identity: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let n = a_minus_identity.nrows();
+    let id = DMatrix::<f64>::identity(n, n);
+    let mut p = id.clone();
+    let mut e = a_minus_identity.clone();
+    for _ in 0..40 {
+        let a = &id + &e;
+        let add = a.transpose() * &p * &a;
+        p += &add;
+        if add.norm() <= 1e-15 * p.norm() {
+            return p.iter().all(|v| v.is_finite()).then_some(p);
+        }
+        e = &e * 2.0 + &e * &e;
+    }
+    None
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Full-rate states from grid point `from` to sample index `to` (inclusive); calls
+/// `visit(sample_index, state)`.
+fn scan(
+    st: &Stepper,
+    states: &[f64],
+    from: usize,
+    to: usize,
+    mut visit: impl FnMut(usize, &[f64]),
+) {
+    let n = st.n;
+    let mut x = states[from * n..(from + 1) * n].to_vec();
+    let mut next = vec![0.0; n];
+    let mut k = from * st.m;
+    loop {
+        visit(k, &x);
+        if k >= to {
+            break;
+        }
+        Stepper::step(&st.e, n, &x, &mut next);
+        std::mem::swap(&mut x, &mut next);
+        k += 1;
+    }
+}
+
+/// Settling times of several outputs of the same run: each grid interval that any output
+/// needs is scanned once at full rate for all of them.
+fn responses(
+    st: &Stepper,
+    states: &[f64],
+    g_count: usize,
+    last: usize,
+    full: bool,
+    outputs: &[Vec<f64>],
+    fs: f64,
+) -> Vec<Option<f64>> {
+    let n = st.n;
+    let grid: Vec<Vec<f64>> = outputs
+        .iter()
+        .map(|c| {
+            (0..g_count)
+                .map(|k| dot(c, &states[k * n..(k + 1) * n]).abs())
+                .collect()
+        })
+        .collect();
+    // The last grid interval runs to the end of the window only when the grid was not
+    // stopped early.
+    let end_of = |k: usize| {
+        if k + 1 == g_count && !full {
+            k * st.m
+        } else {
+            ((k + 1) * st.m).min(last)
+        }
+    };
+    let mut done = vec![false; g_count];
+    let scan_set = |wanted: &[bool], done: &mut [bool], visit: &mut dyn FnMut(usize, &[f64])| {
+        for k in 0..g_count {
+            if wanted[k] && !done[k] {
+                done[k] = true;
+                scan(st, states, k, end_of(k), |i, x| visit(i, x));
+            }
+        }
+    };
+    // Peak: the first two intervals, the last one, and those next to near-maximal grid points.
+    let mut peaks: Vec<f64> = grid
+        .iter()
+        .map(|g| g.iter().fold(0.0f64, |a, &b| a.max(b)))
+        .collect();
+    let mut wanted = vec![false; g_count];
+    for w in wanted.iter_mut().take(2) {
+        *w = true;
+    }
+    wanted[g_count - 1] = true;
+    for (g, &gmax) in grid.iter().zip(&peaks) {
+        for k in 0..g_count {
+            if g[k] >= PEAK_RATIO * gmax {
+                wanted[k] = true;
+                if k > 0 {
+                    wanted[k - 1] = true;
+                }
+            }
+        }
+    }
+    let mut samples_seen: Vec<(usize, Vec<f64>)> = Vec::new();
+    {
+        let peaks = &mut peaks;
+        scan_set(&wanted, &mut done, &mut |i, x| {
+            let vals: Vec<f64> = outputs.iter().map(|c| dot(c, x).abs()).collect();
+            for (p, v) in peaks.iter_mut().zip(&vals) {
+                *p = p.max(*v);
+            }
+            samples_seen.push((i, vals));
+        });
+    }
+    // Last crossing of output o: between K1 (last grid point ≥ 10 % of the peak) and K + 1
+    // (K: last grid point ≥ 5 %).
+    let mut wanted = vec![false; g_count];
+    for (g, &pk) in grid.iter().zip(&peaks) {
+        if pk == 0.0 {
+            continue;
+        }
+        let th = SETTLING_FRACTION * pk;
+        let k1 = g.iter().rposition(|&v| v >= th).unwrap_or(0);
+        let low = CROSSING_RATIO * th;
+        let k = g.iter().rposition(|&v| v >= low).unwrap_or(0).max(k1);
+        for j in k1..=k {
+            if g[j] >= low || g.get(j + 1).is_some_and(|&v| v >= low) {
+                wanted[j] = true;
+            }
+        }
+    }
+    scan_set(&wanted, &mut done, &mut |i, x| {
+        samples_seen.push((i, outputs.iter().map(|c| dot(c, x).abs()).collect()));
+    });
+    (0..outputs.len())
+        .map(|o| {
+            let pk = peaks[o];
+            if pk == 0.0 {
+                return None;
+            }
+            let th = SETTLING_FRACTION * pk;
+            // Every scanned sample and every grid point is an exact sample of the response.
+            let from_scan = samples_seen
+                .iter()
+                .filter(|(_, v)| v[o] >= th)
+                .map(|(i, _)| *i)
+                .max();
+            let from_grid = grid[o].iter().rposition(|&v| v >= th).map(|k| k * st.m);
+            let i = from_scan.max(from_grid)?;
+            if i >= last { None } else { Some(i as f64 / fs) }
+        })
+        .collect()
+}
+
+/// Settling times of a closed loop per DESIGN.md §3: per mode, the plant's own modal
+/// coordinate after a unit impulse through the actuator with the largest |B_m| entry
+/// (η̇(0+) = B_m[:, l], estimator and controllers at rest); the target after a unit
+/// suspension-point impulse (η̇(0+) = Φᵀ B_w). `modal` is the plant's modal model (the
+/// perturbed one in a Monte-Carlo trial), `poles` the loop's poles (for the grid step).
+pub fn loop_settling(
+    sys: &super::closed_loop::LoopSystem,
+    modal: &crate::estimator::ModalModel,
+    poles: &[Complex64],
+) -> super::Settling {
+    let fs = sys.sample_rate_hz;
+    let grid = grid_step(poles, fs);
+    let n = sys.state_count();
+    let nm = modal.mode_count();
+    let bm = &modal.input;
+    let mode_actuators: Vec<usize> = (0..nm)
+        .map(|i| {
+            (0..bm.ncols()).fold(0, |best, l| {
+                if bm[(i, l)].abs() > bm[(i, best)].abs() {
+                    l
+                } else {
+                    best
+                }
+            })
+        })
+        .collect();
+    let initial = |eta_dot: &DVector<f64>| {
+        let mut x = DVector::zeros(n);
+        for i in 0..nm {
+            x[2 * i + 1] = eta_dot[i];
+        }
+        x
+    };
+    let mut modes = vec![None; nm];
+    let mut actuators = mode_actuators.clone();
+    actuators.sort_unstable();
+    actuators.dedup();
+    for &l in &actuators {
+        let wanted: Vec<usize> = (0..nm).filter(|&i| mode_actuators[i] == l).collect();
+        let rows = DMatrix::from_fn(wanted.len(), n, |r, j| sys.c_modes[(wanted[r], j)]);
+        let x0 = initial(&bm.column(l).into_owned());
+        let t = settling_times(&sys.a_minus_identity, &x0, &rows, fs, grid);
+        for (&i, t) in wanted.iter().zip(t) {
+            modes[i] = t;
+        }
+    }
+    let x0 = initial(&modal.ground_input);
+    let rows = DMatrix::from_fn(1, n, |_, j| sys.c_target[j]);
+    let target = settling_times(&sys.a_minus_identity, &x0, &rows, fs, grid)[0];
+    super::Settling {
+        modes,
+        mode_actuators,
+        target,
+    }
+}

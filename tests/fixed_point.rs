@@ -1,0 +1,431 @@
+//! The fixed-point realisation (`modalgen::fixed`, issue 4): the step check of every bank
+//! on triple_xp, direct form against the offset biquad form, saturation, the closed-loop
+//! check of the whole controller, and the table of step errors for 16, 24 and 32 bits.
+
+mod common;
+
+use modalgen::fixed::{self, FixedBank, FixedConfig, Form};
+use modalgen::sos::Cascade;
+
+fn config(name: &str) -> (modalgen::Generated, FixedConfig) {
+    let g = common::generate(name);
+    let cfg = FixedConfig::from_design(&g.design);
+    (g, cfg)
+}
+
+#[test]
+fn triple_xp_32_bit_offset_form_passes_the_step_check_on_every_bank() {
+    let (g, cfg) = config("triple_xp");
+    assert_eq!(cfg.coefficient_bits, 32);
+    assert_eq!(cfg.form, Form::OffsetBiquad);
+    let t0 = std::time::Instant::now();
+    let report = fixed::step_check(&g, &cfg).unwrap_or_else(|e| panic!("{e}"));
+    println!(
+        "triple_xp step check (32 bits, offset biquad): {:?}",
+        t0.elapsed()
+    );
+    // Every bank of the real-time controller (the classic baseline runs in foton, not here).
+    let rt_banks = g
+        .controller
+        .banks
+        .iter()
+        .filter(|b| b.role != modalgen::banks::Role::Classic)
+        .count();
+    assert_eq!(report.banks.len(), rt_banks);
+    for b in &report.banks {
+        assert!(b.settled, "{}: run shorter than 5 time constants", b.name);
+        assert_eq!(b.saturations, 0, "{}", b.name);
+        assert!(b.max_error < 1e-6, "{}: {:e}", b.name, b.max_error);
+    }
+    let worst = report.worst().unwrap();
+    println!(
+        "worst bank {}: max error {:.2e}, final error {:.2e} over {} samples",
+        worst.name, worst.max_error, worst.final_error, worst.samples
+    );
+}
+
+#[test]
+fn direct_form_fails_where_the_offset_form_passes_at_32_bits() {
+    let (g, cfg) = config("triple_xp");
+    let direct = fixed::step_report(&g, &cfg.with(32, Form::Direct));
+    let offset = fixed::step_report(&g, &cfg.with(32, Form::OffsetBiquad));
+    let (d, o) = (direct.worst().unwrap(), offset.worst().unwrap());
+    let message = format!(
+        "triple_xp, 32-bit coefficients, step tolerance {:e}: direct form II fails {} of {} \
+         banks (worst {} with max error {:.2e}); the offset biquad form passes all (worst {} \
+         with {:.2e})",
+        cfg.step_tolerance,
+        direct.failures().len(),
+        direct.banks.len(),
+        d.name,
+        d.max_error,
+        o.name,
+        o.max_error
+    );
+    println!("{message}");
+    assert!(!direct.failures().is_empty(), "{message}");
+    assert!(offset.failures().is_empty(), "{message}");
+    let e = fixed::step_check(&g, &cfg.with(32, Form::Direct)).expect_err("direct form must fail");
+    let text = e.to_string();
+    assert!(
+        text.contains(&d.name) && text.contains("coefficient_bits"),
+        "{text}"
+    );
+}
+
+#[test]
+fn input_beyond_full_scale_saturates_and_recovers() {
+    let (g, cfg) = config("triple_xp");
+    let bank = &g.controller.banks[0];
+    assert!(bank.name.ends_with("EST_MODE1_M1_X"), "{}", bank.name);
+    let fs = cfg.sensor_full_scale[0];
+    let fb = FixedBank::new(&bank.name, &bank.cascade, fs, 32, Form::OffsetBiquad);
+    let n = 40_000;
+    let over = 2000;
+    let run = |level: f64| {
+        let mut st = fb.new_state();
+        let mut sat = 0u64;
+        let out: Vec<i32> = (0..n)
+            .map(|k| {
+                let x = if k < over { level } else { 0.25 * fs };
+                fb.step(&mut st, fb.input_counts(x), &mut sat)
+            })
+            .collect();
+        (out, sat)
+    };
+    // 1.9 × full scale still fits an i32 input (full scale is at most 2^30 counts).
+    let (beyond, sat_beyond) = run(1.9 * fs);
+    let (at_fs, sat_fs) = run(fs);
+    assert_eq!(
+        sat_beyond, over as u64,
+        "one saturation per clipped input sample"
+    );
+    assert_eq!(sat_fs, 0);
+    assert_eq!(
+        beyond, at_fs,
+        "clipped to full scale, then identical: no wrap, recovered"
+    );
+    // And that is the f64 response to the clipped input (no wrap-around anywhere).
+    let x: Vec<f64> = (0..n)
+        .map(|k| if k < over { fs } else { 0.25 * fs })
+        .map(|v| f64::from(fb.input_counts(v)) * 2f64.powi(fb.input_exp))
+        .collect();
+    let reference = Cascade::filter(&bank.cascade, &x);
+    let peak = reference.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let err = beyond
+        .iter()
+        .zip(&reference)
+        .map(|(&y, r)| (fb.output_value(y) - r).abs())
+        .fold(0.0f64, f64::max);
+    println!(
+        "saturation: {over} samples at 1.9 × full scale clipped ({sat_beyond} saturations), \
+         response equals the full-scale one; error vs f64 {:.2e} of peak",
+        err / peak
+    );
+    assert!(err < 1e-6 * peak, "{err} vs peak {peak}");
+    // The whole controller: a sensor beyond full scale is clamped and counted.
+    let fc = fixed::FixedController::new(&g, &cfg);
+    let mut st = fc.new_state();
+    let mut u = vec![0i32; fc.actuator_count];
+    fc.step_into(&mut st, &[i32::MAX, i32::MIN], &mut u);
+    assert_eq!(st.saturations, 2);
+    let mut clean = fc.new_state();
+    let limits = [fc.sensor_limit[0], -fc.sensor_limit[1]];
+    let mut u2 = vec![0i32; fc.actuator_count];
+    fc.step_into(&mut clean, &limits, &mut u2);
+    for _ in 0..1000 {
+        fc.step_into(&mut st, &[1000, -1000], &mut u);
+        fc.step_into(&mut clean, &[1000, -1000], &mut u2);
+    }
+    assert_eq!(
+        (st.eta.clone(), st.sections.clone()),
+        (clean.eta, clean.sections)
+    );
+    assert_eq!(u, u2);
+}
+
+#[test]
+fn whole_controller_in_closed_loop_matches_f64() {
+    // triple_xp and triple_x (quad_xp's 8-mode loop takes longer: covered by the same code).
+    for name in ["triple_xp", "triple_x"] {
+        let (g, cfg) = config(name);
+        let t0 = std::time::Instant::now();
+        let pairs = fixed::controller_step(&g, &cfg);
+        println!("{name}: closed-loop step check {:?}", t0.elapsed());
+        assert_eq!(
+            pairs.len(),
+            g.design.sensors.len() * g.design.actuators.len()
+        );
+        for p in &pairs {
+            println!(
+                "{name} {} -> {}: step {:.3e}, max error {:.2e}, final error {:.2e}, peak \
+                 {:.3e}, {} samples, {} saturations",
+                p.sensor,
+                p.actuator,
+                p.step,
+                p.max_error,
+                p.final_error,
+                p.peak,
+                p.samples,
+                p.saturations
+            );
+            assert_eq!(p.saturations, 0);
+            assert!(p.max_error < 1e-4 && p.final_error < 1e-4, "{p:?}");
+        }
+    }
+}
+
+#[test]
+fn table_of_step_errors_triple_xp() {
+    let (g, base) = config("triple_xp");
+    let bits = [16, 24, 32];
+    let mut reports = Vec::new();
+    for b in bits {
+        for form in [Form::Direct, Form::OffsetBiquad] {
+            reports.push(fixed::step_report(&g, &base.with(b, form)));
+        }
+    }
+    println!("Step error max|y_fixed − y_f64|/max|y_f64|, triple_xp, step of half full scale:");
+    println!();
+    println!(
+        "| bank | samples | DF-II 16 | offset 16 | DF-II 24 | offset 24 | DF-II 32 | offset 32 |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for (k, b) in reports[0].banks.iter().enumerate() {
+        let cells: Vec<String> = reports
+            .iter()
+            .map(|r| {
+                let s = &r.banks[k];
+                let flag = if s.saturations > 0 { " (sat)" } else { "" };
+                format!("{:.1e}{flag}", s.max_error)
+            })
+            .collect();
+        println!("| {} | {} | {} |", b.name, b.samples, cells.join(" | "));
+    }
+    let fails: Vec<String> = reports
+        .iter()
+        .map(|r| format!("{}/{}", r.failures().len(), r.banks.len()))
+        .collect();
+    println!("| banks failing 1e-3 | | {} |", fails.join(" | "));
+    // The offset form passes at every word length; direct form fails at every one.
+    for r in &reports {
+        match r.form {
+            Form::OffsetBiquad => assert!(r.failures().is_empty(), "{} bits", r.coefficient_bits),
+            Form::Direct => assert!(!r.failures().is_empty(), "{} bits", r.coefficient_bits),
+        }
+    }
+}
+
+mod bit_exact {
+    //! The emitted fixed-point code (`<name>_step_fixed` in C, `ControllerFixed` in Rust),
+    //! compiled and run on 100 000 samples of an impulse, a step and a seeded random input
+    //! (in counts: half the sensor's full scale, random in ±full scale), against
+    //! `fixed::FixedController`: every output count identical.
+
+    use std::path::PathBuf;
+    use std::process::Command;
+
+    use modalgen::fixed::{FixedConfig, FixedController};
+    use modalgen::simulate::Stimulus;
+
+    const SAMPLES: usize = 100_000;
+
+    fn run(cmd: &mut Command) -> String {
+        let out = cmd.output().unwrap_or_else(|e| panic!("{cmd:?}: {e}"));
+        assert!(
+            out.status.success(),
+            "{cmd:?} failed ({}):\n{}\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    }
+
+    fn c_harness(name: &str) -> String {
+        let upper = name.to_uppercase();
+        format!(
+            r#"#include <stdint.h>
+#include <stdio.h>
+#include "{name}.h"
+
+int main(int argc, char **argv)
+{{
+    {name}_fixed_state s;
+    int32_t y[{upper}_N_SENSORS];
+    int32_t u[{upper}_N_ACTUATORS];
+    FILE *in;
+    unsigned int k, j;
+    if (argc != 2 || (in = fopen(argv[1], "rb")) == NULL) {{
+        return 2;
+    }}
+    {name}_init_fixed(&s);
+    for (k = 0u; k < 1000u; k++) {{
+        for (j = 0u; j < {upper}_N_SENSORS; j++) {{
+            y[j] = (int32_t)(k * 7919u + j) - 4000;
+        }}
+        {name}_step_fixed(&s, y, u);
+    }}
+    {name}_init_fixed(&s);
+    while (fread(y, sizeof y[0], {upper}_N_SENSORS, in) == {upper}_N_SENSORS) {{
+        {name}_step_fixed(&s, y, u);
+        for (j = 0u; j < {upper}_N_ACTUATORS; j++) {{
+            printf("%ld%c", (long)u[j], j + 1u < {upper}_N_ACTUATORS ? ' ' : '\n');
+        }}
+    }}
+    printf("saturations %llu\n", (unsigned long long)s.saturations);
+    fclose(in);
+    return 0;
+}}
+"#
+        )
+    }
+
+    fn rust_harness(name: &str) -> String {
+        format!(
+            r#"#[path = "{name}.rs"]
+#[allow(dead_code)]
+mod ctl;
+use std::io::Write;
+fn main() {{
+    let path = std::env::args().nth(1).expect("usage: harness INPUT");
+    let bytes = std::fs::read(path).unwrap();
+    let mut c = ctl::ControllerFixed::new();
+    for k in 0..1000u32 {{
+        let mut y = [0i32; ctl::N_SENSORS];
+        for (j, v) in y.iter_mut().enumerate() {{
+            *v = (k.wrapping_mul(7919) as i32) + j as i32 - 4000;
+        }}
+        c.step(&y);
+    }}
+    c.reset();
+    let out = std::io::stdout();
+    let mut out = std::io::BufWriter::new(out.lock());
+    for chunk in bytes.chunks_exact(4 * ctl::N_SENSORS) {{
+        let mut y = [0i32; ctl::N_SENSORS];
+        for (j, v) in y.iter_mut().enumerate() {{
+            *v = i32::from_ne_bytes(chunk[4 * j..4 * j + 4].try_into().unwrap());
+        }}
+        let u = c.step(&y);
+        let line: Vec<String> = u.iter().map(|v| v.to_string()).collect();
+        writeln!(out, "{{}}", line.join(" ")).unwrap();
+    }}
+    writeln!(out, "saturations {{}}", c.saturations()).unwrap();
+}}
+"#
+        )
+    }
+
+    fn check(name: &str) {
+        let g = super::common::generate(name);
+        let cfg = FixedConfig::from_design(&g.design);
+        let fc = FixedController::new(&g, &cfg);
+        let path = format!("designs/{name}.json");
+        let (header, source) = modalgen::emit::c::render_c(&g, &path).unwrap();
+        let rust = modalgen::emit::rust::render_rust(&g, &path).unwrap();
+        assert!(source.contains(&format!("void {name}_step_fixed(")));
+        assert!(rust.contains("pub struct ControllerFixed"));
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+            .join("fixed_point")
+            .join(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join(format!("{name}.h")), &header).unwrap();
+        std::fs::write(dir.join(format!("{name}.c")), &source).unwrap();
+        std::fs::write(dir.join(format!("{name}.rs")), &rust).unwrap();
+        std::fs::write(dir.join("harness.c"), c_harness(name)).unwrap();
+        std::fs::write(dir.join("harness.rs"), rust_harness(name)).unwrap();
+        let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+        let c_exe = dir.join("harness_c");
+        run(Command::new(&cc)
+            .args([
+                "-std=c99",
+                "-O2",
+                "-Wall",
+                "-Wextra",
+                "-Werror",
+                "-pedantic",
+            ])
+            .args([
+                "-Wshadow",
+                "-Wconversion",
+                "-Wcast-qual",
+                "-Wstrict-prototypes",
+            ])
+            .args(["-Wmissing-prototypes", "-Wundef", "-fsanitize=undefined"])
+            .args(["-fno-sanitize-recover=all", "-I"])
+            .arg(&dir)
+            .arg(dir.join("harness.c"))
+            .arg(dir.join(format!("{name}.c")))
+            .arg("-o")
+            .arg(&c_exe));
+        let rs_exe = dir.join("harness_rs");
+        let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
+        run(Command::new(rustc)
+            .args([
+                "--edition",
+                "2021",
+                "-C",
+                "opt-level=3",
+                "-C",
+                "debug-assertions=on",
+            ])
+            .arg("-o")
+            .arg(&rs_exe)
+            .arg(dir.join("harness.rs")));
+        let (ny, nu) = (fc.sensor_count, fc.actuator_count);
+        for (label, stim) in [
+            ("impulse", Stimulus::Impulse),
+            ("step", Stimulus::Step),
+            ("random", Stimulus::Random { seed: 0x5eed_1234 }),
+        ] {
+            // Counts: half full scale for the impulse and the step, ±full scale at random.
+            let scale = if label == "random" { 1.0 } else { 0.5 };
+            let y: Vec<i32> = stim
+                .samples(ny, SAMPLES)
+                .iter()
+                .enumerate()
+                .map(|(k, v)| (v * scale * f64::from(fc.sensor_limit[k % ny])).round() as i32)
+                .collect();
+            let input = dir.join(format!("{label}.bin"));
+            let bytes: Vec<u8> = y.iter().flat_map(|v| v.to_ne_bytes()).collect();
+            std::fs::write(&input, bytes).unwrap();
+            let mut st = fc.new_state();
+            let mut u = vec![0i32; nu];
+            let mut want = String::new();
+            for yk in y.chunks_exact(ny) {
+                fc.step_into(&mut st, yk, &mut u);
+                let line: Vec<String> = u.iter().map(|v| v.to_string()).collect();
+                want.push_str(&line.join(" "));
+                want.push('\n');
+            }
+            want.push_str(&format!("saturations {}\n", st.saturations));
+            let got_c = run(Command::new(&c_exe).arg(&input));
+            let got_rs = run(Command::new(&rs_exe).arg(&input));
+            for (lang, got) in [("C", &got_c), ("Rust", &got_rs)] {
+                if *got != want {
+                    let line = got
+                        .lines()
+                        .zip(want.lines())
+                        .position(|(a, b)| a != b)
+                        .unwrap_or(0);
+                    panic!(
+                        "{name} {label}: {lang} differs from the model at sample {line}: {:?} vs {:?}",
+                        got.lines().nth(line),
+                        want.lines().nth(line)
+                    );
+                }
+            }
+            println!(
+                "{name} {label}: model, C and Rust identical over {SAMPLES} samples ({})",
+                want.lines().last().unwrap()
+            );
+        }
+    }
+
+    #[test]
+    fn emitted_fixed_point_code_is_bit_exact_on_every_shipped_design() {
+        for name in super::common::SHIPPED {
+            check(name);
+        }
+    }
+}
