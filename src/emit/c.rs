@@ -24,9 +24,24 @@ pub fn file_names(g: &Generated) -> (String, String) {
     (format!("{n}.h"), format!("{n}.c"))
 }
 
+/// The fixed-point controller the emitters embed, built at most once per design: its
+/// ℓ1-norm headroom analysis is the expensive part of emission, so `emit::render_all` shares
+/// one cell between the C and the Rust emitter. It is built only after every coefficient was
+/// found finite (the fixed-point quantiser requires that).
+pub type FixedCell = std::cell::OnceCell<crate::fixed::FixedController>;
+
 /// The C header and source of the design's real-time controller.
 pub fn render_c(g: &Generated, design_path: &str) -> Result<(String, String), Error> {
-    let v = CodeModel::new(g, design_path, "c")?;
+    render_c_with(g, design_path, &FixedCell::new())
+}
+
+/// [`render_c`] sharing the fixed-point controller through `fixed`.
+pub fn render_c_with(
+    g: &Generated,
+    design_path: &str,
+    fixed: &FixedCell,
+) -> Result<(String, String), Error> {
+    let v = CodeModel::new(g, design_path, "c", fixed)?;
     let (header_name, _) = file_names(g);
     let upper = g.design.name.to_uppercase();
     let header = HeaderTemplate {
@@ -249,7 +264,12 @@ pub(crate) struct Row {
 
 impl CodeModel {
     /// `lang` ("c" or "rs") only names the file in error messages.
-    pub fn new(g: &Generated, design_path: &str, lang: &str) -> Result<CodeModel, Error> {
+    pub fn new(
+        g: &Generated,
+        design_path: &str,
+        lang: &str,
+        fixed_cell: &FixedCell,
+    ) -> Result<CodeModel, Error> {
         let d = &g.design;
         let layout = Layout::new(&g.controller);
         let file = format!("{}.{lang}", d.name);
@@ -325,9 +345,11 @@ impl CodeModel {
             })
             .collect::<Result<Vec<_>, Error>>()?;
         let fixed = if EMIT_FIXED {
-            let cfg = crate::fixed::FixedConfig::from_design(d);
-            let fc = crate::fixed::FixedController::new(g, &cfg);
-            FixedCode::new(&fc, &banks, lang).map(|mut c| {
+            let fc = fixed_cell.get_or_init(|| {
+                let cfg = crate::fixed::FixedConfig::from_design(d);
+                crate::fixed::FixedController::new(g, &cfg)
+            });
+            FixedCode::new(fc, &banks, lang).map(|mut c| {
                 for (row, a) in c.drive.iter_mut().zip(&d.actuators) {
                     row.comment = a.name.clone();
                 }

@@ -251,7 +251,8 @@ pub fn render_all(
     settling: Option<&Settling>,
     design_path: &str,
 ) -> Result<Vec<(String, String)>, Error> {
-    let (header, source) = c::render_c(g, design_path)?;
+    let fixed = c::FixedCell::new();
+    let (header, source) = c::render_c_with(g, design_path, &fixed)?;
     let (header_name, source_name) = c::file_names(g);
     Ok(vec![
         (
@@ -264,7 +265,10 @@ pub fn render_all(
         ),
         (header_name, header),
         (source_name, source),
-        (rust::file_name(g), rust::render_rust(g, design_path)?),
+        (
+            rust::file_name(g),
+            rust::render_rust_with(g, design_path, &fixed)?,
+        ),
         (
             format!("{}.txt", g.design.output.module_prefix),
             crate::foton::render(g, design_path)?,

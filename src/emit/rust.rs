@@ -21,7 +21,16 @@ pub fn file_name(g: &Generated) -> String {
 
 /// The Rust module of the design's real-time controller.
 pub fn render_rust(g: &Generated, design_path: &str) -> Result<String, Error> {
-    let m = CodeModel::new(g, design_path, "rs")?;
+    render_rust_with(g, design_path, &crate::emit::c::FixedCell::new())
+}
+
+/// [`render_rust`] sharing the fixed-point controller through `fixed`.
+pub fn render_rust_with(
+    g: &Generated,
+    design_path: &str,
+    fixed: &crate::emit::c::FixedCell,
+) -> Result<String, Error> {
+    let m = CodeModel::new(g, design_path, "rs", fixed)?;
     render(&ModuleTemplate { m: &m }, "rs")
 }
 
