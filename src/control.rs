@@ -44,12 +44,8 @@ pub fn drive_matrix(
 ) -> Result<DMatrix<f64>, NumericsError> {
     let t = match map {
         ForceMap::Transpose => modal_input.transpose(),
-        ForceMap::PseudoInverse => {
-            let svd = modal_input.clone().svd(true, true);
-            let sigma_max = svd.singular_values.iter().fold(0.0f64, |m, s| m.max(*s));
-            svd.pseudo_inverse(1e-12 * sigma_max)
-                .map_err(|e| NumericsError(format!("pseudo-inverse of B_m failed: {e}")))?
-        }
+        ForceMap::PseudoInverse => crate::numerics::pseudo_inverse(modal_input, 1e-12)
+            .map_err(|e| NumericsError(format!("pseudo-inverse of B_m failed: {}", e.0)))?,
     };
     Ok(-t)
 }

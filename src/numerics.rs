@@ -35,11 +35,50 @@ pub fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<Complex64>, NumericsError> {
     if a.iter().any(|x| !x.is_finite()) {
         return Err(NumericsError("matrix has non-finite entries".into()));
     }
-    let mut balanced = a.clone();
+    // Scale by a power of two so that max |a_ij| lies in [0.5, 1) first: nalgebra's balancing
+    // squares row and column norms, and for entries above ~1e154 those overflow to infinity,
+    // after which its scaling loop never ends. The scaling is exact and scales every
+    // eigenvalue by the same power of two, undone below.
+    let max = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let exponent = if max > 0.0 {
+        max.log2().floor() as i32 + 1
+    } else {
+        0
+    };
+    let mut balanced = a * 2f64.powi(-exponent);
     nalgebra::linalg::balancing::balance_parlett_reinsch(&mut balanced);
-    to_faer(&balanced)
+    let unscale = 2f64.powi(exponent);
+    Ok(to_faer(&balanced)
         .eigenvalues()
-        .map_err(|e| NumericsError(format!("eigenvalue solver did not converge: {e:?}")))
+        .map_err(|e| NumericsError(format!("eigenvalue solver did not converge: {e:?}")))?
+        .into_iter()
+        .map(|v: Complex64| v * unscale)
+        .collect())
+}
+
+/// Moore–Penrose pseudo-inverse `A⁺ = V Σ⁺ Uᵀ` from faer's thin SVD, singular values below
+/// `relative_tolerance · σ_max` treated as zero. faer's SVD reports non-convergence as an
+/// error; nalgebra's iterates without bound (clippy.toml bans it).
+pub fn pseudo_inverse(
+    a: &DMatrix<f64>,
+    relative_tolerance: f64,
+) -> Result<DMatrix<f64>, NumericsError> {
+    if a.iter().any(|x| !x.is_finite()) {
+        return Err(NumericsError("matrix has non-finite entries".into()));
+    }
+    let svd = to_faer(a)
+        .thin_svd()
+        .map_err(|e| NumericsError(format!("SVD did not converge: {e:?}")))?;
+    let (u, s, v) = (svd.U(), svd.S().column_vector(), svd.V());
+    let rank_count = s.nrows();
+    let sigma_max = (0..rank_count).fold(0.0f64, |m, k| m.max(s[k]));
+    let cut = relative_tolerance * sigma_max;
+    Ok(DMatrix::from_fn(a.ncols(), a.nrows(), |i, j| {
+        (0..rank_count)
+            .filter(|&k| s[k] > cut)
+            .map(|k| v[(i, k)] * u[(j, k)] / s[k])
+            .sum()
+    }))
 }
 
 /// Generalised eigenvalues of the pencil `A − λ B` by QZ, as `(α, β)` pairs with `λ = α/β`;
@@ -103,6 +142,37 @@ mod tests {
         sort_complex(&mut ev);
         assert!((ev[0].re - 1e-3).abs() < 1e-15, "{ev:?}");
         assert!((ev[1].re - 1e3).abs() < 1e-9, "{ev:?}");
+    }
+
+    #[test]
+    fn eigenvalues_of_a_matrix_with_huge_entries() {
+        // Without the power-of-two pre-scaling, balancing squares 1e200 and never ends.
+        let a = DMatrix::from_row_slice(2, 2, &[1e200, 1e180, 0.0, -3e199]);
+        let mut ev = eigenvalues(&a).unwrap();
+        sort_complex(&mut ev);
+        assert_eq!((ev[0].re, ev[1].re), (-3e199, 1e200), "{ev:?}");
+        assert_eq!(eigenvalues(&DMatrix::zeros(3, 3)).unwrap().len(), 3);
+    }
+
+    #[test]
+    fn pseudo_inverse_satisfies_the_penrose_conditions() {
+        // Rank 2, 3 × 4: A A⁺ A = A, A⁺ A A⁺ = A⁺, A A⁺ and A⁺ A symmetric.
+        let a = DMatrix::from_row_slice(
+            3,
+            4,
+            &[1.0, 2.0, 0.0, -1.0, 0.5, 1.0, 3.0, 0.0, 1.5, 3.0, 3.0, -1.0],
+        );
+        let p = pseudo_inverse(&a, 1e-12).unwrap();
+        assert_eq!(p.shape(), (4, 3));
+        let tol = 1e-13;
+        assert!((&a * &p * &a - &a).amax() < tol);
+        assert!((&p * &a * &p - &p).amax() < tol);
+        let ap = &a * &p;
+        let pa = &p * &a;
+        assert!((&ap - ap.transpose()).amax() < tol);
+        assert!((&pa - pa.transpose()).amax() < tol);
+        let bad = DMatrix::from_row_slice(1, 1, &[f64::NAN]);
+        assert!(pseudo_inverse(&bad, 1e-12).is_err());
     }
 
     #[test]
