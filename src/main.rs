@@ -231,6 +231,10 @@ fn install(
         println!("{}: unchanged", filter_file.display());
         return Ok(());
     }
+    // Write through a symbolic link (sites link chans/ files into place): replacing the
+    // link itself would leave the real file untouched and the link gone.
+    let resolved = std::fs::canonicalize(filter_file).map_err(|e| io_error(filter_file, e))?;
+    let filter_file = resolved.as_path();
     let dir = filter_file
         .parent()
         .filter(|p| !p.as_os_str().is_empty())

@@ -49,6 +49,11 @@ pub fn write_all(dir: &Path, files: &[(&str, String)]) -> Result<Vec<PathBuf>, E
         let tmp = dir.join(format!(".{name}.tmp-{pid}"));
         let written = fs::File::create(&tmp).and_then(|mut f| {
             f.write_all(content.as_bytes())?;
+            // A replaced file keeps its permissions (a site's filter file may be group-writable
+            // or read-only to others on purpose).
+            if let Ok(meta) = fs::metadata(&target) {
+                f.set_permissions(meta.permissions())?;
+            }
             f.sync_all()
         });
         let previous = dir.join(format!(".{name}.old-{pid}"));
@@ -133,6 +138,25 @@ pub fn stale_files(dir: &Path, files: &[(&str, String)]) -> Vec<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[cfg(unix)]
+    #[test]
+    fn a_replaced_file_keeps_its_permissions() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = std::env::temp_dir().join(format!("modalgen-perm-test-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("a.txt");
+        fs::write(&f, "old").unwrap();
+        fs::set_permissions(&f, fs::Permissions::from_mode(0o640)).unwrap();
+        write_all(&dir, &[("a.txt", "new".into())]).unwrap();
+        assert_eq!(fs::read_to_string(&f).unwrap(), "new");
+        assert_eq!(
+            fs::metadata(&f).unwrap().permissions().mode() & 0o777,
+            0o640
+        );
+        fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn a_failed_rename_puts_back_the_files_already_replaced() {

@@ -246,3 +246,46 @@ fn install_merges_backs_up_is_idempotent_and_refuses_a_rate_mismatch() {
     assert!(String::from_utf8_lossy(&out.stdout).contains("unchanged"));
     assert_eq!(std::fs::read_to_string(&site).unwrap(), installed);
 }
+
+#[cfg(unix)]
+#[test]
+fn install_writes_through_a_symbolic_link_and_keeps_permissions() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = scratch("install-link");
+    let original = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/foton/L1ISIHAM4.txt"),
+    )
+    .unwrap()
+    .replace("# SAMPLING RATE 4096", "# SAMPLING RATE 16384");
+    let real_dir = dir.join("real");
+    std::fs::create_dir_all(&real_dir).unwrap();
+    let real = real_dir.join("L1SUS.txt");
+    std::fs::write(&real, &original).unwrap();
+    std::fs::set_permissions(&real, std::fs::Permissions::from_mode(0o664)).unwrap();
+    let link = dir.join("L1SUS.txt");
+    std::os::unix::fs::symlink(&real, &link).unwrap();
+    let out = modalgen(&[
+        "install",
+        "designs/triple_xp.json",
+        "--filter-file",
+        link.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let meta = std::fs::symlink_metadata(&link).unwrap();
+    assert!(meta.file_type().is_symlink(), "the link is still a link");
+    let installed = std::fs::read_to_string(&real).unwrap();
+    assert!(installed.contains("### SUS_TRIPLE_EST_MODE1_M1_X "));
+    assert_eq!(
+        std::fs::metadata(&real).unwrap().permissions().mode() & 0o777,
+        0o664
+    );
+    assert_eq!(
+        std::fs::read_to_string(real_dir.join("L1SUS.txt.bak")).unwrap(),
+        original,
+        "the backup sits beside the real file"
+    );
+}
