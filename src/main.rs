@@ -222,8 +222,8 @@ fn install(
         })?;
     for c in &changes {
         let delta = c
-            .max_coefficient_change
-            .map(|d| format!(", max coefficient change {d:.3e}"))
+            .max_relative_change
+            .map(|d| format!(", max relative coefficient change {d:.3e}"))
             .unwrap_or_default();
         println!("{}: {:?}{delta}", c.module, c.kind);
     }

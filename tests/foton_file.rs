@@ -997,7 +997,7 @@ fn install_adds_replaces_and_is_idempotent() {
     assert!(
         changes
             .iter()
-            .all(|c| c.kind == ChangeKind::Added && c.max_coefficient_change.is_none())
+            .all(|c| c.kind == ChangeKind::Added && c.max_relative_change.is_none())
     );
     // Every other byte is unchanged: removing our modules gives the original file back.
     assert_eq!(without(&merged, &names), existing);
@@ -1028,17 +1028,21 @@ fn install_adds_replaces_and_is_idempotent() {
     assert!(
         changes
             .iter()
-            .all(|c| c.kind == ChangeKind::Unchanged && c.max_coefficient_change == Some(0.0))
+            .all(|c| c.kind == ChangeKind::Unchanged && c.max_relative_change == Some(0.0))
     );
 
     // A changed design: only that module's block changes; its change is measured.
     let mut changed = foton::parse(&ours).expect("ours");
     let target = names[3].clone();
     let delta = 1.0 / 1024.0;
+    // Expected: the largest delta / max(|b1|, |b1 + delta|) over the module's sections.
+    let mut expected: f64 = 0.0;
     for block in changed.modules.iter_mut().filter(|m| m.name == target) {
         for item in block.items.iter_mut() {
             if let Item::Section(s) = item {
+                let b1 = s.rows[0].b1;
                 s.rows[0].b1 += delta;
+                expected = expected.max(delta / b1.abs().max((b1 + delta).abs()));
             }
         }
     }
@@ -1047,8 +1051,11 @@ fn install_adds_replaces_and_is_idempotent() {
     for c in &changes {
         if c.module == target {
             assert_eq!(c.kind, ChangeKind::Replaced);
-            let change = c.max_coefficient_change.expect("measured");
-            assert!((change - delta).abs() < 1e-15, "{change}");
+            let change = c.max_relative_change.expect("measured");
+            assert!(
+                (change - expected).abs() < 1e-15 * expected,
+                "{change} {expected}"
+            );
         } else {
             assert_eq!(c.kind, ChangeKind::Unchanged, "{}", c.module);
         }
@@ -1070,10 +1077,8 @@ fn install_adds_replaces_and_is_idempotent() {
     let (out, changes) = foton::install(&original, &foton::write(&one)).expect("install one");
     assert_eq!(changes.len(), 1);
     assert_eq!(changes[0].kind, ChangeKind::Replaced);
-    assert_eq!(
-        changes[0].max_coefficient_change,
-        Some(2.777578901428052748912023e+00)
-    );
+    // Gains doubled: |g − 2g| / |2g| = 1/2 exactly.
+    assert_eq!(changes[0].max_relative_change, Some(0.5));
     let name = ["HAM4_CPSINF_H1".to_string()];
     assert_eq!(without(&out, &name), without(&original, &name));
     assert_ne!(out, original);

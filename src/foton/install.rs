@@ -35,10 +35,11 @@ pub enum ChangeKind {
 pub struct ModuleChange {
     pub module: String,
     pub kind: ChangeKind,
-    /// Largest absolute change of a gain or coefficient, section by section (index to
-    /// index, row to row; a section or row present on one side only counts with its own
-    /// values). `None` for an added module; 0 when only comments or DESIGN lines changed.
-    pub max_coefficient_change: Option<f64>,
+    /// Largest relative change `|old − new| / max(|old|, |new|)` of a gain or coefficient,
+    /// section by section (index to index, row to row; a section or row present on one side
+    /// only counts as a change of 1). Relative, because estimator gains are ~1e-10 while
+    /// a1, a2 are ~1. `None` for an added module; 0 when only comments or DESIGN lines changed.
+    pub max_relative_change: Option<f64>,
 }
 
 /// Install the modules of `ours` (a file from [`super::render()`]) into `existing`: returns
@@ -85,7 +86,7 @@ pub fn install(existing: &str, ours: &str) -> Result<(String, Vec<ModuleChange>)
                 changes.push(ModuleChange {
                     module: name.clone(),
                     kind,
-                    max_coefficient_change: Some(change),
+                    max_relative_change: Some(change),
                 });
                 if kind == ChangeKind::Replaced {
                     file.modules[at] = block.clone();
@@ -101,7 +102,7 @@ pub fn install(existing: &str, ours: &str) -> Result<(String, Vec<ModuleChange>)
                 changes.push(ModuleChange {
                     module: name.clone(),
                     kind: ChangeKind::Added,
-                    max_coefficient_change: None,
+                    max_relative_change: None,
                 });
             }
         }
@@ -188,7 +189,18 @@ fn add_to_modules_list(file: &mut FilterFile, names: &[String]) -> Result<(), Fo
     Ok(())
 }
 
-/// Largest absolute gain or coefficient change between two blocks, section by section.
+/// Relative change of one value: `|x − y| / max(|x|, |y|)`, 0 when both are 0.
+fn relative_change(x: f64, y: f64) -> f64 {
+    let scale = x.abs().max(y.abs());
+    if scale == 0.0 {
+        0.0
+    } else {
+        (x - y).abs() / scale
+    }
+}
+
+/// Largest relative gain or coefficient change between two blocks, section by section (see
+/// [`ModuleChange::max_relative_change`]).
 fn coefficient_change(old: &ModuleBlock, new: &ModuleBlock) -> f64 {
     let sections = |b: &ModuleBlock| {
         let mut v: Vec<(u8, f64, Vec<[f64; 4]>)> = b
@@ -213,15 +225,18 @@ fn coefficient_change(old: &ModuleBlock, new: &ModuleBlock) -> f64 {
         let y = b.iter().find(|s| s.0 == index);
         let (gx, gy) = (x.map_or(0.0, |s| s.1), y.map_or(0.0, |s| s.1));
         if x.is_some() || y.is_some() {
-            worst = worst.max((gx - gy).abs());
+            worst = worst.max(relative_change(gx, gy));
         }
         let rows_x = x.map_or(&[][..], |s| &s.2[..]);
         let rows_y = y.map_or(&[][..], |s| &s.2[..]);
         for k in 0..rows_x.len().max(rows_y.len()) {
-            let rx = rows_x.get(k).copied().unwrap_or([0.0; 4]);
-            let ry = rows_y.get(k).copied().unwrap_or([0.0; 4]);
-            for j in 0..4 {
-                worst = worst.max((rx[j] - ry[j]).abs());
+            match (rows_x.get(k), rows_y.get(k)) {
+                (Some(rx), Some(ry)) => {
+                    for j in 0..4 {
+                        worst = worst.max(relative_change(rx[j], ry[j]));
+                    }
+                }
+                _ => worst = worst.max(1.0),
             }
         }
     }
