@@ -149,3 +149,77 @@ fn weights_are_continuous_time_intensities() {
     assert!((g.estimator.q2[(0, 0)] - r1 / t).abs() < 1e-9 * r1 / t);
     assert!((g.estimator.q2[(1, 1)] - r1 * 500.0 / t).abs() < 1e-9 * r1 * 500.0 / t);
 }
+
+/// The coefficient file's `estimator.a_minus_identity` lets a reader re-derive the plant and
+/// estimator poles to full precision. The decay rate per sample, 1 − |z| = −(2 Re δ + |δ|²) /
+/// (1 + |1 + δ|) with δ = z − 1, is ~2.5e-7 for the plant's ζ = 0.001 modes; from the rounded
+/// `a` (diagonal 1 − 3e-8 … 1e-5, one ulp = 1.1e-16) it was off by 7.6e-11 relative when
+/// measured, from `a_minus_identity` by 1.9e-15.
+#[test]
+fn coefficient_file_a_minus_identity_reproduces_the_poles() {
+    let g = generate("triple_xp");
+    let text = modalgen::emit::coefficients_json(&g, "designs/triple_xp.json").expect("json");
+    let v: serde_json::Value = serde_json::from_str(&text).expect("parse");
+    let matrix = |name: &str| {
+        let rows = v["estimator"][name].as_array().expect(name);
+        let r = rows.len();
+        let c = rows[0].as_array().unwrap().len();
+        DMatrix::from_fn(r, c, |i, j| rows[i][j].as_f64().unwrap())
+    };
+    let (a, ami, c, l) = (
+        matrix("a"),
+        matrix("a_minus_identity"),
+        matrix("c"),
+        matrix("l"),
+    );
+    let n = a.nrows();
+    let a_offset = &a - DMatrix::<f64>::identity(n, n); // exact (Sterbenz)
+    assert!(
+        (&a_offset - &ami).amax() <= f64::EPSILON,
+        "a = I + (A − I), rounded once"
+    );
+    // Decay rates 1 − |z| of eig(offset matrix) + 1, sorted.
+    let decay = |m: &DMatrix<f64>| {
+        let mut d: Vec<f64> = numerics::eigenvalues(m)
+            .unwrap()
+            .into_iter()
+            .map(|delta| {
+                -(2.0 * delta.re + delta.norm_sqr())
+                    / (1.0 + (Complex64::new(1.0, 0.0) + delta).norm())
+            })
+            .collect();
+        d.sort_by(f64::total_cmp);
+        d
+    };
+    let worst = |x: &[f64], r: &[f64]| {
+        x.iter()
+            .zip(r)
+            .map(|(x, r)| (x - r).abs() / r.abs())
+            .fold(0.0f64, f64::max)
+    };
+    // Estimator: against modalgen's own F − I (not serialised).
+    let est_reference = decay(&g.estimator.f_minus_identity);
+    let est_exact = worst(&decay(&(&ami - &l * &c)), &est_reference);
+    let est_rounded = worst(&decay(&(&a_offset - &l * &c)), &est_reference);
+    // Plant: against the closed form 1 − e^{−ζωT} per mode.
+    let t = 1.0 / g.design.sample_rate_hz;
+    let mut plant_reference: Vec<f64> = (0..g.modes.len())
+        .flat_map(|i| {
+            let w = 2.0 * std::f64::consts::PI * g.modes.frequency_hz(i);
+            let x = -(-g.design.modal_damping_ratio * w * t).exp_m1();
+            [x, x]
+        })
+        .collect();
+    plant_reference.sort_by(f64::total_cmp);
+    let plant_exact = worst(&decay(&ami), &plant_reference);
+    let plant_rounded = worst(&decay(&a_offset), &plant_reference);
+    println!(
+        "decay rate 1 − |z|, worst relative error: plant from a_minus_identity {plant_exact:.2e}, \
+         from a {plant_rounded:.2e}; estimator from a_minus_identity {est_exact:.2e}, from a \
+         {est_rounded:.2e}"
+    );
+    assert!(
+        plant_exact < 1e-12 && est_exact < 1e-12,
+        "{plant_exact} {est_exact}"
+    );
+}

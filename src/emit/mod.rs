@@ -112,6 +112,10 @@ struct EstimatorInfo {
     form: &'static str,
     state_order: Vec<String>,
     a: Vec<Vec<f64>>,
+    /// `A − I` as computed (cancellation-free). The diagonal of `a` is 1 − (3e-8 … 1e-5) at
+    /// 16 kHz, so `a` keeps only 8–11 digits of those offsets; this keeps all 16 for anyone
+    /// re-deriving the poles.
+    a_minus_identity: Vec<Vec<f64>>,
     b: Vec<Vec<f64>>,
     c: Vec<Vec<f64>>,
     l: Vec<Vec<f64>>,
@@ -197,6 +201,7 @@ pub fn coefficients_json(g: &Generated, design_path: &str) -> Result<String, Err
                 })
                 .collect(),
             a: rows(&est.model.a),
+            a_minus_identity: rows(&est.model.a_minus_identity),
             b: rows(&est.model.b),
             c: rows(&est.model.c),
             l: rows(&est.l),
