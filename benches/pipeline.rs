@@ -2,6 +2,8 @@
 //! `cargo bench`). Prints medians over repeated runs, measured in the same process:
 //! * generation: design parse + plant + modes + estimator + banks + closed-loop check;
 //! * checks: the bank and assembled-controller response checks (report.md);
+//! * fixed-point step check: `fixed::assess` (every bank in both forms, the whole
+//!   controller in closed loop), part of generation since issue 4;
 //! * emit: every output file (coefficients.json, report.md, C, Rust, foton) rendered;
 //! * settling: the 100 s closed-loop simulations (analysis, not part of generation).
 
@@ -28,6 +30,8 @@ fn main() {
     let design = modalgen::design::parse(&text, "designs/triple_xp.json").expect("design");
     let g = modalgen::generate(&design, Default::default()).expect("generate");
     let checks = modalgen::checks::run(&g);
+    let cfg = modalgen::fixed::FixedConfig::from_design(&g.design);
+    let step = modalgen::fixed::StepCheck::Done(Box::new(modalgen::fixed::assess(&g, &cfg)));
     let runs = 31;
     let t_parse = time(runs, || {
         modalgen::design::parse(&text, "designs/triple_xp.json").unwrap()
@@ -36,21 +40,27 @@ fn main() {
         modalgen::generate(&design, Default::default()).unwrap()
     });
     let t_checks = time(runs, || modalgen::checks::run(&g));
+    let t_step = time(5, || modalgen::fixed::assess(&g, &cfg));
     let t_emit = time(runs, || {
-        modalgen::emit::render_all(&g, &checks, None, "designs/triple_xp.json").unwrap()
+        modalgen::emit::render_all(&g, &checks, None, &step, "designs/triple_xp.json").unwrap()
     });
-    let t_total = time(runs, || {
+    let t_total = time(11, || {
         let d = modalgen::design::parse(&text, "designs/triple_xp.json").unwrap();
         let g = modalgen::generate(&d, Default::default()).unwrap();
         let c = modalgen::checks::run(&g);
-        modalgen::emit::render_all(&g, &c, None, "designs/triple_xp.json").unwrap()
+        let cfg = modalgen::fixed::FixedConfig::from_design(&g.design);
+        let report = modalgen::fixed::assess(&g, &cfg);
+        report.check().unwrap();
+        let step = modalgen::fixed::StepCheck::Done(Box::new(report));
+        modalgen::emit::render_all(&g, &c, None, &step, "designs/triple_xp.json").unwrap()
     });
     let t_settling = time(5, || modalgen::analysis::settling(&g));
     println!("triple_xp, medians of {runs} runs:");
     println!("  parse + validate          {t_parse:>10.3?}");
     println!("  generate (incl. closed-loop eigenvalues) {t_generate:>10.3?}");
     println!("  checks (bank + assembled responses)      {t_checks:>10.3?}");
+    println!("  fixed-point step check (5 runs) {t_step:>10.3?}");
     println!("  emit (all output files)   {t_emit:>10.3?}");
-    println!("  whole generation          {t_total:>10.3?}");
+    println!("  whole generation incl. step check (11 runs) {t_total:>10.3?}");
     println!("  settling analysis (5 runs) {t_settling:>10.3?}");
 }

@@ -509,16 +509,26 @@ pub struct OutputSpec {
     pub module_prefix: String,
     /// Default 10 (foton's limit); 1 ≤ n ≤ 10.
     pub sections_per_bank: usize,
-    /// `output.fixed_point`, optional.
-    pub fixed_point: Option<FixedPointSpec>,
+    /// `output.fixed_point`, defaults applied (the object and each of its fields are
+    /// optional).
+    pub fixed_point: FixedPointSpec,
 }
 
-/// `output.fixed_point`: both fields required when the object is given.
-#[derive(Clone, Copy, Debug)]
+/// `output.fixed_point`: the fixed-point realisation and its step check (`crate::fixed`).
+#[derive(Clone, Debug, PartialEq)]
 pub struct FixedPointSpec {
-    /// Coefficient word length in bits, 16 ≤ n ≤ 32.
+    /// Coefficient word length in bits, 16 ≤ n ≤ 32 (default 32).
     pub coefficient_bits: u32,
-    /// Tolerance of the fixed-point accuracy check, > 0 (DESIGN.md does not define it
-    /// further; its meaning belongs to that check).
+    /// Tolerance of the step check on max |y_fixed − y_f64| / max |y_f64| and on the
+    /// final-value error, > 0 (default 1e-3).
     pub step_tolerance: f64,
+    /// Step amplitude of the step check as a fraction of the input's full scale, in (0, 1]
+    /// (default 0.5).
+    pub step_fraction: f64,
+    /// Full scale of each sensor signal (design order, the sensor's coordinate units: m or
+    /// rad), > 0 and finite (default 1 each). A single JSON number applies to every sensor.
+    pub sensor_full_scale: Vec<f64>,
+    /// Full scale of each actuator drive (design order, N or N·m), > 0 and finite (default 1
+    /// each); the fixed-point drives saturate there.
+    pub actuator_full_scale: Vec<f64>,
 }

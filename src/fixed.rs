@@ -78,6 +78,9 @@ use crate::sos::{Cascade, Sos};
 pub const DEFAULT_COEFFICIENT_BITS: u32 = 32;
 /// Default tolerance of the step check (`output.fixed_point.step_tolerance`).
 pub const DEFAULT_STEP_TOLERANCE: f64 = 1e-3;
+/// Default step amplitude of the step check, as a fraction of full scale
+/// (`output.fixed_point.step_fraction`).
+pub const DEFAULT_STEP_FRACTION: f64 = 0.5;
 /// Default full scale of every sensor and actuator signal, in the design's units (m, rad,
 /// N, N·m): the interface signals are relative to it.
 pub const DEFAULT_FULL_SCALE: f64 = 1.0;
@@ -117,6 +120,8 @@ pub struct FixedConfig {
     /// Step-check tolerance on max |y_fixed − y_f64| / max |y_f64| (and on the final-value
     /// error).
     pub step_tolerance: f64,
+    /// Step amplitude of the step checks, as a fraction of the input's full scale, (0, 1].
+    pub step_fraction: f64,
     pub form: Form,
     /// Full scale per sensor (design order), > 0.
     pub sensor_full_scale: Vec<f64>,
@@ -125,19 +130,17 @@ pub struct FixedConfig {
 }
 
 impl FixedConfig {
-    /// From the design's `output.fixed_point` (absent: the defaults), offset biquad form,
-    /// every full scale [`DEFAULT_FULL_SCALE`].
+    /// From the design's `output.fixed_point` (defaults already applied by the design
+    /// validation), offset biquad form.
     pub fn from_design(d: &Design) -> FixedConfig {
-        let (bits, tol) = match d.output.fixed_point {
-            Some(f) => (f.coefficient_bits, f.step_tolerance),
-            None => (DEFAULT_COEFFICIENT_BITS, DEFAULT_STEP_TOLERANCE),
-        };
+        let f = &d.output.fixed_point;
         FixedConfig {
-            coefficient_bits: bits,
-            step_tolerance: tol,
+            coefficient_bits: f.coefficient_bits,
+            step_tolerance: f.step_tolerance,
+            step_fraction: f.step_fraction,
             form: Form::OffsetBiquad,
-            sensor_full_scale: vec![DEFAULT_FULL_SCALE; d.sensors.len()],
-            actuator_full_scale: vec![DEFAULT_FULL_SCALE; d.actuators.len()],
+            sensor_full_scale: f.sensor_full_scale.clone(),
+            actuator_full_scale: f.actuator_full_scale.clone(),
         }
     }
 
@@ -403,6 +406,8 @@ impl FixedSection {
 pub struct FixedBank {
     pub name: String,
     pub form: Form,
+    /// The input's full scale (design units).
+    pub input_full_scale: f64,
     pub input_exp: i32,
     /// The input's full scale in counts (|x| is clamped to it).
     pub input_limit: i32,
@@ -485,36 +490,191 @@ fn samples_for(tau: f64, k: f64) -> usize {
     }
 }
 
-/// ℓ1 norms of the impulse response from the bank input to each node, in the f64 shadow of
-/// the structure `form`: per section `(state, output)` (state: the max of both state
-/// entries), and the final output.
-fn l1_norms(c: &Cascade, form: Form, samples: usize) -> Vec<(f64, f64)> {
+/// The two poles of a section `1 + a1 z⁻¹ + a2 z⁻²` as `z = 1 + δ` (roots of
+/// `δ² + (2 + a1) δ + (1 + a1 + a2) = 0`, computed without cancellation), with their
+/// stability margins `1 − |z|`.
+#[derive(Clone, Copy, Debug)]
+struct SectionPoles {
+    z: [num_complex::Complex64; 2],
+    /// `1 − |z_i|`, computed from the offsets (accurate when |z| is near 1).
+    margin: [f64; 2],
+    /// |z1 z2| = |a2|.
+    product: f64,
+}
+
+impl SectionPoles {
+    fn of(s: &Sos) -> SectionPoles {
+        use num_complex::Complex64;
+        let p = 2.0 + s.a1;
+        let q = (1.0 + s.a1) + s.a2;
+        let disc = p * p - 4.0 * q;
+        if disc < 0.0 {
+            // Complex pair: |z|² = a2 > 0, 1 − |z| = (1 − a2)/(1 + |z|) (1 − a2 exact near 1).
+            let im = 0.5 * (-disc).sqrt();
+            let re = 1.0 - 0.5 * p;
+            let r = s.a2.sqrt();
+            let m = (1.0 - s.a2) / (1.0 + r);
+            SectionPoles {
+                z: [Complex64::new(re, im), Complex64::new(re, -im)],
+                margin: [m, m],
+                product: s.a2.abs(),
+            }
+        } else {
+            let d1 = -0.5 * (p + disc.sqrt().copysign(p));
+            let d2 = if d1 != 0.0 { q / d1 } else { -p - d1 };
+            let margin = |d: f64| {
+                let z = 1.0 + d;
+                if z >= 0.0 { -d } else { 2.0 + d }
+            };
+            SectionPoles {
+                z: [Complex64::new(1.0 + d1, 0.0), Complex64::new(1.0 + d2, 0.0)],
+                margin: [margin(d1), margin(d2)],
+                product: s.a2.abs(),
+            }
+        }
+    }
+}
+
+/// Relative margin added to every tail bound to cover the f64 rounding of the bound's own
+/// evaluation (its terms are computed with relative errors of a few ulps).
+const BOUND_MARGIN: f64 = 1e-9;
+
+/// A rigorous upper bound of `Σ_{m≥0} |s_m|` for a sequence obeying the section's
+/// recurrence `s_{m+2} = −a1 s_{m+1} − a2 s_m`, i.e. `s_m = c A^m x` for the section's 2×2
+/// state matrix A (whose characteristic polynomial is `z² + a1 z + a2`, Cayley–Hamilton),
+/// given `s0 = c x` and `s1 = c A x`. The smaller of two bounds, both exact inequalities:
+///
+/// 1. **Modal** (distinct poles z1 ≠ z2): `s_m = κ1 z1^m + κ2 z2^m` with
+///    `κ1 = (s1 − z2 s0)/(z1 − z2)`, `κ2 = (z1 s0 − s1)/(z1 − z2)`, so
+///    `Σ|s_m| ≤ |κ1|/(1 − |z1|) + |κ2|/(1 − |z2|)` (for a lightly damped complex pair this
+///    is within π/2 of the true sum).
+/// 2. **Generic** (any poles, also repeated): `s_m = s0 u_m + s1 g_{m−1}` with
+///    `g_k = Σ_{i=0}^{k} z1^i z2^{k−i}` (`g_{−1} = 0`) and `u_m = −a2 g_{m−2}` for m ≥ 2;
+///    `|g_k| ≤ (k + 1) ρ^k`, ρ = max|z_i|, and `Σ_{k≥0} (k+1) ρ^k = 1/(1 − ρ)²` give
+///    `Σ|s_m| ≤ |s0| (1 + |a2| G) + |s1| G`, `G = 1/(1 − ρ)²`.
+///
+/// ∞ when a pole is on or outside the unit circle.
+fn recurrence_l1_bound(p: &SectionPoles, s0: f64, s1: f64) -> f64 {
+    let worst_margin = p.margin[0].min(p.margin[1]);
+    // (NaN margins, from non-finite coefficients, also give no bound.)
+    if worst_margin.is_nan() || worst_margin <= 0.0 {
+        return f64::INFINITY;
+    }
+    let (a0, a1) = (s0.abs(), s1.abs());
+    if a0 == 0.0 && a1 == 0.0 {
+        return 0.0;
+    }
+    let g = 1.0 / (worst_margin * worst_margin);
+    let generic = a0 * (1.0 + p.product * g) + a1 * g;
+    let diff = p.z[0] - p.z[1];
+    let modal = if diff.norm() > 0.0 {
+        let k1 = (s1 - p.z[1] * s0) / diff;
+        let k2 = (p.z[0] * s0 - s1) / diff;
+        // Rounding of κ: a few ulps of the terms before the division.
+        let err = 8.0 * f64::EPSILON * (a1 + 2.0 * a0) / diff.norm();
+        (k1.norm() + err) / p.margin[0] + (k2.norm() + err) / p.margin[1]
+    } else {
+        f64::INFINITY
+    };
+    generic.min(modal) * (1.0 + BOUND_MARGIN)
+}
+
+/// One section's linear shadow in `form`: state `[w, u]` (offset biquad, as
+/// `simulate::Biquad`) or `[h1, h2]` (direct form II); returns the output.
+#[inline]
+fn shadow_step(form: Form, q: &Biquad, s: &Sos, st: &mut [f64; 2], v: f64) -> f64 {
+    match form {
+        Form::OffsetBiquad => q.step(st, v),
+        Form::Direct => {
+            let [h1, h2] = *st;
+            let h = v - s.a1 * h1 - s.a2 * h2;
+            *st = [h, h1];
+            h + s.b1 * h1 + s.b2 * h2
+        }
+    }
+}
+
+/// Head length of the ℓ1 simulation: [`L1_HEAD_TIME_CONSTANTS`] time constants of the
+/// slowest pole (at least 4096 samples, at most [`MAX_SAMPLES`]); the rest is bounded
+/// analytically ([`l1_norms`]).
+fn l1_head(tau: f64) -> usize {
+    samples_for(tau, L1_HEAD_TIME_CONSTANTS).max(4 * MIN_SAMPLES)
+}
+
+/// Time constants of the slowest pole simulated before the analytic tail bound.
+/// Three keep the bound within 26 % of the norm on triple_xp (the test
+/// `l1_bounds_of_every_triple_xp_bank_hold_and_are_tight`).
+pub const L1_HEAD_TIME_CONSTANTS: f64 = 3.0;
+
+/// Upper bounds of the ℓ1 norms of the impulse responses from the bank input to each node
+/// in the f64 shadow of the structure `form`: per section `(state, output)` (state: the
+/// larger of the state entries the structure stores), and so the final output.
+///
+/// `‖h‖₁ = Σ_{k<N} |h_k| + Σ_{k≥N} |h_k|`: the head (N = `head` samples) is simulated, the
+/// tail is bounded section by section. After N samples the impulse has passed; section i
+/// holds the state x_i[N] and is driven by the tail of section i − 1's output. By
+/// superposition and Young's inequality (‖g ∗ v‖₁ ≤ ‖g‖₁ ‖v‖₁) its tails satisfy
+/// `T_i ≤ F_i + H_i · T_{i−1}` (T_0 = 0): F_i the ℓ1 norm of the free response from x_i[N],
+/// H_i the ℓ1 norm of the section's own impulse response (input → that node, `|d|` plus the
+/// state part). Every F and H is `Σ_{m≥0} |c A^m x|` for the section's 2×2 matrix A, bounded
+/// by [`recurrence_l1_bound`]. The state matrix, b, c and d are read off the shadow itself
+/// (one step from each unit state and from a unit input), so the bound is of exactly the
+/// recursion simulated. Rigorous for the f64 shadow (up to [`BOUND_MARGIN`]); ∞ for a
+/// bank with a pole on or outside the unit circle.
+fn l1_norms(c: &Cascade, form: Form, head: usize) -> Vec<(f64, f64)> {
     let n = c.sections.len();
     let quads: Vec<Biquad> = c.sections.iter().map(Biquad::from_sos).collect();
     let mut st = vec![[0.0f64; 2]; n];
     let mut acc = vec![[0.0f64; 3]; n];
-    for k in 0..samples {
+    for k in 0..head {
         let mut v = if k == 0 { c.gain } else { 0.0 };
         for i in 0..n {
-            match form {
-                Form::OffsetBiquad => {
-                    v = quads[i].step(&mut st[i], v);
-                    acc[i][0] += st[i][0].abs();
-                    acc[i][1] += st[i][1].abs();
-                }
-                Form::Direct => {
-                    let s = &c.sections[i];
-                    let [h1, h2] = st[i];
-                    let h = v - s.a1 * h1 - s.a2 * h2;
-                    v = h + s.b1 * h1 + s.b2 * h2;
-                    st[i] = [h, h1];
-                    acc[i][0] += h.abs();
-                }
+            v = shadow_step(form, &quads[i], &c.sections[i], &mut st[i], v);
+            acc[i][0] += st[i][0].abs();
+            if form == Form::OffsetBiquad {
+                // The direct form's second state is the first one delayed: same ℓ1 norm.
+                acc[i][1] += st[i][1].abs();
             }
             acc[i][2] += v.abs();
         }
     }
-    acc.iter().map(|a| (a[0].max(a[1]), a[2])).collect()
+    let mut tail_in = 0.0f64;
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        let (q, s) = (&quads[i], &c.sections[i]);
+        let poles = SectionPoles::of(s);
+        let step = |x: [f64; 2], v: f64| {
+            let mut x = x;
+            let y = shadow_step(form, q, s, &mut x, v);
+            (x, y)
+        };
+        // x' = A x + b v, y = c x + d v, read off the shadow.
+        let (col0, c0) = step([1.0, 0.0], 0.0);
+        let (col1, c1) = step([0.0, 1.0], 0.0);
+        let (b, d) = step([0.0, 0.0], 1.0);
+        let apply = |x: [f64; 2]| {
+            [
+                col0[0] * x[0] + col1[0] * x[1],
+                col0[1] * x[0] + col1[1] * x[1],
+            ]
+        };
+        let out_of = |x: [f64; 2]| c0 * x[0] + c1 * x[1];
+        let (x, ax) = (st[i], apply(st[i]));
+        let ab = apply(b);
+        let free_out = recurrence_l1_bound(&poles, out_of(x), out_of(ax));
+        let h_out = d.abs() + recurrence_l1_bound(&poles, out_of(b), out_of(ab));
+        let states = if form == Form::OffsetBiquad { 2 } else { 1 };
+        let mut state_bound = 0.0f64;
+        for j in 0..states {
+            let free = recurrence_l1_bound(&poles, x[j], ax[j]);
+            let h = recurrence_l1_bound(&poles, b[j], ab[j]);
+            state_bound = state_bound.max(acc[i][j] + free + h * tail_in);
+        }
+        let tail_out = free_out + h_out * tail_in;
+        out.push((state_bound, acc[i][2] + tail_out));
+        tail_in = tail_out;
+    }
+    out
 }
 
 impl FixedBank {
@@ -530,18 +690,23 @@ impl FixedBank {
         bits: u32,
         form: Form,
     ) -> FixedBank {
+        let plan = BankPlan::new(cascade.clone(), form);
+        FixedBank::planned(name, &plan, input_full_scale, bits)
+    }
+
+    /// [`FixedBank::new`] from precomputed ℓ1 bounds (in the plan's form).
+    fn planned(name: &str, plan: &BankPlan, input_full_scale: f64, bits: u32) -> FixedBank {
+        let (cascade, form, tau, norms) = (&plan.cascade, plan.form, plan.tau, &plan.norms);
         let input_exp = exponent_for(input_full_scale, SIGNAL_MAGNITUDE_BITS, 0);
         let limit = (input_full_scale * 2f64.powi(-input_exp)).round();
         // ≤ 2^30 by the choice of the exponent.
         let input_limit = limit.clamp(1.0, f64::from(1u32 << SIGNAL_MAGNITUDE_BITS)) as i32;
-        let tau = slowest_time_constant(&cascade.sections);
-        let norms = l1_norms(cascade, form, samples_for(tau, 10.0).max(4 * MIN_SAMPLES));
         let fs = input_full_scale;
         let gain = Coef::quantise(cascade.gain, bits);
         let gain_exp = exponent_for(cascade.gain.abs() * fs, STATE_MAGNITUDE_BITS, input_exp);
         let mut from = gain_exp;
         let mut sections = Vec::with_capacity(cascade.sections.len());
-        for (s, &(l1_state, l1_out)) in cascade.sections.iter().zip(&norms) {
+        for (s, &(l1_state, l1_out)) in cascade.sections.iter().zip(norms) {
             let state_exp = exponent_for(l1_state * fs, STATE_MAGNITUDE_BITS, from);
             let out_exp = exponent_for(l1_out * fs, STATE_MAGNITUDE_BITS, from);
             let q = |c: f64| Coef::quantise(c, bits);
@@ -587,6 +752,7 @@ impl FixedBank {
         FixedBank {
             name: name.to_string(),
             form,
+            input_full_scale,
             input_exp,
             input_limit,
             output_exp,
@@ -686,66 +852,101 @@ impl StepReport {
     }
 }
 
-/// Full scale of a bank's input: its sensor's or actuator's; for a modal controller the
-/// bound of the modal estimate it reads (see [`FixedController`]).
-fn bank_inputs(g: &Generated, cfg: &FixedConfig) -> Vec<(usize, f64)> {
-    let layout = Layout::new(&g.controller);
-    let eta_fs = eta_full_scales(&layout, cfg);
-    layout
-        .banks
-        .iter()
-        .enumerate()
-        .map(|(k, b)| {
-            let fs = match b.role {
-                Role::EstimatorSensor => cfg.sensor_full_scale[b.input],
-                Role::EstimatorDrive => cfg.actuator_full_scale[b.input],
-                _ => eta_fs[b.input],
-            };
-            (k, fs)
-        })
-        .collect()
+/// One bank's structure and ℓ1 bounds, computed once and shared by the exponents of its
+/// own nodes and the full scales of the modal estimates ([`eta_full_scales`]).
+struct BankPlan {
+    cascade: Cascade,
+    form: Form,
+    /// [`slowest_time_constant`] of the cascade, samples.
+    tau: f64,
+    /// [`l1_norms`] of the cascade in `form`.
+    norms: Vec<(f64, f64)>,
 }
 
-/// Full scale of each modal estimate η̂_i: `Σ_j ‖Ey_ij‖₁ Y_j + Σ_l ‖Eu_il‖₁ U_l` (the most
-/// the estimator banks can produce from in-range sensors and drives).
-fn eta_full_scales(layout: &Layout, cfg: &FixedConfig) -> Vec<f64> {
-    let mut fs = vec![0.0; layout.mode_count];
-    let parts: Vec<(usize, f64)> = layout.banks[layout.sensor_banks.start..layout.drive_banks.end]
+impl BankPlan {
+    fn new(cascade: Cascade, form: Form) -> BankPlan {
+        let tau = slowest_time_constant(&cascade.sections);
+        let norms = l1_norms(&cascade, form, l1_head(tau));
+        BankPlan {
+            cascade,
+            form,
+            tau,
+            norms,
+        }
+    }
+
+    /// ‖h‖₁ bound of the whole bank (input → output).
+    fn output_l1(&self) -> f64 {
+        self.norms.last().map_or(self.cascade.gain.abs(), |n| n.1)
+    }
+}
+
+/// The plans of every bank of the layout, in layout order (computed in parallel; the result
+/// does not depend on the thread count).
+fn bank_plans(layout: &Layout, form: Form) -> Vec<BankPlan> {
+    layout
+        .banks
         .par_iter()
         .map(|b| {
             let c = Cascade {
                 gain: b.gain,
                 sections: b.sos.clone(),
             };
-            let tau = slowest_time_constant(&c.sections);
-            let l1 = l1_norms(
-                &c,
-                Form::OffsetBiquad,
-                samples_for(tau, 10.0).max(4 * MIN_SAMPLES),
-            )
-            .last()
-            .map_or(b.gain.abs(), |n| n.1);
-            let input_fs = if b.role == Role::EstimatorSensor {
-                cfg.sensor_full_scale[b.input]
-            } else {
-                cfg.actuator_full_scale[b.input]
-            };
-            (b.output, l1 * input_fs)
+            BankPlan::new(c, form)
         })
-        .collect();
-    for (i, v) in parts {
-        fs[i] += v;
+        .collect()
+}
+
+/// Full scale of each modal estimate η̂_i: `Σ_j ‖Ey_ij‖₁ Y_j + Σ_l ‖Eu_il‖₁ U_l` (the most
+/// the estimator banks can produce from in-range sensors and drives), summed in layout
+/// order.
+fn eta_full_scales(layout: &Layout, cfg: &FixedConfig, plans: &[BankPlan]) -> Vec<f64> {
+    let mut fs = vec![0.0; layout.mode_count];
+    let estimator = layout.sensor_banks.start..layout.drive_banks.end;
+    for (b, plan) in layout.banks[estimator.clone()]
+        .iter()
+        .zip(&plans[estimator])
+    {
+        let input_fs = if b.role == Role::EstimatorSensor {
+            cfg.sensor_full_scale[b.input]
+        } else {
+            cfg.actuator_full_scale[b.input]
+        };
+        fs[b.output] += plan.output_l1() * input_fs;
     }
     fs
 }
 
-/// Step check of one bank: a step of half full scale, fixed point against the f64 biquad
-/// form (what the float controller runs), over at least 5 time constants of the slowest
-/// pole. The f64 run gets the quantised input, so input quantisation does not count.
-pub fn bank_step(bank: &FixedBank, cascade: &Cascade, role: Role, full_scale: f64) -> BankStep {
+/// The fixed-point banks (layout order) and the full scales of the modal estimates. A
+/// bank's input full scale is its sensor's or actuator's; for a modal controller the bound
+/// of the modal estimate it reads.
+fn banks_and_eta(layout: &Layout, cfg: &FixedConfig) -> (Vec<FixedBank>, Vec<f64>) {
+    let plans = bank_plans(layout, cfg.form);
+    let eta_fs = eta_full_scales(layout, cfg, &plans);
+    let banks = layout
+        .banks
+        .iter()
+        .zip(&plans)
+        .map(|(b, plan)| {
+            let fs = match b.role {
+                Role::EstimatorSensor => cfg.sensor_full_scale[b.input],
+                Role::EstimatorDrive => cfg.actuator_full_scale[b.input],
+                _ => eta_fs[b.input],
+            };
+            FixedBank::planned(&b.name, plan, fs, cfg.coefficient_bits)
+        })
+        .collect();
+    (banks, eta_fs)
+}
+
+/// Step check of one bank: a step of amplitude `step` (design units; the generator uses
+/// `step_fraction` × the input's full scale), fixed point against the f64 biquad form (what
+/// the float controller runs), over at least 5 time constants of the slowest pole. The f64
+/// run gets the quantised input, so input quantisation does not count.
+pub fn bank_step(bank: &FixedBank, cascade: &Cascade, role: Role, step: f64) -> BankStep {
     let samples = samples_for(bank.time_constant, 5.0);
     let settled = samples < MAX_SAMPLES || 5.0 * bank.time_constant <= MAX_SAMPLES as f64;
-    let x = bank.input_counts(0.5 * full_scale);
+    let x = bank.input_counts(step);
     let xf = f64::from(x) * 2f64.powi(bank.input_exp);
     let quads: Vec<Biquad> = cascade.sections.iter().map(Biquad::from_sos).collect();
     let mut ref_state = vec![[0.0f64; 2]; quads.len()];
@@ -780,33 +981,29 @@ pub fn bank_step(bank: &FixedBank, cascade: &Cascade, role: Role, full_scale: f6
 /// The fixed-point banks of a design, in [`Layout`] order (controllers, sensor banks,
 /// drive banks).
 pub fn fixed_banks(g: &Generated, cfg: &FixedConfig) -> Vec<FixedBank> {
-    let layout = Layout::new(&g.controller);
-    bank_inputs(g, cfg)
-        .par_iter()
-        .map(|&(k, fs)| {
-            let b = &layout.banks[k];
-            let c = Cascade {
-                gain: b.gain,
-                sections: b.sos.clone(),
-            };
-            FixedBank::new(&b.name, &c, fs, cfg.coefficient_bits, cfg.form)
-        })
-        .collect()
+    banks_and_eta(&Layout::new(&g.controller), cfg).0
 }
 
-/// The step check of every bank (no tolerance applied): see [`bank_step`].
+/// The step check of every bank (no tolerance applied): see [`bank_step`]; each bank gets a
+/// step of `step_fraction` × its input's full scale.
 pub fn step_report(g: &Generated, cfg: &FixedConfig) -> StepReport {
     let layout = Layout::new(&g.controller);
-    let banks = bank_inputs(g, cfg)
+    let (banks, _) = banks_and_eta(&layout, cfg);
+    step_report_of(&layout, &banks, cfg)
+}
+
+/// [`step_report`] of banks already built (layout order).
+fn step_report_of(layout: &Layout, banks: &[FixedBank], cfg: &FixedConfig) -> StepReport {
+    let banks = layout
+        .banks
         .par_iter()
-        .map(|&(k, fs)| {
-            let b = &layout.banks[k];
+        .zip(banks)
+        .map(|(b, fb)| {
             let c = Cascade {
                 gain: b.gain,
                 sections: b.sos.clone(),
             };
-            let fb = FixedBank::new(&b.name, &c, fs, cfg.coefficient_bits, cfg.form);
-            bank_step(&fb, &c, b.role, fs)
+            bank_step(fb, &c, b.role, cfg.step_fraction * fb.input_full_scale)
         })
         .collect();
     StepReport {
@@ -821,32 +1018,175 @@ pub fn step_report(g: &Generated, cfg: &FixedConfig) -> StepReport {
 /// to change.
 pub fn step_check(g: &Generated, cfg: &FixedConfig) -> Result<StepReport, Error> {
     let report = step_report(g, cfg);
-    let failures = report.failures();
-    if failures.is_empty() {
-        return Ok(report);
+    match failure_message(&report, &[]) {
+        None => Ok(report),
+        Some(message) => Err(Error::Invalid {
+            path: "output.fixed_point",
+            message,
+        }),
     }
-    let list: Vec<String> = failures
-        .iter()
-        .map(|b| {
-            format!(
-                "{} (max error {:.3e}, final error {:.3e}, {} saturations)",
-                b.name, b.max_error, b.final_error, b.saturations
+}
+
+/// Failing entries listed in an error message (worst first); the rest are counted.
+const LISTED_FAILURES: usize = 8;
+
+/// The error text for the banks of `report` and the `pairs` that miss the tolerance, or
+/// None when everything passes.
+fn failure_message(report: &StepReport, pairs: &[PairStep]) -> Option<String> {
+    let tol = report.tolerance;
+    let mut banks = report.failures();
+    let mut bad_pairs: Vec<&PairStep> = pairs.iter().filter(|p| !p.passes(tol)).collect();
+    if banks.is_empty() && bad_pairs.is_empty() {
+        return None;
+    }
+    banks.sort_by(|a, b| b.max_error.total_cmp(&a.max_error));
+    bad_pairs.sort_by(|a, b| b.max_error.total_cmp(&a.max_error));
+    let entry = |name: String, max: f64, fin: f64, sat: u64| {
+        format!("{name} (max error {max:.3e}, final error {fin:.3e}, {sat} saturations)")
+    };
+    let listed = |mut v: Vec<String>| {
+        let more = v.len().saturating_sub(LISTED_FAILURES);
+        v.truncate(LISTED_FAILURES);
+        let mut text = v.join(", ");
+        if more > 0 {
+            text.push_str(&format!(" and {more} more"));
+        }
+        text
+    };
+    let mut parts = Vec::new();
+    if !banks.is_empty() {
+        parts.push(format!(
+            "{} of {} banks: {}",
+            banks.len(),
+            report.banks.len(),
+            listed(
+                banks
+                    .iter()
+                    .map(|b| entry(b.name.clone(), b.max_error, b.final_error, b.saturations))
+                    .collect()
             )
-        })
-        .collect();
-    Err(Error::Invalid {
-        path: "output.fixed_point",
-        message: format!(
-            "the {}-bit fixed-point realisation ({}) misses the step tolerance {:e} in {} \
-             bank(s): {}; raise output.fixed_point.coefficient_bits (at most 32), loosen \
-             output.fixed_point.step_tolerance, or opt out of the fixed-point check",
-            report.coefficient_bits,
-            report.form.as_str(),
-            report.tolerance,
-            failures.len(),
-            list.join(", ")
-        ),
-    })
+        ));
+    }
+    if !bad_pairs.is_empty() {
+        parts.push(format!(
+            "{} of {} sensor → actuator pairs of the whole controller: {}",
+            bad_pairs.len(),
+            pairs.len(),
+            listed(
+                bad_pairs
+                    .iter()
+                    .map(|p| {
+                        entry(
+                            format!("{} → {}", p.sensor, p.actuator),
+                            p.max_error,
+                            p.final_error,
+                            p.saturations,
+                        )
+                    })
+                    .collect()
+            )
+        ));
+    }
+    Some(format!(
+        "the {}-bit fixed-point realisation ({}) misses the step tolerance {:e} in {}; raise \
+         output.fixed_point.coefficient_bits (now {}, at most 32), loosen \
+         output.fixed_point.step_tolerance (now {:e}), or run modalgen with --skip-step-check \
+         to write the outputs without the fixed-point step check",
+        report.coefficient_bits,
+        report.form.as_str(),
+        tol,
+        parts.join("; and in "),
+        report.coefficient_bits,
+        tol
+    ))
+}
+
+/// Everything generation measures about the fixed-point realisation: the emitted
+/// controller, the step check of every bank in the chosen form, the same banks in direct
+/// form II with the same word length (the comparison behind the choice of form), and the
+/// closed-loop step check of the whole controller.
+#[derive(Clone, Debug)]
+pub struct FixedPointReport {
+    pub config: FixedConfig,
+    /// The emitted controller (`cfg.form`, the offset biquad form).
+    pub controller: FixedController,
+    pub banks: StepReport,
+    /// [`Form::Direct`] with the same word length, full scales and step.
+    pub direct: StepReport,
+    /// Every sensor → actuator pair ([`controller_step`]); None when the closed loop is not
+    /// stable (an unstable loop has no steady reference to compare with).
+    pub pairs: Option<Vec<PairStep>>,
+}
+
+impl FixedPointReport {
+    /// The whole check against `config.step_tolerance`: Ok, or the error naming every
+    /// failing bank and pair and what to change.
+    pub fn check(&self) -> Result<(), Error> {
+        match failure_message(&self.banks, self.pairs.as_deref().unwrap_or(&[])) {
+            None => Ok(()),
+            Some(message) => Err(Error::Invalid {
+                path: "output.fixed_point",
+                message,
+            }),
+        }
+    }
+}
+
+/// Run every fixed-point measurement generation reports ([`FixedPointReport`]); no
+/// tolerance applied. The bank checks of both forms and the whole-controller check run in
+/// parallel (rayon); each result is the same whatever the thread count.
+pub fn assess(g: &Generated, cfg: &FixedConfig) -> FixedPointReport {
+    let layout = Layout::new(&g.controller);
+    let controller = FixedController::new(g, cfg);
+    let direct_cfg = cfg.with(cfg.coefficient_bits, Form::Direct);
+    let stable = g.closed_loop_spectral_radius() < 1.0;
+    let ((banks, direct), pairs) = rayon::join(
+        || {
+            rayon::join(
+                || step_report_of(&layout, &controller.banks, cfg),
+                || step_report(g, &direct_cfg),
+            )
+        },
+        || stable.then(|| controller_step_with(g, &controller, cfg)),
+    );
+    FixedPointReport {
+        config: cfg.clone(),
+        controller,
+        banks,
+        direct,
+        pairs,
+    }
+}
+
+/// What generation did about the fixed-point step check (`report.md`, coefficients.json).
+#[derive(Clone, Debug)]
+pub enum StepCheck {
+    /// Measured (and, in the CLI, passed).
+    Done(Box<FixedPointReport>),
+    /// Not run: the user opted out (`--skip-step-check`); the emitted controller only.
+    Skipped(Box<FixedController>, FixedConfig),
+}
+
+impl StepCheck {
+    /// The opt-out: build the controller, measure nothing.
+    pub fn skipped(g: &Generated, cfg: &FixedConfig) -> StepCheck {
+        StepCheck::Skipped(Box::new(FixedController::new(g, cfg)), cfg.clone())
+    }
+
+    pub fn config(&self) -> &FixedConfig {
+        match self {
+            StepCheck::Done(r) => &r.config,
+            StepCheck::Skipped(_, c) => c,
+        }
+    }
+
+    /// The controller the emitters print.
+    pub fn controller(&self) -> &FixedController {
+        match self {
+            StepCheck::Done(r) => &r.controller,
+            StepCheck::Skipped(c, _) => c,
+        }
+    }
 }
 
 /// The whole real-time controller in fixed point: the banks of [`fixed_banks`] and the
@@ -882,7 +1222,11 @@ pub struct FixedController {
     pub sensor_exp: Vec<i32>,
     pub sensor_limit: Vec<i32>,
     pub eta_exp: Vec<i32>,
+    /// Bound of each modal estimate (design units of η̂), the full scale behind `eta_exp`.
+    pub eta_full_scale: Vec<f64>,
     pub force_exp: Vec<i32>,
+    /// Bound of each modal force, the full scale behind `force_exp`.
+    pub force_full_scale: Vec<f64>,
     pub actuator_exp: Vec<i32>,
     pub actuator_limit: Vec<i32>,
     /// `u = D f`: per actuator, per mode, the quantised entry and its term f_i → u_l.
@@ -912,11 +1256,10 @@ impl FixedController {
         let layout = Layout::new(&g.controller);
         assert_eq!(cfg.sensor_full_scale.len(), layout.sensor_count);
         assert_eq!(cfg.actuator_full_scale.len(), layout.actuator_count);
-        let banks = fixed_banks(g, cfg);
+        let (banks, eta_fs) = banks_and_eta(&layout, cfg);
         let sig = |fs: f64| exponent_for(fs, SIGNAL_MAGNITUDE_BITS, 0);
         let sensor_exp: Vec<i32> = cfg.sensor_full_scale.iter().map(|&f| sig(f)).collect();
         let actuator_exp: Vec<i32> = cfg.actuator_full_scale.iter().map(|&f| sig(f)).collect();
-        let eta_fs = eta_full_scales(&layout, cfg);
         let eta_exp: Vec<i32> = eta_fs.iter().map(|&f| sig(f)).collect();
         let mut force_fs = vec![0.0; layout.mode_count];
         for (lb, fb) in layout.banks[layout.controller_banks.clone()]
@@ -979,7 +1322,9 @@ impl FixedController {
             drive_banks: layout.drive_banks.clone(),
             sensor_exp,
             eta_exp,
+            eta_full_scale: eta_fs,
             force_exp,
+            force_full_scale: force_fs,
             actuator_exp,
             drive,
             state_slots: slot,
@@ -1057,9 +1402,10 @@ impl FixedController {
 pub struct PairStep {
     pub sensor: String,
     pub actuator: String,
-    /// The sensor step applied (design units): half the sensor's full scale, reduced where
-    /// needed so that no drive and no sensor signal of the f64 loop exceeds half its full
-    /// scale (the fixed-point signals saturate at full scale; the f64 design does not).
+    /// The sensor step applied (design units): `step_fraction` of the sensor's full scale,
+    /// reduced where needed so that no drive and no sensor signal of the f64 loop exceeds
+    /// `step_fraction` of its full scale (the fixed-point signals saturate at full scale;
+    /// the f64 design does not).
     pub step: f64,
     /// max |u_fixed − u_f64| / max |u_f64|.
     pub max_error: f64,
@@ -1071,18 +1417,32 @@ pub struct PairStep {
     pub saturations: u64,
 }
 
+impl PairStep {
+    pub fn passes(&self, tolerance: f64) -> bool {
+        self.max_error <= tolerance && self.final_error <= tolerance && self.saturations == 0
+    }
+}
+
 /// The whole-controller step check, in closed loop. The assembled controller is not stable
 /// on its own for triple_xp and quad_xp (report.md "controller on its own": spectral radius
 /// above 1), so an open-loop step grows without bound in both arithmetics and their difference
 /// says nothing. Instead each controller runs in its own loop with the ZOH plant
-/// (f64, `estimator.model`): a step of half full scale is added to sensor j (a sensor
-/// offset; reduced to keep drives and sensors within half their full scale, see
+/// (f64, `estimator.model`): a step of `step_fraction` × full scale is added to sensor j (a
+/// sensor offset; reduced to keep drives and sensors within that fraction, see
 /// [`PairStep::step`]), the fixed-point loop sees the plant's output through an ideal ADC (rounded to
 /// the sensor's counts) and drives it through an ideal DAC; every drive u_l is compared
 /// with the f64 loop's (`simulate::RtController`) over 5 time constants of the slowest
 /// closed-loop pole.
 pub fn controller_step(g: &Generated, cfg: &FixedConfig) -> Vec<PairStep> {
-    let fc = FixedController::new(g, cfg);
+    controller_step_with(g, &FixedController::new(g, cfg), cfg)
+}
+
+/// [`controller_step`] of a controller already built from `cfg`.
+pub fn controller_step_with(
+    g: &Generated,
+    fc: &FixedController,
+    cfg: &FixedConfig,
+) -> Vec<PairStep> {
     let model = &g.estimator.model;
     let n = model.state_count();
     let rho = g.closed_loop_spectral_radius();
@@ -1121,8 +1481,8 @@ pub fn controller_step(g: &Generated, cfg: &FixedConfig) -> Vec<PairStep> {
     (0..ny)
         .into_par_iter()
         .flat_map_iter(|j| {
-            // 1. The f64 loop with a step of half full scale, drives stored.
-            let a0 = 0.5 * cfg.sensor_full_scale[j];
+            // 1. The f64 loop with a step of step_fraction × full scale, drives stored.
+            let a0 = cfg.step_fraction * cfg.sensor_full_scale[j];
             let mut rt = crate::simulate::RtController::new(&g.controller);
             let mut xa = vec![0.0; n];
             let mut ya = vec![0.0; ny];
@@ -1144,9 +1504,9 @@ pub fn controller_step(g: &Generated, cfg: &FixedConfig) -> Vec<PairStep> {
                     *p = p.max(v.abs());
                 }
             }
-            // 2. The step actually applied: at most half full scale on every drive and every
-            // sensor, on the sensor's count grid; the f64 drives scale with it (a linear
-            // loop).
+            // 2. The step actually applied: at most step_fraction × full scale on every drive
+            // and every sensor, on the sensor's count grid; the f64 drives scale with it (a
+            // linear loop).
             let mut factor = 1.0f64;
             for (p, &fs) in peak
                 .iter()
@@ -1154,7 +1514,7 @@ pub fn controller_step(g: &Generated, cfg: &FixedConfig) -> Vec<PairStep> {
                 .chain(y_peak.iter().zip(&cfg.sensor_full_scale))
             {
                 if *p > 0.0 {
-                    factor = factor.min(0.5 * fs / p);
+                    factor = factor.min(cfg.step_fraction * fs / p);
                 }
             }
             let e_y = fc.sensor_exp[j];
@@ -1269,5 +1629,107 @@ mod tests {
         };
         let tau = slowest_time_constant(&[pair]);
         assert!((tau - 9999.5).abs() < 1.0, "{tau}");
+    }
+
+    /// Brute-force Σ|s_m| of the section recurrence over `n` terms (a lower bound of the
+    /// infinite sum, equal to it up to the neglected tail).
+    fn brute(a1: f64, a2: f64, s0: f64, s1: f64, n: usize) -> f64 {
+        let (mut x0, mut x1, mut sum) = (s0, s1, s0.abs() + s1.abs());
+        for _ in 2..n {
+            let x2 = -a1 * x1 - a2 * x0;
+            sum += x2.abs();
+            (x0, x1) = (x1, x2);
+        }
+        sum
+    }
+
+    fn sos(a1: f64, a2: f64) -> Sos {
+        Sos {
+            a1,
+            a2,
+            b1: 0.0,
+            b2: 0.0,
+        }
+    }
+
+    #[test]
+    fn recurrence_bound_against_closed_forms() {
+        // A real pole p: s_m = p^m, Σ = 1/(1 − p) exactly; the modal bound is exact.
+        let p = 1.0 - 3e-5;
+        let poles = SectionPoles::of(&sos(-p, 0.0));
+        let b = recurrence_l1_bound(&poles, 1.0, p);
+        let exact = 1.0 / (1.0 - p);
+        assert!(b >= exact && b <= exact * (1.0 + 1e-8), "{b} vs {exact}");
+        // A repeated real pole: s_m = (m + 1) p^m, Σ = 1/(1 − p)²; only the generic bound
+        // applies, (1 + 2p²)/(1 − p)², within a factor 3.
+        let p = 0.999;
+        let poles = SectionPoles::of(&sos(-2.0 * p, p * p));
+        let b = recurrence_l1_bound(&poles, 1.0, 2.0 * p);
+        let exact = 1.0 / ((1.0 - p) * (1.0 - p));
+        assert!(b >= exact && b <= 3.0 * exact, "{b} vs {exact}");
+        // A lightly damped pair r e^{±iθ} (2 Hz at 16384 Hz, |z| = 1 − 1e-4): the sum of
+        // |r^m cos(mθ)| is (2/π)/(1 − r) to within a few per cent; the bound 1/(1 − r)
+        // is above it and within π/2 (+2 %).
+        let (r, th) = (1.0 - 1e-4, 2.0 * std::f64::consts::PI * 2.0 / 16384.0);
+        let (a1, a2) = (-2.0 * r * th.cos(), r * r);
+        let poles = SectionPoles::of(&sos(a1, a2));
+        let (s0, s1) = (1.0, r * th.cos());
+        let b = recurrence_l1_bound(&poles, s0, s1);
+        let sum = brute(a1, a2, s0, s1, 400_000);
+        let ratio = b / sum;
+        assert!(
+            (1.0..=std::f64::consts::FRAC_PI_2 * 1.02).contains(&ratio),
+            "{b} vs {sum}: {ratio}"
+        );
+        // Two distinct real poles with a cancelling start: still an upper bound.
+        let (p1, p2) = (0.9999, 0.99);
+        let poles = SectionPoles::of(&sos(-(p1 + p2), p1 * p2));
+        for (s0, s1) in [(1.0, 0.5), (0.0, 1.0), (1.0, -1.0), (-2.0, 1.9999)] {
+            let b = recurrence_l1_bound(&poles, s0, s1);
+            let sum = brute(-(p1 + p2), p1 * p2, s0, s1, 400_000);
+            assert!(b >= sum && b <= 2.0 * sum, "{s0} {s1}: {b} vs {sum}");
+        }
+        // Unstable: no finite bound.
+        let poles = SectionPoles::of(&sos(-2.0, 1.0));
+        assert_eq!(recurrence_l1_bound(&poles, 1.0, 1.0), f64::INFINITY);
+    }
+
+    #[test]
+    fn l1_bounds_of_every_triple_xp_bank_hold_and_are_tight() {
+        // The bound from a head of three time constants + analytic tail, against the same
+        // computation over 30 time constants (its tail bound is below 1e-9 of the sum: the
+        // true norm). Measured on triple_xp: at most 26 % above (a third of a bit of
+        // headroom); with a head of one time constant it would be up to 4500×, with five
+        // 0.4 %.
+        let text = include_str!("../designs/triple_xp.json");
+        let d = crate::design::parse(text, "designs/triple_xp.json").unwrap();
+        let g = crate::pipeline::generate(&d, Default::default()).unwrap();
+        let layout = Layout::new(&g.controller);
+        let mut worst = (0.0f64, String::new());
+        for b in &layout.banks {
+            let c = Cascade {
+                gain: b.gain,
+                sections: b.sos.clone(),
+            };
+            let tau = slowest_time_constant(&c.sections);
+            let head = l1_head(tau);
+            let long = samples_for(tau, 30.0);
+            for form in [Form::OffsetBiquad, Form::Direct] {
+                let bound = l1_norms(&c, form, head);
+                let truth = l1_norms(&c, form, long);
+                for (i, (bd, tr)) in bound.iter().zip(&truth).enumerate() {
+                    for (x, y) in [(bd.0, tr.0), (bd.1, tr.1)] {
+                        // The long run's own tail bound is below 1e-9 of it.
+                        assert!(x >= y * (1.0 - 1e-9), "{} {form:?} {i}: {x} < {y}", b.name);
+                        let ratio = x / y;
+                        if ratio > worst.0 {
+                            worst = (ratio, format!("{} {form:?} section {}", b.name, i + 1));
+                        }
+                    }
+                }
+            }
+        }
+        println!("worst ℓ1 bound / true norm: {:.4} ({})", worst.0, worst.1);
+        assert!(worst.0 < 1.5, "{worst:?}");
     }
 }

@@ -35,6 +35,9 @@ enum Tool {
         /// Install even when the closed loop is unstable.
         #[arg(long)]
         allow_unstable: bool,
+        /// Install without the fixed-point step check (output.fixed_point).
+        #[arg(long)]
+        skip_step_check: bool,
     },
     /// Closed-loop analysis of a design (DESIGN.md §3): sensor-noise and ground transmission
     /// to the target, noise at the target, settling times, per-mode contributions, the classic
@@ -141,6 +144,25 @@ struct Cli {
     /// generates (CI: generated/ must be up to date).
     #[arg(long)]
     check: bool,
+    /// Do not run the fixed-point step check (output.fixed_point): write the outputs even
+    /// if a bank would miss output.fixed_point.step_tolerance; report.md says it was skipped.
+    #[arg(long)]
+    skip_step_check: bool,
+}
+
+/// The fixed-point step check of a generated design (`modalgen::fixed`), or the opt-out.
+fn step_check(
+    generated: &modalgen::Generated,
+    skip: bool,
+) -> Result<modalgen::fixed::StepCheck, modalgen::Error> {
+    use modalgen::fixed::{self, FixedConfig, StepCheck};
+    let cfg = FixedConfig::from_design(&generated.design);
+    if skip {
+        return Ok(StepCheck::skipped(generated, &cfg));
+    }
+    let report = fixed::assess(generated, &cfg);
+    report.check()?;
+    Ok(StepCheck::Done(Box::new(report)))
 }
 
 /// Generate (or check) one design; errors that are not about the design file itself get the
@@ -161,7 +183,8 @@ fn run_one(cli: &Cli, path: &Path) -> Result<String, modalgen::Error> {
     let generated = modalgen::generate(&design, options).map_err(with_file)?;
     let checks = modalgen::checks::run(&generated);
     let settling = modalgen::analysis::settling(&generated);
-    let files = modalgen::emit::render_all(&generated, &checks, Some(&settling), &shown)
+    let step = step_check(&generated, cli.skip_step_check).map_err(with_file)?;
+    let files = modalgen::emit::render_all(&generated, &checks, Some(&settling), &step, &shown)
         .map_err(with_file)?;
     let files: Vec<(&str, String)> = files.iter().map(|(n, c)| (n.as_str(), c.clone())).collect();
     let dir = cli.out.join(&design.name);
@@ -203,16 +226,16 @@ fn install(
     design_path: &Path,
     filter_file: &Path,
     allow_unstable: bool,
+    skip_step_check: bool,
 ) -> Result<(), modalgen::Error> {
     let design = modalgen::design::load(design_path)?;
     let shown = design_path.to_string_lossy().into_owned();
+    let with_file = |e: modalgen::Error| modalgen::Error::Io {
+        path: shown.clone(),
+        message: e.to_string(),
+    };
     let generated =
-        modalgen::generate(&design, modalgen::Options { allow_unstable }).map_err(|e| {
-            modalgen::Error::Io {
-                path: shown.clone(),
-                message: e.to_string(),
-            }
-        })?;
+        modalgen::generate(&design, modalgen::Options { allow_unstable }).map_err(with_file)?;
     let ours = modalgen::foton::render(&generated, &shown)?;
     let existing = std::fs::read_to_string(filter_file).map_err(|e| io_error(filter_file, e))?;
     let (merged, changes) =
@@ -220,6 +243,8 @@ fn install(
             path: filter_file.display().to_string(),
             message: e.to_string(),
         })?;
+    // After the cheap refusals (sample rate, file format), before anything is written.
+    step_check(&generated, skip_step_check).map_err(with_file)?;
     for c in &changes {
         let delta = c
             .max_coefficient_change
@@ -406,7 +431,8 @@ fn main() -> ExitCode {
             design,
             filter_file,
             allow_unstable,
-        }) => install(design, filter_file, *allow_unstable).map(|()| true),
+            skip_step_check,
+        }) => install(design, filter_file, *allow_unstable, *skip_step_check).map(|()| true),
         Some(Tool::Foton {
             tool:
                 FotonTool::Check {

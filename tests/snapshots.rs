@@ -59,8 +59,13 @@ fn every_design_snapshots() {
         let design = modalgen::design::load(path).unwrap();
         let g = modalgen::generate(&design, Default::default()).unwrap();
         insta::assert_snapshot!("summary", summary(&g));
-        let json = modalgen::emit::coefficients_json(&g, &format!("designs/{}.json", design.name))
-            .unwrap();
+        // The fixed-point structure (exponents, ℓ1 bounds) without the step measurements:
+        // those are in generated/ (checked by `--check` in tests/cli.rs) and tests/fixed_point.rs.
+        let cfg = modalgen::fixed::FixedConfig::from_design(&g.design);
+        let step = modalgen::fixed::StepCheck::skipped(&g, &cfg);
+        let json =
+            modalgen::emit::coefficients_json(&g, &step, &format!("designs/{}.json", design.name))
+                .unwrap();
         let value: serde_json::Value = serde_json::from_str(&json).unwrap();
         insta::assert_json_snapshot!("coefficients", value);
     });

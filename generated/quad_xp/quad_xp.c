@@ -722,14 +722,14 @@ typedef struct {
 } quad_xp_fixed_bank;
 
 static const quad_xp_fixed_bank quad_xp_fixed_banks[QUAD_XP_N_BANKS] = {
-    { { 1783479982, 0 }, 836608974, 31, 0, 0u, 1u, 0u, 0u }, /* SUS_QUAD_CTRL_MODE1 (modal_controller, mode1 -> mode1_force): input 2^-27, output 2^-19 */
-    { { 1298275820, -1 }, 833906473, 31, 0, 1u, 1u, 1u, 1u }, /* SUS_QUAD_CTRL_MODE2 (modal_controller, mode2 -> mode2_force): input 2^-24, output 2^-15 */
-    { { 1686956281, 0 }, 742788950, 31, 0, 2u, 1u, 2u, 2u }, /* SUS_QUAD_CTRL_MODE3 (modal_controller, mode3 -> mode3_force): input 2^-25, output 2^-18 */
-    { { 1419187677, -1 }, 600969240, 31, 0, 3u, 1u, 3u, 3u }, /* SUS_QUAD_CTRL_MODE4 (modal_controller, mode4 -> mode4_force): input 2^-28, output 2^-21 */
-    { { 1982157894, 0 }, 643171184, 31, 0, 4u, 1u, 4u, 4u }, /* SUS_QUAD_CTRL_MODE5 (modal_controller, mode5 -> mode5_force): input 2^-29, output 2^-25 */
-    { { 1132241892, -1 }, 649063524, 31, 0, 5u, 1u, 5u, 5u }, /* SUS_QUAD_CTRL_MODE6 (modal_controller, mode6 -> mode6_force): input 2^-26, output 2^-21 */
-    { { 2134618435, 0 }, 908751326, 31, 0, 6u, 1u, 6u, 6u }, /* SUS_QUAD_CTRL_MODE7 (modal_controller, mode7 -> mode7_force): input 2^-30, output 2^-23 */
-    { { 1186085922, -1 }, 571433355, 31, 0, 7u, 1u, 7u, 7u }, /* SUS_QUAD_CTRL_MODE8 (modal_controller, mode8 -> mode8_force): input 2^-26, output 2^-21 */
+    { { 1783479982, 0 }, 917555705, 31, 0, 0u, 1u, 0u, 0u }, /* SUS_QUAD_CTRL_MODE1 (modal_controller, mode1 -> mode1_force): input 2^-27, output 2^-19 */
+    { { 1298275820, -1 }, 861906566, 31, 0, 1u, 1u, 1u, 1u }, /* SUS_QUAD_CTRL_MODE2 (modal_controller, mode2 -> mode2_force): input 2^-24, output 2^-15 */
+    { { 1686956281, 0 }, 751729514, 31, 0, 2u, 1u, 2u, 2u }, /* SUS_QUAD_CTRL_MODE3 (modal_controller, mode3 -> mode3_force): input 2^-25, output 2^-18 */
+    { { 1419187677, -1 }, 614977787, 31, 0, 3u, 1u, 3u, 3u }, /* SUS_QUAD_CTRL_MODE4 (modal_controller, mode4 -> mode4_force): input 2^-28, output 2^-21 */
+    { { 1982157894, 0 }, 685310375, 31, 0, 4u, 1u, 4u, 4u }, /* SUS_QUAD_CTRL_MODE5 (modal_controller, mode5 -> mode5_force): input 2^-29, output 2^-25 */
+    { { 1132241892, -1 }, 651086298, 31, 0, 5u, 1u, 5u, 5u }, /* SUS_QUAD_CTRL_MODE6 (modal_controller, mode6 -> mode6_force): input 2^-26, output 2^-21 */
+    { { 2134618435, 0 }, 543138856, 31, 0, 6u, 1u, 6u, 6u }, /* SUS_QUAD_CTRL_MODE7 (modal_controller, mode7 -> mode7_force): input 2^-29, output 2^-23 */
+    { { 1186085922, -1 }, 572682478, 31, 0, 7u, 1u, 7u, 7u }, /* SUS_QUAD_CTRL_MODE8 (modal_controller, mode8 -> mode8_force): input 2^-26, output 2^-21 */
     { { -1784874498, 0 }, 1073741824, 31, 1, 8u, 8u, 0u, 0u }, /* SUS_QUAD_EST_MODE1_TOP_X (estimator_sensor, TOP_X -> mode1): input 2^-30, output 2^-28 */
     { { 1177060491, 0 }, 1073741824, 31, 1, 16u, 8u, 1u, 0u }, /* SUS_QUAD_EST_MODE1_TOP_P (estimator_sensor, TOP_P -> mode1): input 2^-30, output 2^-28 */
     { { 1554903354, 0 }, 1073741824, 31, 0, 24u, 8u, 0u, 1u }, /* SUS_QUAD_EST_MODE2_TOP_X (estimator_sensor, TOP_X -> mode2): input 2^-30, output 2^-24 */
@@ -738,30 +738,30 @@ static const quad_xp_fixed_bank quad_xp_fixed_banks[QUAD_XP_N_BANKS] = {
     { { 1512720007, 0 }, 1073741824, 31, 8, 48u, 8u, 1u, 2u }, /* SUS_QUAD_EST_MODE3_TOP_P (estimator_sensor, TOP_P -> mode3): input 2^-30, output 2^-33 */
     { { 1572007201, 0 }, 1073741824, 31, 1, 56u, 8u, 0u, 3u }, /* SUS_QUAD_EST_MODE4_TOP_X (estimator_sensor, TOP_X -> mode4): input 2^-30, output 2^-29 */
     { { 2011039186, 0 }, 1073741824, 31, 2, 64u, 8u, 1u, 3u }, /* SUS_QUAD_EST_MODE4_TOP_P (estimator_sensor, TOP_P -> mode4): input 2^-30, output 2^-30 */
-    { { 1327999544, 0 }, 1073741824, 31, 2, 72u, 8u, 0u, 4u }, /* SUS_QUAD_EST_MODE5_TOP_X (estimator_sensor, TOP_X -> mode5): input 2^-30, output 2^-31 */
+    { { 1327999544, 0 }, 1073741824, 31, 1, 72u, 8u, 0u, 4u }, /* SUS_QUAD_EST_MODE5_TOP_X (estimator_sensor, TOP_X -> mode5): input 2^-30, output 2^-30 */
     { { 1961675326, 0 }, 1073741824, 31, 1, 80u, 8u, 1u, 4u }, /* SUS_QUAD_EST_MODE5_TOP_P (estimator_sensor, TOP_P -> mode5): input 2^-30, output 2^-30 */
     { { 1489802556, 0 }, 1073741824, 31, 0, 88u, 8u, 0u, 5u }, /* SUS_QUAD_EST_MODE6_TOP_X (estimator_sensor, TOP_X -> mode6): input 2^-30, output 2^-26 */
-    { { -1679763606, 0 }, 1073741824, 31, 11, 96u, 8u, 1u, 5u }, /* SUS_QUAD_EST_MODE6_TOP_P (estimator_sensor, TOP_P -> mode6): input 2^-30, output 2^-37 */
-    { { 1533094622, 0 }, 1073741824, 31, 3, 104u, 8u, 0u, 6u }, /* SUS_QUAD_EST_MODE7_TOP_X (estimator_sensor, TOP_X -> mode7): input 2^-30, output 2^-33 */
-    { { -2007287391, 0 }, 1073741824, 31, 0, 112u, 8u, 1u, 6u }, /* SUS_QUAD_EST_MODE7_TOP_P (estimator_sensor, TOP_P -> mode7): input 2^-30, output 2^-30 */
+    { { -1679763606, 0 }, 1073741824, 31, 10, 96u, 8u, 1u, 5u }, /* SUS_QUAD_EST_MODE6_TOP_P (estimator_sensor, TOP_P -> mode6): input 2^-30, output 2^-36 */
+    { { 1533094622, 0 }, 1073741824, 31, 2, 104u, 8u, 0u, 6u }, /* SUS_QUAD_EST_MODE7_TOP_X (estimator_sensor, TOP_X -> mode7): input 2^-30, output 2^-31 */
+    { { -2007287391, 0 }, 1073741824, 31, 1, 112u, 8u, 1u, 6u }, /* SUS_QUAD_EST_MODE7_TOP_P (estimator_sensor, TOP_P -> mode7): input 2^-30, output 2^-30 */
     { { 1419155614, 0 }, 1073741824, 31, 0, 120u, 8u, 0u, 7u }, /* SUS_QUAD_EST_MODE8_TOP_X (estimator_sensor, TOP_X -> mode8): input 2^-30, output 2^-26 */
-    { { -1532302655, 0 }, 1073741824, 31, 12, 128u, 8u, 1u, 7u }, /* SUS_QUAD_EST_MODE8_TOP_P (estimator_sensor, TOP_P -> mode8): input 2^-30, output 2^-38 */
+    { { -1532302655, 0 }, 1073741824, 31, 11, 128u, 8u, 1u, 7u }, /* SUS_QUAD_EST_MODE8_TOP_P (estimator_sensor, TOP_P -> mode8): input 2^-30, output 2^-37 */
     { { -2077164143, 0 }, 1073741824, 31, 11, 136u, 8u, 0u, 0u }, /* SUS_QUAD_EST_MODE1_DRV_TOP_X (estimator_drive, TOP_X -> mode1): input 2^-30, output 2^-38 */
     { { 1204611415, 0 }, 1073741824, 31, 3, 144u, 8u, 1u, 0u }, /* SUS_QUAD_EST_MODE1_DRV_TOP_P (estimator_drive, TOP_P -> mode1): input 2^-30, output 2^-30 */
     { { 1760130739, 0 }, 1073741824, 31, 11, 152u, 8u, 0u, 1u }, /* SUS_QUAD_EST_MODE2_DRV_TOP_X (estimator_drive, TOP_X -> mode2): input 2^-30, output 2^-35 */
-    { { 1239125922, 0 }, 1073741824, 31, 11, 160u, 8u, 1u, 1u }, /* SUS_QUAD_EST_MODE2_DRV_TOP_P (estimator_drive, TOP_P -> mode2): input 2^-30, output 2^-35 */
+    { { 1239125922, 0 }, 1073741824, 31, 10, 160u, 8u, 1u, 1u }, /* SUS_QUAD_EST_MODE2_DRV_TOP_P (estimator_drive, TOP_P -> mode2): input 2^-30, output 2^-34 */
     { { -1987084053, 0 }, 1073741824, 31, 11, 168u, 8u, 0u, 2u }, /* SUS_QUAD_EST_MODE3_DRV_TOP_X (estimator_drive, TOP_X -> mode3): input 2^-30, output 2^-36 */
     { { 1257183740, 0 }, 1073741824, 31, 10, 176u, 8u, 1u, 2u }, /* SUS_QUAD_EST_MODE3_DRV_TOP_P (estimator_drive, TOP_P -> mode3): input 2^-30, output 2^-35 */
     { { 1296208695, 0 }, 1073741824, 31, 12, 184u, 8u, 0u, 3u }, /* SUS_QUAD_EST_MODE4_DRV_TOP_X (estimator_drive, TOP_X -> mode4): input 2^-30, output 2^-40 */
     { { 1080923294, 0 }, 1073741824, 31, 3, 192u, 8u, 1u, 3u }, /* SUS_QUAD_EST_MODE4_DRV_TOP_P (estimator_drive, TOP_P -> mode4): input 2^-30, output 2^-31 */
-    { { 1211553795, 0 }, 1073741824, 31, 13, 200u, 8u, 0u, 4u }, /* SUS_QUAD_EST_MODE5_DRV_TOP_X (estimator_drive, TOP_X -> mode5): input 2^-30, output 2^-42 */
+    { { 1211553795, 0 }, 1073741824, 31, 12, 200u, 8u, 0u, 4u }, /* SUS_QUAD_EST_MODE5_DRV_TOP_X (estimator_drive, TOP_X -> mode5): input 2^-30, output 2^-41 */
     { { 1342961203, 0 }, 1073741824, 31, 3, 208u, 8u, 1u, 4u }, /* SUS_QUAD_EST_MODE5_DRV_TOP_P (estimator_drive, TOP_P -> mode5): input 2^-30, output 2^-32 */
     { { 1161903525, 0 }, 1073741824, 31, 11, 216u, 8u, 0u, 5u }, /* SUS_QUAD_EST_MODE6_DRV_TOP_X (estimator_drive, TOP_X -> mode6): input 2^-30, output 2^-37 */
     { { -1636881293, 0 }, 1073741824, 31, 12, 224u, 8u, 1u, 5u }, /* SUS_QUAD_EST_MODE6_DRV_TOP_P (estimator_drive, TOP_P -> mode6): input 2^-30, output 2^-38 */
-    { { 1589508629, 0 }, 1073741824, 31, 14, 232u, 8u, 0u, 6u }, /* SUS_QUAD_EST_MODE7_DRV_TOP_X (estimator_drive, TOP_X -> mode7): input 2^-30, output 2^-44 */
-    { { -1979114492, 0 }, 1073741824, 31, 3, 240u, 8u, 1u, 6u }, /* SUS_QUAD_EST_MODE7_DRV_TOP_P (estimator_drive, TOP_P -> mode7): input 2^-30, output 2^-33 */
+    { { 1589508629, 0 }, 1073741824, 31, 13, 232u, 8u, 0u, 6u }, /* SUS_QUAD_EST_MODE7_DRV_TOP_X (estimator_drive, TOP_X -> mode7): input 2^-30, output 2^-42 */
+    { { -1979114492, 0 }, 1073741824, 31, 4, 240u, 8u, 1u, 6u }, /* SUS_QUAD_EST_MODE7_DRV_TOP_P (estimator_drive, TOP_P -> mode7): input 2^-30, output 2^-33 */
     { { 1300019349, 0 }, 1073741824, 31, 12, 248u, 8u, 0u, 7u }, /* SUS_QUAD_EST_MODE8_DRV_TOP_X (estimator_drive, TOP_X -> mode8): input 2^-30, output 2^-38 */
-    { { -1655747302, 0 }, 1073741824, 31, 14, 256u, 8u, 1u, 7u }, /* SUS_QUAD_EST_MODE8_DRV_TOP_P (estimator_drive, TOP_P -> mode8): input 2^-30, output 2^-40 */
+    { { -1655747302, 0 }, 1073741824, 31, 13, 256u, 8u, 1u, 7u }, /* SUS_QUAD_EST_MODE8_DRV_TOP_P (estimator_drive, TOP_P -> mode8): input 2^-30, output 2^-39 */
 };
 
 /* Per section: v->w, alpha, beta->w, v->y, gamma, beta->y, nu. */
@@ -770,8 +770,8 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 24 }, { -1553191338, 42 }, { -1123164532, 54 }, { 1, 13 }, { 2147104451, 19 }, { -1123164532, 43 }, { 0, -11 } },
     /* SUS_QUAD_CTRL_MODE2 section 1: state 2^-35, output 2^-46 */
     { { 1, 24 }, { -2098362237, 42 }, { -2049875474, 54 }, { 1, 13 }, { 2146971353, 19 }, { -2049875474, 43 }, { 0, -11 } },
-    /* SUS_QUAD_CTRL_MODE3 section 1: state 2^-40, output 2^-49 */
-    { { 1, 20 }, { -1174522668, 40 }, { -1284077093, 51 }, { 1, 11 }, { 2146336653, 21 }, { -1284077093, 42 }, { 0, -9 } },
+    /* SUS_QUAD_CTRL_MODE3 section 1: state 2^-39, output 2^-49 */
+    { { 1, 21 }, { -1174522668, 40 }, { -1284077093, 51 }, { 1, 11 }, { 2146336653, 20 }, { -1284077093, 41 }, { 0, -10 } },
     /* SUS_QUAD_CTRL_MODE4 section 1: state 2^-43, output 2^-52 */
     { { 1, 20 }, { -1420551151, 40 }, { -1878164006, 51 }, { 1, 11 }, { 2146096391, 21 }, { -1878164006, 42 }, { 0, -9 } },
     /* SUS_QUAD_CTRL_MODE5 section 1: state 2^-47, output 2^-56 */
@@ -779,7 +779,7 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     /* SUS_QUAD_CTRL_MODE6 section 1: state 2^-43, output 2^-52 */
     { { 1, 19 }, { -1179702154, 39 }, { -1294730579, 49 }, { 1, 10 }, { 2145179542, 21 }, { -1294730579, 40 }, { 0, -9 } },
     /* SUS_QUAD_CTRL_MODE7 section 1: state 2^-46, output 2^-54 */
-    { { 1, 18 }, { -1780427783, 39 }, { -1473726007, 48 }, { 1, 10 }, { 2144006250, 22 }, { -1473726007, 40 }, { 0, -8 } },
+    { { 1, 17 }, { -1780427783, 39 }, { -1473726007, 48 }, { 1, 9 }, { 2144006250, 22 }, { -1473726007, 40 }, { 0, -8 } },
     /* SUS_QUAD_CTRL_MODE8 section 1: state 2^-44, output 2^-52 */
     { { 1, 17 }, { -2021171073, 39 }, { -1898800804, 48 }, { 1, 9 }, { 2143536048, 22 }, { -1898800804, 40 }, { 0, -8 } },
     /* SUS_QUAD_EST_MODE1_TOP_X section 1: state 2^-52, output 2^-73 */
@@ -874,8 +874,8 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 22 }, { -1958411637, 44 }, { -1475550758, 50 }, { 1, 0 }, { -1963205310, 22 }, { -1475550758, 28 }, { 1473093045, 28 } },
     /* SUS_QUAD_EST_MODE3_TOP_P section 6: state 2^-53, output 2^-64 */
     { { 1, 24 }, { -1389999378, 44 }, { -1286205519, 53 }, { 1, 13 }, { 2147077480, 20 }, { -1286205519, 42 }, { -1937327312, 33 } },
-    /* SUS_QUAD_EST_MODE3_TOP_P section 7: state 2^-40, output 2^-64 */
-    { { 1, 24 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { -1802266425, 21 }, { -1133954032, 32 }, { 1973607008, 33 } },
+    /* SUS_QUAD_EST_MODE3_TOP_P section 7: state 2^-39, output 2^-64 */
+    { { 1, 25 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { -1802266425, 20 }, { -1133954032, 31 }, { 1973607008, 32 } },
     /* SUS_QUAD_EST_MODE3_TOP_P section 8: state 2^-39, output 2^-64 */
     { { 1, 25 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { 1794765767, 23 }, { -2057127736, 31 }, { 1080329896, 30 } },
     /* SUS_QUAD_EST_MODE4_TOP_X section 1: state 2^-52, output 2^-73 */
@@ -908,8 +908,8 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 24 }, { -1389999378, 44 }, { -1286205519, 53 }, { 1, 0 }, { -1229297766, 28 }, { -1286205519, 29 }, { 1285843372, 29 } },
     /* SUS_QUAD_EST_MODE4_TOP_P section 7: state 2^-36, output 2^-61 */
     { { 1, 25 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { -1313910182, 20 }, { -1133954032, 31 }, { 1124217000, 31 } },
-    /* SUS_QUAD_EST_MODE4_TOP_P section 8: state 2^-37, output 2^-61 */
-    { { 1, 24 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { -1184782634, 29 }, { -2057127736, 32 }, { 2056015104, 32 } },
+    /* SUS_QUAD_EST_MODE4_TOP_P section 8: state 2^-36, output 2^-61 */
+    { { 1, 25 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { -1184782634, 28 }, { -2057127736, 31 }, { 2056015104, 31 } },
     /* SUS_QUAD_EST_MODE5_TOP_X section 1: state 2^-55, output 2^-76 */
     { { 1, 22 }, { -1789879694, 43 }, { -1900018191, 50 }, { 1, 1 }, { -1471083903, 22 }, { -1900018191, 29 }, { 1866535004, 29 } },
     /* SUS_QUAD_EST_MODE5_TOP_X section 2: state 2^-54, output 2^-76 */
@@ -922,10 +922,10 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 20 }, { -1958411637, 44 }, { -1475550758, 50 }, { 1, 0 }, { 1537133977, 25 }, { -1475550758, 30 }, { 1447272294, 30 } },
     /* SUS_QUAD_EST_MODE5_TOP_X section 6: state 2^-39, output 2^-62 */
     { { 1, 24 }, { -1389999378, 44 }, { -1286205519, 53 }, { 1, 1 }, { 1161971623, 20 }, { -1286205519, 30 }, { 1492768482, 31 } },
-    /* SUS_QUAD_EST_MODE5_TOP_X section 7: state 2^-39, output 2^-62 */
-    { { 1, 23 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { 1332251209, 20 }, { -1133954032, 33 }, { 1630957184, 34 } },
-    /* SUS_QUAD_EST_MODE5_TOP_X section 8: state 2^-37, output 2^-62 */
-    { { 1, 25 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { -1081099721, 19 }, { -2057127736, 31 }, { 1192440984, 30 } },
+    /* SUS_QUAD_EST_MODE5_TOP_X section 7: state 2^-38, output 2^-62 */
+    { { 1, 24 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { 1332251209, 19 }, { -1133954032, 32 }, { 1630957184, 33 } },
+    /* SUS_QUAD_EST_MODE5_TOP_X section 8: state 2^-37, output 2^-61 */
+    { { 1, 25 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 1 }, { -1081099721, 20 }, { -2057127736, 32 }, { 1192440984, 31 } },
     /* SUS_QUAD_EST_MODE5_TOP_P section 1: state 2^-52, output 2^-75 */
     { { 1, 23 }, { -1789879694, 43 }, { -1900018191, 50 }, { 1, 0 }, { 1989784832, 37 }, { -1900018191, 27 }, { 1900019462, 27 } },
     /* SUS_QUAD_EST_MODE5_TOP_P section 2: state 2^-51, output 2^-75 */
@@ -972,8 +972,8 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 24 }, { -1389999378, 44 }, { -1286205519, 53 }, { 1, 1 }, { -1316098126, 19 }, { -1286205519, 30 }, { 1579786820, 31 } },
     /* SUS_QUAD_EST_MODE6_TOP_P section 7: state 2^-45, output 2^-68 */
     { { 1, 23 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { -1163848438, 19 }, { -1133954032, 33 }, { 1392439312, 33 } },
-    /* SUS_QUAD_EST_MODE6_TOP_P section 8: state 2^-44, output 2^-68 */
-    { { 1, 24 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { 1301765357, 21 }, { -2057127736, 32 }, { 1270559408, 31 } },
+    /* SUS_QUAD_EST_MODE6_TOP_P section 8: state 2^-42, output 2^-67 */
+    { { 1, 26 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 1 }, { 1301765357, 20 }, { -2057127736, 31 }, { 1270559408, 30 } },
     /* SUS_QUAD_EST_MODE7_TOP_X section 1: state 2^-57, output 2^-77 */
     { { 1, 22 }, { -1789879694, 43 }, { -1900018191, 50 }, { 1, 2 }, { -1306864163, 22 }, { -1900018191, 30 }, { 1798135642, 30 } },
     /* SUS_QUAD_EST_MODE7_TOP_X section 2: state 2^-56, output 2^-77 */
@@ -986,10 +986,10 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 20 }, { -1958411637, 44 }, { -1475550758, 50 }, { 1, 11 }, { 2144597319, 22 }, { -1475550758, 41 }, { -1355399671, 31 } },
     /* SUS_QUAD_EST_MODE7_TOP_X section 6: state 2^-42, output 2^-64 */
     { { 1, 23 }, { -1389999378, 44 }, { -1286205519, 53 }, { 1, 1 }, { 1121231095, 20 }, { -1286205519, 31 }, { -1416748032, 37 } },
-    /* SUS_QUAD_EST_MODE7_TOP_X section 7: state 2^-41, output 2^-64 */
-    { { 1, 23 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { 1279081651, 21 }, { -1133954032, 33 }, { 1852255696, 32 } },
-    /* SUS_QUAD_EST_MODE7_TOP_X section 8: state 2^-40, output 2^-64 */
-    { { 1, 24 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { -1335435728, 20 }, { -2057127736, 32 }, { 1345977208, 31 } },
+    /* SUS_QUAD_EST_MODE7_TOP_X section 7: state 2^-40, output 2^-64 */
+    { { 1, 24 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { 1279081651, 20 }, { -1133954032, 32 }, { 1852255696, 31 } },
+    /* SUS_QUAD_EST_MODE7_TOP_X section 8: state 2^-37, output 2^-62 */
+    { { 1, 27 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 2 }, { -1335435728, 19 }, { -2057127736, 31 }, { 1345977208, 30 } },
     /* SUS_QUAD_EST_MODE7_TOP_P section 1: state 2^-52, output 2^-75 */
     { { 1, 23 }, { -1789879694, 43 }, { -1900018191, 50 }, { 1, 0 }, { -1276479488, 37 }, { -1900018191, 27 }, { 1900019587, 27 } },
     /* SUS_QUAD_EST_MODE7_TOP_P section 2: state 2^-51, output 2^-75 */
@@ -1004,8 +1004,8 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 21 }, { -1389999378, 44 }, { -1286205519, 53 }, { 1, 0 }, { -1452377866, 30 }, { -1286205519, 32 }, { 1286858173, 32 } },
     /* SUS_QUAD_EST_MODE7_TOP_P section 7: state 2^-38, output 2^-61 */
     { { 1, 23 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { -1321187975, 22 }, { -1133954032, 33 }, { 1123689848, 33 } },
-    /* SUS_QUAD_EST_MODE7_TOP_P section 8: state 2^-39, output 2^-61 */
-    { { 1, 22 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { -1285320904, 33 }, { -2057127736, 34 }, { 2056626912, 34 } },
+    /* SUS_QUAD_EST_MODE7_TOP_P section 8: state 2^-38, output 2^-61 */
+    { { 1, 23 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { -1285320904, 32 }, { -2057127736, 33 }, { 2056626912, 33 } },
     /* SUS_QUAD_EST_MODE8_TOP_X section 1: state 2^-48, output 2^-57 */
     { { 1, 22 }, { -1789879694, 43 }, { -1900018191, 50 }, { 1, 13 }, { 1073945253, 21 }, { -1900018191, 41 }, { 1728186516, 33 } },
     /* SUS_QUAD_EST_MODE8_TOP_X section 2: state 2^-37, output 2^-57 */
@@ -1036,8 +1036,8 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 24 }, { -1389999378, 44 }, { -1286205519, 53 }, { 1, 2 }, { -1965170420, 20 }, { -1286205519, 31 }, { 1851140304, 34 } },
     /* SUS_QUAD_EST_MODE8_TOP_P section 7: state 2^-46, output 2^-69 */
     { { 1, 23 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { -1390341545, 19 }, { -1133954032, 33 }, { 1431980220, 31 } },
-    /* SUS_QUAD_EST_MODE8_TOP_P section 8: state 2^-44, output 2^-69 */
-    { { 1, 25 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { 1244743867, 20 }, { -2057127736, 31 }, { 1239503436, 30 } },
+    /* SUS_QUAD_EST_MODE8_TOP_P section 8: state 2^-42, output 2^-68 */
+    { { 1, 27 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 1 }, { 1244743867, 19 }, { -2057127736, 30 }, { 1239503436, 29 } },
     /* SUS_QUAD_EST_MODE1_DRV_TOP_X section 1: state 2^-76, output 2^-97 */
     { { 1, 23 }, { -1789879694, 43 }, { -1900018191, 50 }, { 1, 2 }, { -1835925665, 23 }, { -1900018191, 29 }, { 1482315491, 29 } },
     /* SUS_QUAD_EST_MODE1_DRV_TOP_X section 2: state 2^-76, output 2^-95 */
@@ -1052,8 +1052,8 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 23 }, { -1389999378, 44 }, { -1286205519, 53 }, { 1, 0 }, { -1759583830, 20 }, { -1286205519, 30 }, { 1188217120, 30 } },
     /* SUS_QUAD_EST_MODE1_DRV_TOP_X section 7: state 2^-70, output 2^-69 */
     { { 1, 25 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 26 }, { 1610592294, 30 }, { -1133954032, 57 }, { 2147483558, 31 } },
-    /* SUS_QUAD_EST_MODE1_DRV_TOP_X section 8: state 2^-43, output 2^-69 */
-    { { 1, 26 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { -1186400979, 20 }, { -2057127736, 30 }, { 2065818688, 30 } },
+    /* SUS_QUAD_EST_MODE1_DRV_TOP_X section 8: state 2^-42, output 2^-69 */
+    { { 1, 27 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { -1186400979, 19 }, { -2057127736, 29 }, { 2065818688, 29 } },
     /* SUS_QUAD_EST_MODE1_DRV_TOP_P section 1: state 2^-68, output 2^-90 */
     { { 1, 22 }, { -1789879694, 43 }, { -1900018191, 50 }, { 1, 0 }, { -1142100332, 32 }, { -1900018191, 28 }, { 1899931590, 28 } },
     /* SUS_QUAD_EST_MODE1_DRV_TOP_P section 2: state 2^-67, output 2^-90 */
@@ -1068,8 +1068,8 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 25 }, { -1389999378, 44 }, { -1286205519, 53 }, { 1, 0 }, { -1629488740, 26 }, { -1286205519, 28 }, { 1289542826, 28 } },
     /* SUS_QUAD_EST_MODE1_DRV_TOP_P section 7: state 2^-40, output 2^-61 */
     { { 1, 26 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 5 }, { -1270409092, 19 }, { -1133954032, 35 }, { 1559086928, 31 } },
-    /* SUS_QUAD_EST_MODE1_DRV_TOP_P section 8: state 2^-35, output 2^-61 */
-    { { 1, 26 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { 1708168264, 29 }, { -2057127736, 30 }, { 2057284616, 30 } },
+    /* SUS_QUAD_EST_MODE1_DRV_TOP_P section 8: state 2^-34, output 2^-61 */
+    { { 1, 27 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { 1708168264, 28 }, { -2057127736, 29 }, { 2057284616, 29 } },
     /* SUS_QUAD_EST_MODE2_DRV_TOP_X section 1: state 2^-73, output 2^-93 */
     { { 1, 22 }, { -1789879694, 43 }, { -1900018191, 50 }, { 1, 2 }, { -1620739638, 24 }, { -1900018191, 30 }, { 1475529881, 30 } },
     /* SUS_QUAD_EST_MODE2_DRV_TOP_X section 2: state 2^-72, output 2^-71 */
@@ -1100,8 +1100,8 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 24 }, { -1389999378, 44 }, { -1286205519, 53 }, { 1, 0 }, { 1828255508, 21 }, { -1286205519, 29 }, { 1877629570, 30 } },
     /* SUS_QUAD_EST_MODE2_DRV_TOP_P section 7: state 2^-45, output 2^-70 */
     { { 1, 25 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { 1141984778, 20 }, { -1133954032, 31 }, { 1251038296, 31 } },
-    /* SUS_QUAD_EST_MODE2_DRV_TOP_P section 8: state 2^-45, output 2^-66 */
-    { { 1, 25 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 4 }, { -1915955780, 19 }, { -2057127736, 35 }, { 1103234917, 30 } },
+    /* SUS_QUAD_EST_MODE2_DRV_TOP_P section 8: state 2^-45, output 2^-65 */
+    { { 1, 25 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 5 }, { -1915955780, 20 }, { -2057127736, 36 }, { 1103234917, 31 } },
     /* SUS_QUAD_EST_MODE3_DRV_TOP_X section 1: state 2^-71, output 2^-91 */
     { { 1, 23 }, { -1789879694, 43 }, { -1900018191, 50 }, { 1, 3 }, { -1225470652, 21 }, { -1900018191, 30 }, { 1872130101, 30 } },
     /* SUS_QUAD_EST_MODE3_DRV_TOP_X section 2: state 2^-70, output 2^-91 */
@@ -1148,8 +1148,8 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 24 }, { -1389999378, 44 }, { -1286205519, 53 }, { 1, 0 }, { 1183120667, 21 }, { -1286205519, 29 }, { 1296990743, 29 } },
     /* SUS_QUAD_EST_MODE4_DRV_TOP_X section 7: state 2^-46, output 2^-71 */
     { { 1, 25 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { 1196655748, 21 }, { -1133954032, 31 }, { 2104382976, 32 } },
-    /* SUS_QUAD_EST_MODE4_DRV_TOP_X section 8: state 2^-46, output 2^-71 */
-    { { 1, 25 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { -1755546854, 21 }, { -2057127736, 31 }, { 1075785856, 30 } },
+    /* SUS_QUAD_EST_MODE4_DRV_TOP_X section 8: state 2^-45, output 2^-71 */
+    { { 1, 26 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { -1755546854, 20 }, { -2057127736, 30 }, { 1075785856, 29 } },
     /* SUS_QUAD_EST_MODE4_DRV_TOP_P section 1: state 2^-66, output 2^-88 */
     { { 1, 22 }, { -1789879694, 43 }, { -1900018191, 50 }, { 1, 0 }, { 1875565264, 33 }, { -1900018191, 28 }, { 1900015723, 28 } },
     /* SUS_QUAD_EST_MODE4_DRV_TOP_P section 2: state 2^-65, output 2^-88 */
@@ -1180,8 +1180,8 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 24 }, { -1389999378, 44 }, { -1286205519, 53 }, { 1, 1 }, { 1098904642, 19 }, { -1286205519, 30 }, { 1135974722, 30 } },
     /* SUS_QUAD_EST_MODE5_DRV_TOP_X section 7: state 2^-49, output 2^-73 */
     { { 1, 24 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { 1411647506, 20 }, { -1133954032, 32 }, { 1228979116, 31 } },
-    /* SUS_QUAD_EST_MODE5_DRV_TOP_X section 8: state 2^-48, output 2^-73 */
-    { { 1, 25 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { -1470832157, 19 }, { -2057127736, 31 }, { 1808427664, 31 } },
+    /* SUS_QUAD_EST_MODE5_DRV_TOP_X section 8: state 2^-47, output 2^-72 */
+    { { 1, 26 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 1 }, { -1470832157, 19 }, { -2057127736, 31 }, { 1808427664, 31 } },
     /* SUS_QUAD_EST_MODE5_DRV_TOP_P section 1: state 2^-66, output 2^-88 */
     { { 1, 22 }, { -1789879694, 43 }, { -1900018191, 50 }, { 1, 0 }, { 1687814912, 37 }, { -1900018191, 28 }, { 1900021011, 28 } },
     /* SUS_QUAD_EST_MODE5_DRV_TOP_P section 2: state 2^-65, output 2^-88 */
@@ -1242,10 +1242,10 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 20 }, { -1958411637, 44 }, { -1475550758, 50 }, { 1, -1 }, { -1161742049, 22 }, { -1475550758, 29 }, { 1608325927, 30 } },
     /* SUS_QUAD_EST_MODE7_DRV_TOP_X section 6: state 2^-52, output 2^-75 */
     { { 1, 24 }, { -1389999378, 44 }, { -1286205519, 53 }, { 1, 1 }, { 1563965063, 25 }, { -1286205519, 30 }, { -1822393968, 33 } },
-    /* SUS_QUAD_EST_MODE7_DRV_TOP_X section 7: state 2^-52, output 2^-75 */
-    { { 1, 23 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { -1105677453, 22 }, { -1133954032, 33 }, { 2025547256, 32 } },
-    /* SUS_QUAD_EST_MODE7_DRV_TOP_X section 8: state 2^-51, output 2^-75 */
-    { { 1, 24 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { -1366530420, 22 }, { -2057127736, 32 }, { 1488846840, 31 } },
+    /* SUS_QUAD_EST_MODE7_DRV_TOP_X section 7: state 2^-51, output 2^-74 */
+    { { 1, 24 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 1 }, { -1105677453, 22 }, { -1133954032, 33 }, { 2025547256, 32 } },
+    /* SUS_QUAD_EST_MODE7_DRV_TOP_X section 8: state 2^-48, output 2^-73 */
+    { { 1, 26 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 1 }, { -1366530420, 21 }, { -2057127736, 31 }, { 1488846840, 30 } },
     /* SUS_QUAD_EST_MODE7_DRV_TOP_P section 1: state 2^-66, output 2^-89 */
     { { 1, 23 }, { -1789879694, 43 }, { -1900018191, 50 }, { 1, 0 }, { -1796290304, 36 }, { -1900018191, 27 }, { 1900019856, 27 } },
     /* SUS_QUAD_EST_MODE7_DRV_TOP_P section 2: state 2^-65, output 2^-89 */
@@ -1260,8 +1260,8 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 21 }, { -1389999378, 44 }, { -1286205519, 53 }, { 1, 0 }, { -1118120110, 22 }, { -1286205519, 32 }, { 1226150732, 32 } },
     /* SUS_QUAD_EST_MODE7_DRV_TOP_P section 7: state 2^-41, output 2^-64 */
     { { 1, 23 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { 1847972586, 25 }, { -1133954032, 33 }, { 1190659488, 34 } },
-    /* SUS_QUAD_EST_MODE7_DRV_TOP_P section 8: state 2^-41, output 2^-64 */
-    { { 1, 23 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { 1173734536, 32 }, { -2057127736, 33 }, { 2056711888, 33 } },
+    /* SUS_QUAD_EST_MODE7_DRV_TOP_P section 8: state 2^-40, output 2^-64 */
+    { { 1, 24 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { 1173734536, 31 }, { -2057127736, 32 }, { 2056711888, 32 } },
     /* SUS_QUAD_EST_MODE8_DRV_TOP_X section 1: state 2^-70, output 2^-69 */
     { { 1, 22 }, { -1789879694, 43 }, { -1900018191, 50 }, { 1, 23 }, { 1610503025, 30 }, { -1900018191, 51 }, { 2147482718, 31 } },
     /* SUS_QUAD_EST_MODE8_DRV_TOP_X section 2: state 2^-48, output 2^-69 */
@@ -1292,8 +1292,8 @@ static const quad_xp_term quad_xp_fixed_sections[QUAD_XP_N_SECTIONS][7] = {
     { { 1, 24 }, { -1389999378, 44 }, { -1286205519, 53 }, { 1, 2 }, { 2117984881, 22 }, { -1286205519, 31 }, { -1168515557, 31 } },
     /* SUS_QUAD_EST_MODE8_DRV_TOP_P section 7: state 2^-47, output 2^-71 */
     { { 1, 24 }, { -1336758321, 45 }, { -1133954032, 56 }, { 1, 0 }, { 1074718621, 21 }, { -1133954032, 32 }, { 1380760964, 31 } },
-    /* SUS_QUAD_EST_MODE8_DRV_TOP_P section 8: state 2^-46, output 2^-71 */
-    { { 1, 25 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 0 }, { -2099671206, 19 }, { -2057127736, 31 }, { 1313050824, 30 } },
+    /* SUS_QUAD_EST_MODE8_DRV_TOP_P section 8: state 2^-45, output 2^-70 */
+    { { 1, 26 }, { -1297676278, 45 }, { -2057127736, 56 }, { 1, 1 }, { -2099671206, 19 }, { -2057127736, 31 }, { 1313050824, 30 } },
 };
 
 /* u = drive * f: f[i] -> u[l] terms. */

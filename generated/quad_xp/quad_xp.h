@@ -70,7 +70,7 @@ typedef struct {
 #define QUAD_XP_FIXED_SENSOR_LIMITS { 1073741824, 1073741824 }
 #define QUAD_XP_FIXED_ACTUATOR_EXPONENTS { -30, -30 }
 #define QUAD_XP_FIXED_ACTUATOR_LIMITS { 1073741824, 1073741824 }
-#define QUAD_XP_FIXED_ETA_EXPONENTS { -27, -24, -25, -28, -29, -26, -30, -26 }
+#define QUAD_XP_FIXED_ETA_EXPONENTS { -27, -24, -25, -28, -29, -26, -29, -26 }
 #define QUAD_XP_FIXED_FORCE_EXPONENTS { -19, -15, -18, -21, -25, -21, -23, -21 }
 
 /* The fixed-point controller's state; initialise with quad_xp_init_fixed. */

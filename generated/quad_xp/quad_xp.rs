@@ -806,7 +806,7 @@ pub const FIXED_ACTUATOR_EXPONENTS: [i32; N_ACTUATORS] = [-30, -30];
 #[allow(clippy::unreadable_literal, reason = "generated integer tables")]
 pub const FIXED_ACTUATOR_LIMITS: [i32; N_ACTUATORS] = [1073741824, 1073741824];
 /// Exponents of the modal estimates.
-pub const FIXED_ETA_EXPONENTS: [i32; N_MODES] = [-27, -24, -25, -28, -29, -26, -30, -26];
+pub const FIXED_ETA_EXPONENTS: [i32; N_MODES] = [-27, -24, -25, -28, -29, -26, -29, -26];
 /// Exponents of the modal forces.
 pub const FIXED_FORCE_EXPONENTS: [i32; N_MODES] = [-19, -15, -18, -21, -25, -21, -23, -21];
 
@@ -837,21 +837,21 @@ const fn t(m: i32, r: i32) -> Term {
 #[allow(clippy::unreadable_literal, reason = "generated integer tables")]
 const FIXED_BANKS: [FixedBank; N_BANKS] = [
     // SUS_QUAD_CTRL_MODE1 (modal_controller, mode1 -> mode1_force): input 2^-27, output 2^-19
-    FixedBank { gain: t(1783479982, 0), input_limit: 836608974, out_r: 31, dest_r: 0, first: 0, count: 1, input: 0, output: 0 },
+    FixedBank { gain: t(1783479982, 0), input_limit: 917555705, out_r: 31, dest_r: 0, first: 0, count: 1, input: 0, output: 0 },
     // SUS_QUAD_CTRL_MODE2 (modal_controller, mode2 -> mode2_force): input 2^-24, output 2^-15
-    FixedBank { gain: t(1298275820, -1), input_limit: 833906473, out_r: 31, dest_r: 0, first: 1, count: 1, input: 1, output: 1 },
+    FixedBank { gain: t(1298275820, -1), input_limit: 861906566, out_r: 31, dest_r: 0, first: 1, count: 1, input: 1, output: 1 },
     // SUS_QUAD_CTRL_MODE3 (modal_controller, mode3 -> mode3_force): input 2^-25, output 2^-18
-    FixedBank { gain: t(1686956281, 0), input_limit: 742788950, out_r: 31, dest_r: 0, first: 2, count: 1, input: 2, output: 2 },
+    FixedBank { gain: t(1686956281, 0), input_limit: 751729514, out_r: 31, dest_r: 0, first: 2, count: 1, input: 2, output: 2 },
     // SUS_QUAD_CTRL_MODE4 (modal_controller, mode4 -> mode4_force): input 2^-28, output 2^-21
-    FixedBank { gain: t(1419187677, -1), input_limit: 600969240, out_r: 31, dest_r: 0, first: 3, count: 1, input: 3, output: 3 },
+    FixedBank { gain: t(1419187677, -1), input_limit: 614977787, out_r: 31, dest_r: 0, first: 3, count: 1, input: 3, output: 3 },
     // SUS_QUAD_CTRL_MODE5 (modal_controller, mode5 -> mode5_force): input 2^-29, output 2^-25
-    FixedBank { gain: t(1982157894, 0), input_limit: 643171184, out_r: 31, dest_r: 0, first: 4, count: 1, input: 4, output: 4 },
+    FixedBank { gain: t(1982157894, 0), input_limit: 685310375, out_r: 31, dest_r: 0, first: 4, count: 1, input: 4, output: 4 },
     // SUS_QUAD_CTRL_MODE6 (modal_controller, mode6 -> mode6_force): input 2^-26, output 2^-21
-    FixedBank { gain: t(1132241892, -1), input_limit: 649063524, out_r: 31, dest_r: 0, first: 5, count: 1, input: 5, output: 5 },
-    // SUS_QUAD_CTRL_MODE7 (modal_controller, mode7 -> mode7_force): input 2^-30, output 2^-23
-    FixedBank { gain: t(2134618435, 0), input_limit: 908751326, out_r: 31, dest_r: 0, first: 6, count: 1, input: 6, output: 6 },
+    FixedBank { gain: t(1132241892, -1), input_limit: 651086298, out_r: 31, dest_r: 0, first: 5, count: 1, input: 5, output: 5 },
+    // SUS_QUAD_CTRL_MODE7 (modal_controller, mode7 -> mode7_force): input 2^-29, output 2^-23
+    FixedBank { gain: t(2134618435, 0), input_limit: 543138856, out_r: 31, dest_r: 0, first: 6, count: 1, input: 6, output: 6 },
     // SUS_QUAD_CTRL_MODE8 (modal_controller, mode8 -> mode8_force): input 2^-26, output 2^-21
-    FixedBank { gain: t(1186085922, -1), input_limit: 571433355, out_r: 31, dest_r: 0, first: 7, count: 1, input: 7, output: 7 },
+    FixedBank { gain: t(1186085922, -1), input_limit: 572682478, out_r: 31, dest_r: 0, first: 7, count: 1, input: 7, output: 7 },
     // SUS_QUAD_EST_MODE1_TOP_X (estimator_sensor, TOP_X -> mode1): input 2^-30, output 2^-28
     FixedBank { gain: t(-1784874498, 0), input_limit: 1073741824, out_r: 31, dest_r: 1, first: 8, count: 8, input: 0, output: 0 },
     // SUS_QUAD_EST_MODE1_TOP_P (estimator_sensor, TOP_P -> mode1): input 2^-30, output 2^-28
@@ -868,30 +868,30 @@ const FIXED_BANKS: [FixedBank; N_BANKS] = [
     FixedBank { gain: t(1572007201, 0), input_limit: 1073741824, out_r: 31, dest_r: 1, first: 56, count: 8, input: 0, output: 3 },
     // SUS_QUAD_EST_MODE4_TOP_P (estimator_sensor, TOP_P -> mode4): input 2^-30, output 2^-30
     FixedBank { gain: t(2011039186, 0), input_limit: 1073741824, out_r: 31, dest_r: 2, first: 64, count: 8, input: 1, output: 3 },
-    // SUS_QUAD_EST_MODE5_TOP_X (estimator_sensor, TOP_X -> mode5): input 2^-30, output 2^-31
-    FixedBank { gain: t(1327999544, 0), input_limit: 1073741824, out_r: 31, dest_r: 2, first: 72, count: 8, input: 0, output: 4 },
+    // SUS_QUAD_EST_MODE5_TOP_X (estimator_sensor, TOP_X -> mode5): input 2^-30, output 2^-30
+    FixedBank { gain: t(1327999544, 0), input_limit: 1073741824, out_r: 31, dest_r: 1, first: 72, count: 8, input: 0, output: 4 },
     // SUS_QUAD_EST_MODE5_TOP_P (estimator_sensor, TOP_P -> mode5): input 2^-30, output 2^-30
     FixedBank { gain: t(1961675326, 0), input_limit: 1073741824, out_r: 31, dest_r: 1, first: 80, count: 8, input: 1, output: 4 },
     // SUS_QUAD_EST_MODE6_TOP_X (estimator_sensor, TOP_X -> mode6): input 2^-30, output 2^-26
     FixedBank { gain: t(1489802556, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 88, count: 8, input: 0, output: 5 },
-    // SUS_QUAD_EST_MODE6_TOP_P (estimator_sensor, TOP_P -> mode6): input 2^-30, output 2^-37
-    FixedBank { gain: t(-1679763606, 0), input_limit: 1073741824, out_r: 31, dest_r: 11, first: 96, count: 8, input: 1, output: 5 },
-    // SUS_QUAD_EST_MODE7_TOP_X (estimator_sensor, TOP_X -> mode7): input 2^-30, output 2^-33
-    FixedBank { gain: t(1533094622, 0), input_limit: 1073741824, out_r: 31, dest_r: 3, first: 104, count: 8, input: 0, output: 6 },
+    // SUS_QUAD_EST_MODE6_TOP_P (estimator_sensor, TOP_P -> mode6): input 2^-30, output 2^-36
+    FixedBank { gain: t(-1679763606, 0), input_limit: 1073741824, out_r: 31, dest_r: 10, first: 96, count: 8, input: 1, output: 5 },
+    // SUS_QUAD_EST_MODE7_TOP_X (estimator_sensor, TOP_X -> mode7): input 2^-30, output 2^-31
+    FixedBank { gain: t(1533094622, 0), input_limit: 1073741824, out_r: 31, dest_r: 2, first: 104, count: 8, input: 0, output: 6 },
     // SUS_QUAD_EST_MODE7_TOP_P (estimator_sensor, TOP_P -> mode7): input 2^-30, output 2^-30
-    FixedBank { gain: t(-2007287391, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 112, count: 8, input: 1, output: 6 },
+    FixedBank { gain: t(-2007287391, 0), input_limit: 1073741824, out_r: 31, dest_r: 1, first: 112, count: 8, input: 1, output: 6 },
     // SUS_QUAD_EST_MODE8_TOP_X (estimator_sensor, TOP_X -> mode8): input 2^-30, output 2^-26
     FixedBank { gain: t(1419155614, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 120, count: 8, input: 0, output: 7 },
-    // SUS_QUAD_EST_MODE8_TOP_P (estimator_sensor, TOP_P -> mode8): input 2^-30, output 2^-38
-    FixedBank { gain: t(-1532302655, 0), input_limit: 1073741824, out_r: 31, dest_r: 12, first: 128, count: 8, input: 1, output: 7 },
+    // SUS_QUAD_EST_MODE8_TOP_P (estimator_sensor, TOP_P -> mode8): input 2^-30, output 2^-37
+    FixedBank { gain: t(-1532302655, 0), input_limit: 1073741824, out_r: 31, dest_r: 11, first: 128, count: 8, input: 1, output: 7 },
     // SUS_QUAD_EST_MODE1_DRV_TOP_X (estimator_drive, TOP_X -> mode1): input 2^-30, output 2^-38
     FixedBank { gain: t(-2077164143, 0), input_limit: 1073741824, out_r: 31, dest_r: 11, first: 136, count: 8, input: 0, output: 0 },
     // SUS_QUAD_EST_MODE1_DRV_TOP_P (estimator_drive, TOP_P -> mode1): input 2^-30, output 2^-30
     FixedBank { gain: t(1204611415, 0), input_limit: 1073741824, out_r: 31, dest_r: 3, first: 144, count: 8, input: 1, output: 0 },
     // SUS_QUAD_EST_MODE2_DRV_TOP_X (estimator_drive, TOP_X -> mode2): input 2^-30, output 2^-35
     FixedBank { gain: t(1760130739, 0), input_limit: 1073741824, out_r: 31, dest_r: 11, first: 152, count: 8, input: 0, output: 1 },
-    // SUS_QUAD_EST_MODE2_DRV_TOP_P (estimator_drive, TOP_P -> mode2): input 2^-30, output 2^-35
-    FixedBank { gain: t(1239125922, 0), input_limit: 1073741824, out_r: 31, dest_r: 11, first: 160, count: 8, input: 1, output: 1 },
+    // SUS_QUAD_EST_MODE2_DRV_TOP_P (estimator_drive, TOP_P -> mode2): input 2^-30, output 2^-34
+    FixedBank { gain: t(1239125922, 0), input_limit: 1073741824, out_r: 31, dest_r: 10, first: 160, count: 8, input: 1, output: 1 },
     // SUS_QUAD_EST_MODE3_DRV_TOP_X (estimator_drive, TOP_X -> mode3): input 2^-30, output 2^-36
     FixedBank { gain: t(-1987084053, 0), input_limit: 1073741824, out_r: 31, dest_r: 11, first: 168, count: 8, input: 0, output: 2 },
     // SUS_QUAD_EST_MODE3_DRV_TOP_P (estimator_drive, TOP_P -> mode3): input 2^-30, output 2^-35
@@ -900,22 +900,22 @@ const FIXED_BANKS: [FixedBank; N_BANKS] = [
     FixedBank { gain: t(1296208695, 0), input_limit: 1073741824, out_r: 31, dest_r: 12, first: 184, count: 8, input: 0, output: 3 },
     // SUS_QUAD_EST_MODE4_DRV_TOP_P (estimator_drive, TOP_P -> mode4): input 2^-30, output 2^-31
     FixedBank { gain: t(1080923294, 0), input_limit: 1073741824, out_r: 31, dest_r: 3, first: 192, count: 8, input: 1, output: 3 },
-    // SUS_QUAD_EST_MODE5_DRV_TOP_X (estimator_drive, TOP_X -> mode5): input 2^-30, output 2^-42
-    FixedBank { gain: t(1211553795, 0), input_limit: 1073741824, out_r: 31, dest_r: 13, first: 200, count: 8, input: 0, output: 4 },
+    // SUS_QUAD_EST_MODE5_DRV_TOP_X (estimator_drive, TOP_X -> mode5): input 2^-30, output 2^-41
+    FixedBank { gain: t(1211553795, 0), input_limit: 1073741824, out_r: 31, dest_r: 12, first: 200, count: 8, input: 0, output: 4 },
     // SUS_QUAD_EST_MODE5_DRV_TOP_P (estimator_drive, TOP_P -> mode5): input 2^-30, output 2^-32
     FixedBank { gain: t(1342961203, 0), input_limit: 1073741824, out_r: 31, dest_r: 3, first: 208, count: 8, input: 1, output: 4 },
     // SUS_QUAD_EST_MODE6_DRV_TOP_X (estimator_drive, TOP_X -> mode6): input 2^-30, output 2^-37
     FixedBank { gain: t(1161903525, 0), input_limit: 1073741824, out_r: 31, dest_r: 11, first: 216, count: 8, input: 0, output: 5 },
     // SUS_QUAD_EST_MODE6_DRV_TOP_P (estimator_drive, TOP_P -> mode6): input 2^-30, output 2^-38
     FixedBank { gain: t(-1636881293, 0), input_limit: 1073741824, out_r: 31, dest_r: 12, first: 224, count: 8, input: 1, output: 5 },
-    // SUS_QUAD_EST_MODE7_DRV_TOP_X (estimator_drive, TOP_X -> mode7): input 2^-30, output 2^-44
-    FixedBank { gain: t(1589508629, 0), input_limit: 1073741824, out_r: 31, dest_r: 14, first: 232, count: 8, input: 0, output: 6 },
+    // SUS_QUAD_EST_MODE7_DRV_TOP_X (estimator_drive, TOP_X -> mode7): input 2^-30, output 2^-42
+    FixedBank { gain: t(1589508629, 0), input_limit: 1073741824, out_r: 31, dest_r: 13, first: 232, count: 8, input: 0, output: 6 },
     // SUS_QUAD_EST_MODE7_DRV_TOP_P (estimator_drive, TOP_P -> mode7): input 2^-30, output 2^-33
-    FixedBank { gain: t(-1979114492, 0), input_limit: 1073741824, out_r: 31, dest_r: 3, first: 240, count: 8, input: 1, output: 6 },
+    FixedBank { gain: t(-1979114492, 0), input_limit: 1073741824, out_r: 31, dest_r: 4, first: 240, count: 8, input: 1, output: 6 },
     // SUS_QUAD_EST_MODE8_DRV_TOP_X (estimator_drive, TOP_X -> mode8): input 2^-30, output 2^-38
     FixedBank { gain: t(1300019349, 0), input_limit: 1073741824, out_r: 31, dest_r: 12, first: 248, count: 8, input: 0, output: 7 },
-    // SUS_QUAD_EST_MODE8_DRV_TOP_P (estimator_drive, TOP_P -> mode8): input 2^-30, output 2^-40
-    FixedBank { gain: t(-1655747302, 0), input_limit: 1073741824, out_r: 31, dest_r: 14, first: 256, count: 8, input: 1, output: 7 },
+    // SUS_QUAD_EST_MODE8_DRV_TOP_P (estimator_drive, TOP_P -> mode8): input 2^-30, output 2^-39
+    FixedBank { gain: t(-1655747302, 0), input_limit: 1073741824, out_r: 31, dest_r: 13, first: 256, count: 8, input: 1, output: 7 },
 ];
 
 // Per section: v->w, alpha, beta->w, v->y, gamma, beta->y, nu.
@@ -925,8 +925,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 24), t(-1553191338, 42), t(-1123164532, 54), t(1, 13), t(2147104451, 19), t(-1123164532, 43), t(0, -11)],
     // SUS_QUAD_CTRL_MODE2 section 1: state 2^-35, output 2^-46
     [t(1, 24), t(-2098362237, 42), t(-2049875474, 54), t(1, 13), t(2146971353, 19), t(-2049875474, 43), t(0, -11)],
-    // SUS_QUAD_CTRL_MODE3 section 1: state 2^-40, output 2^-49
-    [t(1, 20), t(-1174522668, 40), t(-1284077093, 51), t(1, 11), t(2146336653, 21), t(-1284077093, 42), t(0, -9)],
+    // SUS_QUAD_CTRL_MODE3 section 1: state 2^-39, output 2^-49
+    [t(1, 21), t(-1174522668, 40), t(-1284077093, 51), t(1, 11), t(2146336653, 20), t(-1284077093, 41), t(0, -10)],
     // SUS_QUAD_CTRL_MODE4 section 1: state 2^-43, output 2^-52
     [t(1, 20), t(-1420551151, 40), t(-1878164006, 51), t(1, 11), t(2146096391, 21), t(-1878164006, 42), t(0, -9)],
     // SUS_QUAD_CTRL_MODE5 section 1: state 2^-47, output 2^-56
@@ -934,7 +934,7 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     // SUS_QUAD_CTRL_MODE6 section 1: state 2^-43, output 2^-52
     [t(1, 19), t(-1179702154, 39), t(-1294730579, 49), t(1, 10), t(2145179542, 21), t(-1294730579, 40), t(0, -9)],
     // SUS_QUAD_CTRL_MODE7 section 1: state 2^-46, output 2^-54
-    [t(1, 18), t(-1780427783, 39), t(-1473726007, 48), t(1, 10), t(2144006250, 22), t(-1473726007, 40), t(0, -8)],
+    [t(1, 17), t(-1780427783, 39), t(-1473726007, 48), t(1, 9), t(2144006250, 22), t(-1473726007, 40), t(0, -8)],
     // SUS_QUAD_CTRL_MODE8 section 1: state 2^-44, output 2^-52
     [t(1, 17), t(-2021171073, 39), t(-1898800804, 48), t(1, 9), t(2143536048, 22), t(-1898800804, 40), t(0, -8)],
     // SUS_QUAD_EST_MODE1_TOP_X section 1: state 2^-52, output 2^-73
@@ -1029,8 +1029,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 22), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(-1963205310, 22), t(-1475550758, 28), t(1473093045, 28)],
     // SUS_QUAD_EST_MODE3_TOP_P section 6: state 2^-53, output 2^-64
     [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 13), t(2147077480, 20), t(-1286205519, 42), t(-1937327312, 33)],
-    // SUS_QUAD_EST_MODE3_TOP_P section 7: state 2^-40, output 2^-64
-    [t(1, 24), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1802266425, 21), t(-1133954032, 32), t(1973607008, 33)],
+    // SUS_QUAD_EST_MODE3_TOP_P section 7: state 2^-39, output 2^-64
+    [t(1, 25), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1802266425, 20), t(-1133954032, 31), t(1973607008, 32)],
     // SUS_QUAD_EST_MODE3_TOP_P section 8: state 2^-39, output 2^-64
     [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1794765767, 23), t(-2057127736, 31), t(1080329896, 30)],
     // SUS_QUAD_EST_MODE4_TOP_X section 1: state 2^-52, output 2^-73
@@ -1063,8 +1063,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1229297766, 28), t(-1286205519, 29), t(1285843372, 29)],
     // SUS_QUAD_EST_MODE4_TOP_P section 7: state 2^-36, output 2^-61
     [t(1, 25), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1313910182, 20), t(-1133954032, 31), t(1124217000, 31)],
-    // SUS_QUAD_EST_MODE4_TOP_P section 8: state 2^-37, output 2^-61
-    [t(1, 24), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1184782634, 29), t(-2057127736, 32), t(2056015104, 32)],
+    // SUS_QUAD_EST_MODE4_TOP_P section 8: state 2^-36, output 2^-61
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1184782634, 28), t(-2057127736, 31), t(2056015104, 31)],
     // SUS_QUAD_EST_MODE5_TOP_X section 1: state 2^-55, output 2^-76
     [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 1), t(-1471083903, 22), t(-1900018191, 29), t(1866535004, 29)],
     // SUS_QUAD_EST_MODE5_TOP_X section 2: state 2^-54, output 2^-76
@@ -1077,10 +1077,10 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, 0), t(1537133977, 25), t(-1475550758, 30), t(1447272294, 30)],
     // SUS_QUAD_EST_MODE5_TOP_X section 6: state 2^-39, output 2^-62
     [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 1), t(1161971623, 20), t(-1286205519, 30), t(1492768482, 31)],
-    // SUS_QUAD_EST_MODE5_TOP_X section 7: state 2^-39, output 2^-62
-    [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1332251209, 20), t(-1133954032, 33), t(1630957184, 34)],
-    // SUS_QUAD_EST_MODE5_TOP_X section 8: state 2^-37, output 2^-62
-    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1081099721, 19), t(-2057127736, 31), t(1192440984, 30)],
+    // SUS_QUAD_EST_MODE5_TOP_X section 7: state 2^-38, output 2^-62
+    [t(1, 24), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1332251209, 19), t(-1133954032, 32), t(1630957184, 33)],
+    // SUS_QUAD_EST_MODE5_TOP_X section 8: state 2^-37, output 2^-61
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 1), t(-1081099721, 20), t(-2057127736, 32), t(1192440984, 31)],
     // SUS_QUAD_EST_MODE5_TOP_P section 1: state 2^-52, output 2^-75
     [t(1, 23), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(1989784832, 37), t(-1900018191, 27), t(1900019462, 27)],
     // SUS_QUAD_EST_MODE5_TOP_P section 2: state 2^-51, output 2^-75
@@ -1127,8 +1127,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 1), t(-1316098126, 19), t(-1286205519, 30), t(1579786820, 31)],
     // SUS_QUAD_EST_MODE6_TOP_P section 7: state 2^-45, output 2^-68
     [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1163848438, 19), t(-1133954032, 33), t(1392439312, 33)],
-    // SUS_QUAD_EST_MODE6_TOP_P section 8: state 2^-44, output 2^-68
-    [t(1, 24), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1301765357, 21), t(-2057127736, 32), t(1270559408, 31)],
+    // SUS_QUAD_EST_MODE6_TOP_P section 8: state 2^-42, output 2^-67
+    [t(1, 26), t(-1297676278, 45), t(-2057127736, 56), t(1, 1), t(1301765357, 20), t(-2057127736, 31), t(1270559408, 30)],
     // SUS_QUAD_EST_MODE7_TOP_X section 1: state 2^-57, output 2^-77
     [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 2), t(-1306864163, 22), t(-1900018191, 30), t(1798135642, 30)],
     // SUS_QUAD_EST_MODE7_TOP_X section 2: state 2^-56, output 2^-77
@@ -1141,10 +1141,10 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, 11), t(2144597319, 22), t(-1475550758, 41), t(-1355399671, 31)],
     // SUS_QUAD_EST_MODE7_TOP_X section 6: state 2^-42, output 2^-64
     [t(1, 23), t(-1389999378, 44), t(-1286205519, 53), t(1, 1), t(1121231095, 20), t(-1286205519, 31), t(-1416748032, 37)],
-    // SUS_QUAD_EST_MODE7_TOP_X section 7: state 2^-41, output 2^-64
-    [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1279081651, 21), t(-1133954032, 33), t(1852255696, 32)],
-    // SUS_QUAD_EST_MODE7_TOP_X section 8: state 2^-40, output 2^-64
-    [t(1, 24), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1335435728, 20), t(-2057127736, 32), t(1345977208, 31)],
+    // SUS_QUAD_EST_MODE7_TOP_X section 7: state 2^-40, output 2^-64
+    [t(1, 24), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1279081651, 20), t(-1133954032, 32), t(1852255696, 31)],
+    // SUS_QUAD_EST_MODE7_TOP_X section 8: state 2^-37, output 2^-62
+    [t(1, 27), t(-1297676278, 45), t(-2057127736, 56), t(1, 2), t(-1335435728, 19), t(-2057127736, 31), t(1345977208, 30)],
     // SUS_QUAD_EST_MODE7_TOP_P section 1: state 2^-52, output 2^-75
     [t(1, 23), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(-1276479488, 37), t(-1900018191, 27), t(1900019587, 27)],
     // SUS_QUAD_EST_MODE7_TOP_P section 2: state 2^-51, output 2^-75
@@ -1159,8 +1159,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 21), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1452377866, 30), t(-1286205519, 32), t(1286858173, 32)],
     // SUS_QUAD_EST_MODE7_TOP_P section 7: state 2^-38, output 2^-61
     [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1321187975, 22), t(-1133954032, 33), t(1123689848, 33)],
-    // SUS_QUAD_EST_MODE7_TOP_P section 8: state 2^-39, output 2^-61
-    [t(1, 22), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1285320904, 33), t(-2057127736, 34), t(2056626912, 34)],
+    // SUS_QUAD_EST_MODE7_TOP_P section 8: state 2^-38, output 2^-61
+    [t(1, 23), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1285320904, 32), t(-2057127736, 33), t(2056626912, 33)],
     // SUS_QUAD_EST_MODE8_TOP_X section 1: state 2^-48, output 2^-57
     [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 13), t(1073945253, 21), t(-1900018191, 41), t(1728186516, 33)],
     // SUS_QUAD_EST_MODE8_TOP_X section 2: state 2^-37, output 2^-57
@@ -1191,8 +1191,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 2), t(-1965170420, 20), t(-1286205519, 31), t(1851140304, 34)],
     // SUS_QUAD_EST_MODE8_TOP_P section 7: state 2^-46, output 2^-69
     [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1390341545, 19), t(-1133954032, 33), t(1431980220, 31)],
-    // SUS_QUAD_EST_MODE8_TOP_P section 8: state 2^-44, output 2^-69
-    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1244743867, 20), t(-2057127736, 31), t(1239503436, 30)],
+    // SUS_QUAD_EST_MODE8_TOP_P section 8: state 2^-42, output 2^-68
+    [t(1, 27), t(-1297676278, 45), t(-2057127736, 56), t(1, 1), t(1244743867, 19), t(-2057127736, 30), t(1239503436, 29)],
     // SUS_QUAD_EST_MODE1_DRV_TOP_X section 1: state 2^-76, output 2^-97
     [t(1, 23), t(-1789879694, 43), t(-1900018191, 50), t(1, 2), t(-1835925665, 23), t(-1900018191, 29), t(1482315491, 29)],
     // SUS_QUAD_EST_MODE1_DRV_TOP_X section 2: state 2^-76, output 2^-95
@@ -1207,8 +1207,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 23), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1759583830, 20), t(-1286205519, 30), t(1188217120, 30)],
     // SUS_QUAD_EST_MODE1_DRV_TOP_X section 7: state 2^-70, output 2^-69
     [t(1, 25), t(-1336758321, 45), t(-1133954032, 56), t(1, 26), t(1610592294, 30), t(-1133954032, 57), t(2147483558, 31)],
-    // SUS_QUAD_EST_MODE1_DRV_TOP_X section 8: state 2^-43, output 2^-69
-    [t(1, 26), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1186400979, 20), t(-2057127736, 30), t(2065818688, 30)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_X section 8: state 2^-42, output 2^-69
+    [t(1, 27), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1186400979, 19), t(-2057127736, 29), t(2065818688, 29)],
     // SUS_QUAD_EST_MODE1_DRV_TOP_P section 1: state 2^-68, output 2^-90
     [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(-1142100332, 32), t(-1900018191, 28), t(1899931590, 28)],
     // SUS_QUAD_EST_MODE1_DRV_TOP_P section 2: state 2^-67, output 2^-90
@@ -1223,8 +1223,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 25), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1629488740, 26), t(-1286205519, 28), t(1289542826, 28)],
     // SUS_QUAD_EST_MODE1_DRV_TOP_P section 7: state 2^-40, output 2^-61
     [t(1, 26), t(-1336758321, 45), t(-1133954032, 56), t(1, 5), t(-1270409092, 19), t(-1133954032, 35), t(1559086928, 31)],
-    // SUS_QUAD_EST_MODE1_DRV_TOP_P section 8: state 2^-35, output 2^-61
-    [t(1, 26), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1708168264, 29), t(-2057127736, 30), t(2057284616, 30)],
+    // SUS_QUAD_EST_MODE1_DRV_TOP_P section 8: state 2^-34, output 2^-61
+    [t(1, 27), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1708168264, 28), t(-2057127736, 29), t(2057284616, 29)],
     // SUS_QUAD_EST_MODE2_DRV_TOP_X section 1: state 2^-73, output 2^-93
     [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 2), t(-1620739638, 24), t(-1900018191, 30), t(1475529881, 30)],
     // SUS_QUAD_EST_MODE2_DRV_TOP_X section 2: state 2^-72, output 2^-71
@@ -1255,8 +1255,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(1828255508, 21), t(-1286205519, 29), t(1877629570, 30)],
     // SUS_QUAD_EST_MODE2_DRV_TOP_P section 7: state 2^-45, output 2^-70
     [t(1, 25), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1141984778, 20), t(-1133954032, 31), t(1251038296, 31)],
-    // SUS_QUAD_EST_MODE2_DRV_TOP_P section 8: state 2^-45, output 2^-66
-    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 4), t(-1915955780, 19), t(-2057127736, 35), t(1103234917, 30)],
+    // SUS_QUAD_EST_MODE2_DRV_TOP_P section 8: state 2^-45, output 2^-65
+    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 5), t(-1915955780, 20), t(-2057127736, 36), t(1103234917, 31)],
     // SUS_QUAD_EST_MODE3_DRV_TOP_X section 1: state 2^-71, output 2^-91
     [t(1, 23), t(-1789879694, 43), t(-1900018191, 50), t(1, 3), t(-1225470652, 21), t(-1900018191, 30), t(1872130101, 30)],
     // SUS_QUAD_EST_MODE3_DRV_TOP_X section 2: state 2^-70, output 2^-91
@@ -1303,8 +1303,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(1183120667, 21), t(-1286205519, 29), t(1296990743, 29)],
     // SUS_QUAD_EST_MODE4_DRV_TOP_X section 7: state 2^-46, output 2^-71
     [t(1, 25), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1196655748, 21), t(-1133954032, 31), t(2104382976, 32)],
-    // SUS_QUAD_EST_MODE4_DRV_TOP_X section 8: state 2^-46, output 2^-71
-    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1755546854, 21), t(-2057127736, 31), t(1075785856, 30)],
+    // SUS_QUAD_EST_MODE4_DRV_TOP_X section 8: state 2^-45, output 2^-71
+    [t(1, 26), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1755546854, 20), t(-2057127736, 30), t(1075785856, 29)],
     // SUS_QUAD_EST_MODE4_DRV_TOP_P section 1: state 2^-66, output 2^-88
     [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(1875565264, 33), t(-1900018191, 28), t(1900015723, 28)],
     // SUS_QUAD_EST_MODE4_DRV_TOP_P section 2: state 2^-65, output 2^-88
@@ -1335,8 +1335,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 1), t(1098904642, 19), t(-1286205519, 30), t(1135974722, 30)],
     // SUS_QUAD_EST_MODE5_DRV_TOP_X section 7: state 2^-49, output 2^-73
     [t(1, 24), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1411647506, 20), t(-1133954032, 32), t(1228979116, 31)],
-    // SUS_QUAD_EST_MODE5_DRV_TOP_X section 8: state 2^-48, output 2^-73
-    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1470832157, 19), t(-2057127736, 31), t(1808427664, 31)],
+    // SUS_QUAD_EST_MODE5_DRV_TOP_X section 8: state 2^-47, output 2^-72
+    [t(1, 26), t(-1297676278, 45), t(-2057127736, 56), t(1, 1), t(-1470832157, 19), t(-2057127736, 31), t(1808427664, 31)],
     // SUS_QUAD_EST_MODE5_DRV_TOP_P section 1: state 2^-66, output 2^-88
     [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(1687814912, 37), t(-1900018191, 28), t(1900021011, 28)],
     // SUS_QUAD_EST_MODE5_DRV_TOP_P section 2: state 2^-65, output 2^-88
@@ -1397,10 +1397,10 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 20), t(-1958411637, 44), t(-1475550758, 50), t(1, -1), t(-1161742049, 22), t(-1475550758, 29), t(1608325927, 30)],
     // SUS_QUAD_EST_MODE7_DRV_TOP_X section 6: state 2^-52, output 2^-75
     [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 1), t(1563965063, 25), t(-1286205519, 30), t(-1822393968, 33)],
-    // SUS_QUAD_EST_MODE7_DRV_TOP_X section 7: state 2^-52, output 2^-75
-    [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(-1105677453, 22), t(-1133954032, 33), t(2025547256, 32)],
-    // SUS_QUAD_EST_MODE7_DRV_TOP_X section 8: state 2^-51, output 2^-75
-    [t(1, 24), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-1366530420, 22), t(-2057127736, 32), t(1488846840, 31)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_X section 7: state 2^-51, output 2^-74
+    [t(1, 24), t(-1336758321, 45), t(-1133954032, 56), t(1, 1), t(-1105677453, 22), t(-1133954032, 33), t(2025547256, 32)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_X section 8: state 2^-48, output 2^-73
+    [t(1, 26), t(-1297676278, 45), t(-2057127736, 56), t(1, 1), t(-1366530420, 21), t(-2057127736, 31), t(1488846840, 30)],
     // SUS_QUAD_EST_MODE7_DRV_TOP_P section 1: state 2^-66, output 2^-89
     [t(1, 23), t(-1789879694, 43), t(-1900018191, 50), t(1, 0), t(-1796290304, 36), t(-1900018191, 27), t(1900019856, 27)],
     // SUS_QUAD_EST_MODE7_DRV_TOP_P section 2: state 2^-65, output 2^-89
@@ -1415,8 +1415,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 21), t(-1389999378, 44), t(-1286205519, 53), t(1, 0), t(-1118120110, 22), t(-1286205519, 32), t(1226150732, 32)],
     // SUS_QUAD_EST_MODE7_DRV_TOP_P section 7: state 2^-41, output 2^-64
     [t(1, 23), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1847972586, 25), t(-1133954032, 33), t(1190659488, 34)],
-    // SUS_QUAD_EST_MODE7_DRV_TOP_P section 8: state 2^-41, output 2^-64
-    [t(1, 23), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1173734536, 32), t(-2057127736, 33), t(2056711888, 33)],
+    // SUS_QUAD_EST_MODE7_DRV_TOP_P section 8: state 2^-40, output 2^-64
+    [t(1, 24), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(1173734536, 31), t(-2057127736, 32), t(2056711888, 32)],
     // SUS_QUAD_EST_MODE8_DRV_TOP_X section 1: state 2^-70, output 2^-69
     [t(1, 22), t(-1789879694, 43), t(-1900018191, 50), t(1, 23), t(1610503025, 30), t(-1900018191, 51), t(2147482718, 31)],
     // SUS_QUAD_EST_MODE8_DRV_TOP_X section 2: state 2^-48, output 2^-69
@@ -1447,8 +1447,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 24), t(-1389999378, 44), t(-1286205519, 53), t(1, 2), t(2117984881, 22), t(-1286205519, 31), t(-1168515557, 31)],
     // SUS_QUAD_EST_MODE8_DRV_TOP_P section 7: state 2^-47, output 2^-71
     [t(1, 24), t(-1336758321, 45), t(-1133954032, 56), t(1, 0), t(1074718621, 21), t(-1133954032, 32), t(1380760964, 31)],
-    // SUS_QUAD_EST_MODE8_DRV_TOP_P section 8: state 2^-46, output 2^-71
-    [t(1, 25), t(-1297676278, 45), t(-2057127736, 56), t(1, 0), t(-2099671206, 19), t(-2057127736, 31), t(1313050824, 30)],
+    // SUS_QUAD_EST_MODE8_DRV_TOP_P section 8: state 2^-45, output 2^-70
+    [t(1, 26), t(-1297676278, 45), t(-2057127736, 56), t(1, 1), t(-2099671206, 19), t(-2057127736, 31), t(1313050824, 30)],
 ];
 
 // u = drive * f: f[i] -> u[l] terms.

@@ -204,9 +204,9 @@ typedef struct {
 } triple_x_fixed_bank;
 
 static const triple_x_fixed_bank triple_x_fixed_banks[TRIPLE_X_N_BANKS] = {
-    { { 1595033243, -1 }, 605004471, 31, 0, 0u, 1u, 0u, 0u }, /* SUS_TRIPLEX_CTRL_MODE1 (modal_controller, mode1 -> mode1_force): input 2^-25, output 2^-15 */
-    { { 1426686468, -1 }, 792662287, 31, 0, 1u, 1u, 1u, 1u }, /* SUS_TRIPLEX_CTRL_MODE2 (modal_controller, mode2 -> mode2_force): input 2^-27, output 2^-19 */
-    { { 1468872144, -1 }, 687917505, 31, 0, 2u, 1u, 2u, 2u }, /* SUS_TRIPLEX_CTRL_MODE3 (modal_controller, mode3 -> mode3_force): input 2^-28, output 2^-22 */
+    { { 1595033243, -1 }, 622614681, 31, 0, 0u, 1u, 0u, 0u }, /* SUS_TRIPLEX_CTRL_MODE1 (modal_controller, mode1 -> mode1_force): input 2^-25, output 2^-15 */
+    { { 1426686468, -1 }, 796086905, 31, 0, 1u, 1u, 1u, 1u }, /* SUS_TRIPLEX_CTRL_MODE2 (modal_controller, mode2 -> mode2_force): input 2^-27, output 2^-19 */
+    { { 1468872144, -1 }, 689749956, 31, 0, 2u, 1u, 2u, 2u }, /* SUS_TRIPLEX_CTRL_MODE3 (modal_controller, mode3 -> mode3_force): input 2^-28, output 2^-22 */
     { { 1342011141, 0 }, 1073741824, 31, 0, 3u, 3u, 0u, 0u }, /* SUS_TRIPLEX_EST_MODE1_M1_X (estimator_sensor, M1_X -> mode1): input 2^-30, output 2^-25 */
     { { 1327421931, 0 }, 1073741824, 31, 0, 6u, 3u, 0u, 1u }, /* SUS_TRIPLEX_EST_MODE2_M1_X (estimator_sensor, M1_X -> mode2): input 2^-30, output 2^-27 */
     { { 1307670436, 0 }, 1073741824, 31, 0, 9u, 3u, 0u, 2u }, /* SUS_TRIPLEX_EST_MODE3_M1_X (estimator_sensor, M1_X -> mode3): input 2^-30, output 2^-28 */

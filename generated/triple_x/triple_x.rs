@@ -283,11 +283,11 @@ const fn t(m: i32, r: i32) -> Term {
 #[allow(clippy::unreadable_literal, reason = "generated integer tables")]
 const FIXED_BANKS: [FixedBank; N_BANKS] = [
     // SUS_TRIPLEX_CTRL_MODE1 (modal_controller, mode1 -> mode1_force): input 2^-25, output 2^-15
-    FixedBank { gain: t(1595033243, -1), input_limit: 605004471, out_r: 31, dest_r: 0, first: 0, count: 1, input: 0, output: 0 },
+    FixedBank { gain: t(1595033243, -1), input_limit: 622614681, out_r: 31, dest_r: 0, first: 0, count: 1, input: 0, output: 0 },
     // SUS_TRIPLEX_CTRL_MODE2 (modal_controller, mode2 -> mode2_force): input 2^-27, output 2^-19
-    FixedBank { gain: t(1426686468, -1), input_limit: 792662287, out_r: 31, dest_r: 0, first: 1, count: 1, input: 1, output: 1 },
+    FixedBank { gain: t(1426686468, -1), input_limit: 796086905, out_r: 31, dest_r: 0, first: 1, count: 1, input: 1, output: 1 },
     // SUS_TRIPLEX_CTRL_MODE3 (modal_controller, mode3 -> mode3_force): input 2^-28, output 2^-22
-    FixedBank { gain: t(1468872144, -1), input_limit: 687917505, out_r: 31, dest_r: 0, first: 2, count: 1, input: 2, output: 2 },
+    FixedBank { gain: t(1468872144, -1), input_limit: 689749956, out_r: 31, dest_r: 0, first: 2, count: 1, input: 2, output: 2 },
     // SUS_TRIPLEX_EST_MODE1_M1_X (estimator_sensor, M1_X -> mode1): input 2^-30, output 2^-25
     FixedBank { gain: t(1342011141, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 3, count: 3, input: 0, output: 0 },
     // SUS_TRIPLEX_EST_MODE2_M1_X (estimator_sensor, M1_X -> mode2): input 2^-30, output 2^-27

@@ -484,21 +484,21 @@ typedef struct {
 } triple_xp_fixed_bank;
 
 static const triple_xp_fixed_bank triple_xp_fixed_banks[TRIPLE_XP_N_BANKS] = {
-    { { 1313683620, -1 }, 869886511, 31, 0, 0u, 1u, 0u, 0u }, /* SUS_TRIPLE_CTRL_MODE1 (modal_controller, mode1 -> mode1_force): input 2^-26, output 2^-21 */
-    { { 1442785501, -1 }, 689183132, 31, 0, 1u, 1u, 1u, 1u }, /* SUS_TRIPLE_CTRL_MODE2 (modal_controller, mode2 -> mode2_force): input 2^-29, output 2^-32 */
-    { { 1248804593, -1 }, 667028861, 31, 0, 2u, 1u, 2u, 2u }, /* SUS_TRIPLE_CTRL_MODE3 (modal_controller, mode3 -> mode3_force): input 2^-27, output 2^-20 */
-    { { 1617287430, -1 }, 677341127, 31, 0, 3u, 1u, 3u, 3u }, /* SUS_TRIPLE_CTRL_MODE4 (modal_controller, mode4 -> mode4_force): input 2^-28, output 2^-22 */
-    { { 1159389120, -1 }, 814165982, 31, 0, 4u, 1u, 4u, 4u }, /* SUS_TRIPLE_CTRL_MODE5 (modal_controller, mode5 -> mode5_force): input 2^-31, output 2^-33 */
-    { { 1452115996, -1 }, 749036372, 31, 0, 5u, 1u, 5u, 5u }, /* SUS_TRIPLE_CTRL_MODE6 (modal_controller, mode6 -> mode6_force): input 2^-31, output 2^-32 */
+    { { 1313683620, 0 }, 896127358, 31, 0, 0u, 1u, 0u, 0u }, /* SUS_TRIPLE_CTRL_MODE1 (modal_controller, mode1 -> mode1_force): input 2^-26, output 2^-20 */
+    { { 1442785501, -1 }, 698518801, 31, 0, 1u, 1u, 1u, 1u }, /* SUS_TRIPLE_CTRL_MODE2 (modal_controller, mode2 -> mode2_force): input 2^-29, output 2^-32 */
+    { { 1248804593, -1 }, 669262749, 31, 0, 2u, 1u, 2u, 2u }, /* SUS_TRIPLE_CTRL_MODE3 (modal_controller, mode3 -> mode3_force): input 2^-27, output 2^-20 */
+    { { 1617287430, -1 }, 678134257, 31, 0, 3u, 1u, 3u, 3u }, /* SUS_TRIPLE_CTRL_MODE4 (modal_controller, mode4 -> mode4_force): input 2^-28, output 2^-22 */
+    { { 1159389120, -1 }, 820511072, 31, 0, 4u, 1u, 4u, 4u }, /* SUS_TRIPLE_CTRL_MODE5 (modal_controller, mode5 -> mode5_force): input 2^-31, output 2^-33 */
+    { { 1452115996, -1 }, 757119509, 31, 0, 5u, 1u, 5u, 5u }, /* SUS_TRIPLE_CTRL_MODE6 (modal_controller, mode6 -> mode6_force): input 2^-31, output 2^-32 */
     { { -1226011049, 0 }, 1073741824, 31, 0, 6u, 6u, 0u, 0u }, /* SUS_TRIPLE_EST_MODE1_M1_X (estimator_sensor, M1_X -> mode1): input 2^-30, output 2^-26 */
-    { { 1611226297, 0 }, 1073741824, 31, 6, 12u, 6u, 1u, 0u }, /* SUS_TRIPLE_EST_MODE1_M1_P (estimator_sensor, M1_P -> mode1): input 2^-30, output 2^-32 */
+    { { 1611226297, 0 }, 1073741824, 31, 5, 12u, 6u, 1u, 0u }, /* SUS_TRIPLE_EST_MODE1_M1_P (estimator_sensor, M1_P -> mode1): input 2^-30, output 2^-31 */
     { { -1285663033, 0 }, 1073741824, 31, 2, 18u, 6u, 0u, 1u }, /* SUS_TRIPLE_EST_MODE2_M1_X (estimator_sensor, M1_X -> mode2): input 2^-30, output 2^-31 */
     { { 1916558093, 0 }, 1073741824, 31, 3, 24u, 6u, 1u, 1u }, /* SUS_TRIPLE_EST_MODE2_M1_P (estimator_sensor, M1_P -> mode2): input 2^-30, output 2^-32 */
     { { 1326138563, 0 }, 1073741824, 31, 0, 30u, 6u, 0u, 2u }, /* SUS_TRIPLE_EST_MODE3_M1_X (estimator_sensor, M1_X -> mode3): input 2^-30, output 2^-27 */
     { { 1329044059, 0 }, 1073741824, 31, 9, 36u, 6u, 1u, 2u }, /* SUS_TRIPLE_EST_MODE3_M1_P (estimator_sensor, M1_P -> mode3): input 2^-30, output 2^-36 */
     { { 1315595303, 0 }, 1073741824, 31, 0, 42u, 6u, 0u, 3u }, /* SUS_TRIPLE_EST_MODE4_M1_X (estimator_sensor, M1_X -> mode4): input 2^-30, output 2^-28 */
     { { -1454922748, 0 }, 1073741824, 31, 10, 48u, 6u, 1u, 3u }, /* SUS_TRIPLE_EST_MODE4_M1_P (estimator_sensor, M1_P -> mode4): input 2^-30, output 2^-38 */
-    { { 1369342287, 0 }, 1073741824, 31, 4, 54u, 6u, 0u, 4u }, /* SUS_TRIPLE_EST_MODE5_M1_X (estimator_sensor, M1_X -> mode5): input 2^-30, output 2^-35 */
+    { { 1369342287, 0 }, 1073741824, 31, 3, 54u, 6u, 0u, 4u }, /* SUS_TRIPLE_EST_MODE5_M1_X (estimator_sensor, M1_X -> mode5): input 2^-30, output 2^-34 */
     { { 1877581426, 0 }, 1073741824, 31, 2, 60u, 6u, 1u, 4u }, /* SUS_TRIPLE_EST_MODE5_M1_P (estimator_sensor, M1_P -> mode5): input 2^-30, output 2^-33 */
     { { 1130339497, 0 }, 1073741824, 31, 3, 66u, 6u, 0u, 5u }, /* SUS_TRIPLE_EST_MODE6_M1_X (estimator_sensor, M1_X -> mode6): input 2^-30, output 2^-34 */
     { { 1825725597, 0 }, 1073741824, 31, 1, 72u, 6u, 1u, 5u }, /* SUS_TRIPLE_EST_MODE6_M1_P (estimator_sensor, M1_P -> mode6): input 2^-30, output 2^-32 */
@@ -518,8 +518,8 @@ static const triple_xp_fixed_bank triple_xp_fixed_banks[TRIPLE_XP_N_BANKS] = {
 
 /* Per section: v->w, alpha, beta->w, v->y, gamma, beta->y, nu. */
 static const triple_xp_term triple_xp_fixed_sections[TRIPLE_XP_N_SECTIONS][7] = {
-    /* SUS_TRIPLE_CTRL_MODE1 section 1: state 2^-41, output 2^-52 */
-    { { 1, 23 }, { -1550349726, 41 }, { -1118861808, 52 }, { 1, 12 }, { 2146726641, 19 }, { -1118861808, 41 }, { 0, -11 } },
+    /* SUS_TRIPLE_CTRL_MODE1 section 1: state 2^-41, output 2^-51 */
+    { { 1, 22 }, { -1550349726, 41 }, { -1118861808, 52 }, { 1, 12 }, { 2146726641, 20 }, { -1118861808, 42 }, { 0, -10 } },
     /* SUS_TRIPLE_CTRL_MODE2 section 1: state 2^-53, output 2^-63 */
     { { 1, 21 }, { -1376943951, 40 }, { -1764659370, 51 }, { 1, 11 }, { 2146138976, 20 }, { -1764659370, 41 }, { 0, -10 } },
     /* SUS_TRIPLE_CTRL_MODE3 section 1: state 2^-42, output 2^-51 */
@@ -552,8 +552,8 @@ static const triple_xp_term triple_xp_fixed_sections[TRIPLE_XP_N_SECTIONS][7] = 
     { { 1, 24 }, { -1542324640, 44 }, { -1766268519, 53 }, { 1, 1 }, { -1535058947, 21 }, { -1766268519, 30 }, { 1764831177, 30 } },
     /* SUS_TRIPLE_EST_MODE1_M1_P section 5: state 2^-53, output 2^-76 */
     { { 1, 23 }, { -1386571833, 44 }, { -1488744612, 52 }, { 1, 0 }, { 2053926992, 25 }, { -1488744612, 29 }, { 1496762035, 29 } },
-    /* SUS_TRIPLE_EST_MODE1_M1_P section 6: state 2^-51, output 2^-63 */
-    { { 1, 25 }, { -2096807678, 46 }, { -1119821290, 54 }, { 1, 13 }, { 2147328424, 19 }, { -1119821290, 42 }, { -1494793308, 33 } },
+    /* SUS_TRIPLE_EST_MODE1_M1_P section 6: state 2^-51, output 2^-62 */
+    { { 1, 25 }, { -2096807678, 46 }, { -1119821290, 54 }, { 1, 14 }, { 2147328424, 20 }, { -1119821290, 43 }, { -1494793308, 34 } },
     /* SUS_TRIPLE_EST_MODE2_M1_X section 1: state 2^-56, output 2^-78 */
     { { 1, 23 }, { -1373147119, 43 }, { -1296515519, 50 }, { 1, 1 }, { -1159596801, 20 }, { -1296515519, 28 }, { 1400070031, 28 } },
     /* SUS_TRIPLE_EST_MODE2_M1_X section 2: state 2^-57, output 2^-78 */
@@ -636,8 +636,8 @@ static const triple_xp_term triple_xp_fixed_sections[TRIPLE_XP_N_SECTIONS][7] = 
     { { 1, 20 }, { -1542324640, 44 }, { -1766268519, 53 }, { 1, 0 }, { 1422975197, 22 }, { -1766268519, 33 }, { 1421832062, 33 } },
     /* SUS_TRIPLE_EST_MODE5_M1_X section 5: state 2^-45, output 2^-66 */
     { { 1, 21 }, { -1386571833, 44 }, { -1488744612, 52 }, { 1, 0 }, { 1147749245, 29 }, { -1488744612, 31 }, { 1724146695, 32 } },
-    /* SUS_TRIPLE_EST_MODE5_M1_X section 6: state 2^-45, output 2^-66 */
-    { { 1, 21 }, { -2096807678, 46 }, { -1119821290, 54 }, { 1, 0 }, { -1245989342, 21 }, { -1119821290, 33 }, { 2024357325, 31 } },
+    /* SUS_TRIPLE_EST_MODE5_M1_X section 6: state 2^-45, output 2^-65 */
+    { { 1, 21 }, { -2096807678, 46 }, { -1119821290, 54 }, { 1, 1 }, { -1245989342, 22 }, { -1119821290, 34 }, { 2024357325, 32 } },
     /* SUS_TRIPLE_EST_MODE5_M1_P section 1: state 2^-54, output 2^-77 */
     { { 1, 23 }, { -1373147119, 43 }, { -1296515519, 50 }, { 1, 0 }, { -1250366496, 34 }, { -1296515519, 27 }, { 1296510722, 27 } },
     /* SUS_TRIPLE_EST_MODE5_M1_P section 2: state 2^-54, output 2^-64 */
@@ -660,8 +660,8 @@ static const triple_xp_term triple_xp_fixed_sections[TRIPLE_XP_N_SECTIONS][7] = 
     { { 1, 18 }, { -1542324640, 44 }, { -1766268519, 53 }, { 1, 0 }, { -1237093909, 29 }, { -1766268519, 35 }, { 1739587576, 35 } },
     /* SUS_TRIPLE_EST_MODE6_M1_X section 5: state 2^-56, output 2^-74 */
     { { 1, 18 }, { -1386571833, 44 }, { -1488744612, 52 }, { 1, 0 }, { 1709901823, 24 }, { -1488744612, 34 }, { 1208144790, 34 } },
-    /* SUS_TRIPLE_EST_MODE6_M1_X section 6: state 2^-55, output 2^-65 */
-    { { 1, 19 }, { -2096807678, 46 }, { -1119821290, 54 }, { 1, 9 }, { 2147367684, 21 }, { -1119821290, 44 }, { -1703114631, 36 } },
+    /* SUS_TRIPLE_EST_MODE6_M1_X section 6: state 2^-54, output 2^-65 */
+    { { 1, 20 }, { -2096807678, 46 }, { -1119821290, 54 }, { 1, 9 }, { 2147367684, 20 }, { -1119821290, 43 }, { -1703114631, 35 } },
     /* SUS_TRIPLE_EST_MODE6_M1_P section 1: state 2^-54, output 2^-77 */
     { { 1, 23 }, { -1373147119, 43 }, { -1296515519, 50 }, { 1, 0 }, { -2050971904, 36 }, { -1296515519, 27 }, { 1296511395, 27 } },
     /* SUS_TRIPLE_EST_MODE6_M1_P section 2: state 2^-54, output 2^-76 */
@@ -822,8 +822,8 @@ static const triple_xp_term triple_xp_fixed_sections[TRIPLE_XP_N_SECTIONS][7] = 
 
 /* u = drive * f: f[i] -> u[l] terms. */
 static const triple_xp_term triple_xp_fixed_drive[TRIPLE_XP_N_ACTUATORS][TRIPLE_XP_N_MODES] = {
-    { { 1474178567, 25 }, { 1244942314, 42 }, { -1104851461, 22 }, { -1094494063, 23 }, { -1918080508, 42 }, { -1395692110, 40 } }, /* M1_X */
-    { { -1970571769, 22 }, { -1706581573, 30 }, { -1267379645, 22 }, { 1183078202, 25 }, { -1361393720, 30 }, { -1185167816, 29 } }, /* M1_P */
+    { { 1474178567, 24 }, { 1244942314, 42 }, { -1104851461, 22 }, { -1094494063, 23 }, { -1918080508, 42 }, { -1395692110, 40 } }, /* M1_X */
+    { { -1970571769, 21 }, { -1706581573, 30 }, { -1267379645, 22 }, { 1183078202, 25 }, { -1361393720, 30 }, { -1185167816, 29 } }, /* M1_P */
 };
 
 static const int32_t triple_xp_sensor_limit[TRIPLE_XP_N_SENSORS] = { 1073741824, 1073741824 };

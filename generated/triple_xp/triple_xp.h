@@ -71,7 +71,7 @@ typedef struct {
 #define TRIPLE_XP_FIXED_ACTUATOR_EXPONENTS { -30, -30 }
 #define TRIPLE_XP_FIXED_ACTUATOR_LIMITS { 1073741824, 1073741824 }
 #define TRIPLE_XP_FIXED_ETA_EXPONENTS { -26, -29, -27, -28, -31, -31 }
-#define TRIPLE_XP_FIXED_FORCE_EXPONENTS { -21, -32, -20, -22, -33, -32 }
+#define TRIPLE_XP_FIXED_FORCE_EXPONENTS { -20, -32, -20, -22, -33, -32 }
 
 /* The fixed-point controller's state; initialise with triple_xp_init_fixed. */
 typedef struct {

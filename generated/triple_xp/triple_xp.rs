@@ -560,7 +560,7 @@ pub const FIXED_ACTUATOR_LIMITS: [i32; N_ACTUATORS] = [1073741824, 1073741824];
 /// Exponents of the modal estimates.
 pub const FIXED_ETA_EXPONENTS: [i32; N_MODES] = [-26, -29, -27, -28, -31, -31];
 /// Exponents of the modal forces.
-pub const FIXED_FORCE_EXPONENTS: [i32; N_MODES] = [-21, -32, -20, -22, -33, -32];
+pub const FIXED_FORCE_EXPONENTS: [i32; N_MODES] = [-20, -32, -20, -22, -33, -32];
 
 /// `round(m * x * 2^-r)`.
 #[derive(Clone, Copy)]
@@ -588,22 +588,22 @@ const fn t(m: i32, r: i32) -> Term {
 
 #[allow(clippy::unreadable_literal, reason = "generated integer tables")]
 const FIXED_BANKS: [FixedBank; N_BANKS] = [
-    // SUS_TRIPLE_CTRL_MODE1 (modal_controller, mode1 -> mode1_force): input 2^-26, output 2^-21
-    FixedBank { gain: t(1313683620, -1), input_limit: 869886511, out_r: 31, dest_r: 0, first: 0, count: 1, input: 0, output: 0 },
+    // SUS_TRIPLE_CTRL_MODE1 (modal_controller, mode1 -> mode1_force): input 2^-26, output 2^-20
+    FixedBank { gain: t(1313683620, 0), input_limit: 896127358, out_r: 31, dest_r: 0, first: 0, count: 1, input: 0, output: 0 },
     // SUS_TRIPLE_CTRL_MODE2 (modal_controller, mode2 -> mode2_force): input 2^-29, output 2^-32
-    FixedBank { gain: t(1442785501, -1), input_limit: 689183132, out_r: 31, dest_r: 0, first: 1, count: 1, input: 1, output: 1 },
+    FixedBank { gain: t(1442785501, -1), input_limit: 698518801, out_r: 31, dest_r: 0, first: 1, count: 1, input: 1, output: 1 },
     // SUS_TRIPLE_CTRL_MODE3 (modal_controller, mode3 -> mode3_force): input 2^-27, output 2^-20
-    FixedBank { gain: t(1248804593, -1), input_limit: 667028861, out_r: 31, dest_r: 0, first: 2, count: 1, input: 2, output: 2 },
+    FixedBank { gain: t(1248804593, -1), input_limit: 669262749, out_r: 31, dest_r: 0, first: 2, count: 1, input: 2, output: 2 },
     // SUS_TRIPLE_CTRL_MODE4 (modal_controller, mode4 -> mode4_force): input 2^-28, output 2^-22
-    FixedBank { gain: t(1617287430, -1), input_limit: 677341127, out_r: 31, dest_r: 0, first: 3, count: 1, input: 3, output: 3 },
+    FixedBank { gain: t(1617287430, -1), input_limit: 678134257, out_r: 31, dest_r: 0, first: 3, count: 1, input: 3, output: 3 },
     // SUS_TRIPLE_CTRL_MODE5 (modal_controller, mode5 -> mode5_force): input 2^-31, output 2^-33
-    FixedBank { gain: t(1159389120, -1), input_limit: 814165982, out_r: 31, dest_r: 0, first: 4, count: 1, input: 4, output: 4 },
+    FixedBank { gain: t(1159389120, -1), input_limit: 820511072, out_r: 31, dest_r: 0, first: 4, count: 1, input: 4, output: 4 },
     // SUS_TRIPLE_CTRL_MODE6 (modal_controller, mode6 -> mode6_force): input 2^-31, output 2^-32
-    FixedBank { gain: t(1452115996, -1), input_limit: 749036372, out_r: 31, dest_r: 0, first: 5, count: 1, input: 5, output: 5 },
+    FixedBank { gain: t(1452115996, -1), input_limit: 757119509, out_r: 31, dest_r: 0, first: 5, count: 1, input: 5, output: 5 },
     // SUS_TRIPLE_EST_MODE1_M1_X (estimator_sensor, M1_X -> mode1): input 2^-30, output 2^-26
     FixedBank { gain: t(-1226011049, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 6, count: 6, input: 0, output: 0 },
-    // SUS_TRIPLE_EST_MODE1_M1_P (estimator_sensor, M1_P -> mode1): input 2^-30, output 2^-32
-    FixedBank { gain: t(1611226297, 0), input_limit: 1073741824, out_r: 31, dest_r: 6, first: 12, count: 6, input: 1, output: 0 },
+    // SUS_TRIPLE_EST_MODE1_M1_P (estimator_sensor, M1_P -> mode1): input 2^-30, output 2^-31
+    FixedBank { gain: t(1611226297, 0), input_limit: 1073741824, out_r: 31, dest_r: 5, first: 12, count: 6, input: 1, output: 0 },
     // SUS_TRIPLE_EST_MODE2_M1_X (estimator_sensor, M1_X -> mode2): input 2^-30, output 2^-31
     FixedBank { gain: t(-1285663033, 0), input_limit: 1073741824, out_r: 31, dest_r: 2, first: 18, count: 6, input: 0, output: 1 },
     // SUS_TRIPLE_EST_MODE2_M1_P (estimator_sensor, M1_P -> mode2): input 2^-30, output 2^-32
@@ -616,8 +616,8 @@ const FIXED_BANKS: [FixedBank; N_BANKS] = [
     FixedBank { gain: t(1315595303, 0), input_limit: 1073741824, out_r: 31, dest_r: 0, first: 42, count: 6, input: 0, output: 3 },
     // SUS_TRIPLE_EST_MODE4_M1_P (estimator_sensor, M1_P -> mode4): input 2^-30, output 2^-38
     FixedBank { gain: t(-1454922748, 0), input_limit: 1073741824, out_r: 31, dest_r: 10, first: 48, count: 6, input: 1, output: 3 },
-    // SUS_TRIPLE_EST_MODE5_M1_X (estimator_sensor, M1_X -> mode5): input 2^-30, output 2^-35
-    FixedBank { gain: t(1369342287, 0), input_limit: 1073741824, out_r: 31, dest_r: 4, first: 54, count: 6, input: 0, output: 4 },
+    // SUS_TRIPLE_EST_MODE5_M1_X (estimator_sensor, M1_X -> mode5): input 2^-30, output 2^-34
+    FixedBank { gain: t(1369342287, 0), input_limit: 1073741824, out_r: 31, dest_r: 3, first: 54, count: 6, input: 0, output: 4 },
     // SUS_TRIPLE_EST_MODE5_M1_P (estimator_sensor, M1_P -> mode5): input 2^-30, output 2^-33
     FixedBank { gain: t(1877581426, 0), input_limit: 1073741824, out_r: 31, dest_r: 2, first: 60, count: 6, input: 1, output: 4 },
     // SUS_TRIPLE_EST_MODE6_M1_X (estimator_sensor, M1_X -> mode6): input 2^-30, output 2^-34
@@ -653,8 +653,8 @@ const FIXED_BANKS: [FixedBank; N_BANKS] = [
 // Per section: v->w, alpha, beta->w, v->y, gamma, beta->y, nu.
 #[allow(clippy::unreadable_literal, reason = "generated integer tables")]
 const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
-    // SUS_TRIPLE_CTRL_MODE1 section 1: state 2^-41, output 2^-52
-    [t(1, 23), t(-1550349726, 41), t(-1118861808, 52), t(1, 12), t(2146726641, 19), t(-1118861808, 41), t(0, -11)],
+    // SUS_TRIPLE_CTRL_MODE1 section 1: state 2^-41, output 2^-51
+    [t(1, 22), t(-1550349726, 41), t(-1118861808, 52), t(1, 12), t(2146726641, 20), t(-1118861808, 42), t(0, -10)],
     // SUS_TRIPLE_CTRL_MODE2 section 1: state 2^-53, output 2^-63
     [t(1, 21), t(-1376943951, 40), t(-1764659370, 51), t(1, 11), t(2146138976, 20), t(-1764659370, 41), t(0, -10)],
     // SUS_TRIPLE_CTRL_MODE3 section 1: state 2^-42, output 2^-51
@@ -687,8 +687,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 24), t(-1542324640, 44), t(-1766268519, 53), t(1, 1), t(-1535058947, 21), t(-1766268519, 30), t(1764831177, 30)],
     // SUS_TRIPLE_EST_MODE1_M1_P section 5: state 2^-53, output 2^-76
     [t(1, 23), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(2053926992, 25), t(-1488744612, 29), t(1496762035, 29)],
-    // SUS_TRIPLE_EST_MODE1_M1_P section 6: state 2^-51, output 2^-63
-    [t(1, 25), t(-2096807678, 46), t(-1119821290, 54), t(1, 13), t(2147328424, 19), t(-1119821290, 42), t(-1494793308, 33)],
+    // SUS_TRIPLE_EST_MODE1_M1_P section 6: state 2^-51, output 2^-62
+    [t(1, 25), t(-2096807678, 46), t(-1119821290, 54), t(1, 14), t(2147328424, 20), t(-1119821290, 43), t(-1494793308, 34)],
     // SUS_TRIPLE_EST_MODE2_M1_X section 1: state 2^-56, output 2^-78
     [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 1), t(-1159596801, 20), t(-1296515519, 28), t(1400070031, 28)],
     // SUS_TRIPLE_EST_MODE2_M1_X section 2: state 2^-57, output 2^-78
@@ -771,8 +771,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 20), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(1422975197, 22), t(-1766268519, 33), t(1421832062, 33)],
     // SUS_TRIPLE_EST_MODE5_M1_X section 5: state 2^-45, output 2^-66
     [t(1, 21), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(1147749245, 29), t(-1488744612, 31), t(1724146695, 32)],
-    // SUS_TRIPLE_EST_MODE5_M1_X section 6: state 2^-45, output 2^-66
-    [t(1, 21), t(-2096807678, 46), t(-1119821290, 54), t(1, 0), t(-1245989342, 21), t(-1119821290, 33), t(2024357325, 31)],
+    // SUS_TRIPLE_EST_MODE5_M1_X section 6: state 2^-45, output 2^-65
+    [t(1, 21), t(-2096807678, 46), t(-1119821290, 54), t(1, 1), t(-1245989342, 22), t(-1119821290, 34), t(2024357325, 32)],
     // SUS_TRIPLE_EST_MODE5_M1_P section 1: state 2^-54, output 2^-77
     [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 0), t(-1250366496, 34), t(-1296515519, 27), t(1296510722, 27)],
     // SUS_TRIPLE_EST_MODE5_M1_P section 2: state 2^-54, output 2^-64
@@ -795,8 +795,8 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
     [t(1, 18), t(-1542324640, 44), t(-1766268519, 53), t(1, 0), t(-1237093909, 29), t(-1766268519, 35), t(1739587576, 35)],
     // SUS_TRIPLE_EST_MODE6_M1_X section 5: state 2^-56, output 2^-74
     [t(1, 18), t(-1386571833, 44), t(-1488744612, 52), t(1, 0), t(1709901823, 24), t(-1488744612, 34), t(1208144790, 34)],
-    // SUS_TRIPLE_EST_MODE6_M1_X section 6: state 2^-55, output 2^-65
-    [t(1, 19), t(-2096807678, 46), t(-1119821290, 54), t(1, 9), t(2147367684, 21), t(-1119821290, 44), t(-1703114631, 36)],
+    // SUS_TRIPLE_EST_MODE6_M1_X section 6: state 2^-54, output 2^-65
+    [t(1, 20), t(-2096807678, 46), t(-1119821290, 54), t(1, 9), t(2147367684, 20), t(-1119821290, 43), t(-1703114631, 35)],
     // SUS_TRIPLE_EST_MODE6_M1_P section 1: state 2^-54, output 2^-77
     [t(1, 23), t(-1373147119, 43), t(-1296515519, 50), t(1, 0), t(-2050971904, 36), t(-1296515519, 27), t(1296511395, 27)],
     // SUS_TRIPLE_EST_MODE6_M1_P section 2: state 2^-54, output 2^-76
@@ -959,9 +959,9 @@ const FIXED_SECTIONS: [[Term; 7]; N_SECTIONS] = [
 #[allow(clippy::unreadable_literal, reason = "generated integer tables")]
 const FIXED_DRIVE: [[Term; N_MODES]; N_ACTUATORS] = [
     // M1_X
-    [t(1474178567, 25), t(1244942314, 42), t(-1104851461, 22), t(-1094494063, 23), t(-1918080508, 42), t(-1395692110, 40)],
+    [t(1474178567, 24), t(1244942314, 42), t(-1104851461, 22), t(-1094494063, 23), t(-1918080508, 42), t(-1395692110, 40)],
     // M1_P
-    [t(-1970571769, 22), t(-1706581573, 30), t(-1267379645, 22), t(1183078202, 25), t(-1361393720, 30), t(-1185167816, 29)],
+    [t(-1970571769, 21), t(-1706581573, 30), t(-1267379645, 22), t(1183078202, 25), t(-1361393720, 30), t(-1185167816, 29)],
 ];
 
 /// `round(x * 2^-r)`, half away from zero; `r <= 0`: exact left shift saturating at

@@ -152,12 +152,18 @@ pub(super) struct RawOutput {
     pub fixed_point: Option<RawFixedPoint>,
 }
 
-/// `output.fixed_point`.
+/// `output.fixed_point`; every field optional.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields, remote = "Self")]
 pub(super) struct RawFixedPoint {
-    pub coefficient_bits: u64,
-    pub step_tolerance: f64,
+    pub coefficient_bits: Option<u64>,
+    pub step_tolerance: Option<f64>,
+    pub step_fraction: Option<f64>,
+    /// One number for every sensor, or one per sensor (the "number or array" reader of
+    /// `estimator.state_weight`).
+    pub sensor_full_scale: Option<StateWeight>,
+    /// One number for every actuator, or one per actuator.
+    pub actuator_full_scale: Option<StateWeight>,
 }
 
 /// A JSON object with free keys, in file order, duplicates kept (so that `validate` can

@@ -225,8 +225,12 @@ fn full_x_pitch_design() {
 
     assert_eq!(d.output.module_prefix, "SUS_TRIPLE_M1");
     assert_eq!(d.output.sections_per_bank, 8);
-    let fp = d.output.fixed_point.expect("fixed_point");
+    let fp = &d.output.fixed_point;
     assert_eq!((fp.coefficient_bits, fp.step_tolerance), (32, 1e-3));
+    // Fields not given take their defaults.
+    assert_eq!(fp.step_fraction, 0.5);
+    assert_eq!(fp.sensor_full_scale, [1.0, 1.0]);
+    assert_eq!(fp.actuator_full_scale, [1.0, 1.0]);
 }
 
 #[test]
@@ -264,7 +268,18 @@ fn defaults_applied() {
     assert!(d.classic.is_empty());
     assert_eq!(d.output.module_prefix, "DOUBLE_XP");
     assert_eq!(d.output.sections_per_bank, 10);
-    assert!(d.output.fixed_point.is_none());
+    // No output.fixed_point: 32 bits, tolerance 1e-3, half full scale, full scales 1 (one
+    // sensor, two actuators).
+    assert_eq!(
+        d.output.fixed_point,
+        FixedPointSpec {
+            coefficient_bits: 32,
+            step_tolerance: 1e-3,
+            step_fraction: 0.5,
+            sensor_full_scale: vec![1.0],
+            actuator_full_scale: vec![1.0, 1.0],
+        }
+    );
 }
 
 #[test]
@@ -299,7 +314,8 @@ fn x_design_with_omitted_pitch_fields() {
     }
     assert_eq!(d.estimator.state_weights, [2.0; 3]);
     assert_eq!(d.output.module_prefix, "TRIPLE_X");
-    assert_eq!(d.output.fixed_point.map(|f| f.coefficient_bits), Some(16));
+    assert_eq!(d.output.fixed_point.coefficient_bits, 16);
+    assert_eq!(d.output.fixed_point.step_tolerance, 0.01);
 }
 
 #[test]
@@ -493,4 +509,88 @@ fn matrices_coordinates_must_be_unique_names() {
     assert_eq!(e.path, "plant.matrices.coordinates[1]");
     let e = err(&MATRICES.replace(r#"["x1", "x2"]"#, r#"["x1", "x 2"]"#));
     assert_eq!(e.path, "plant.matrices.coordinates[1]");
+}
+
+/// `MINIMAL_X_PITCH` (one sensor, two actuators) with `output.fixed_point` set to `fp`.
+fn with_fixed_point(fp: &str) -> String {
+    MINIMAL_X_PITCH.replace(
+        r#""estimator": { "measurement_weight": 1e-3 }"#,
+        &format!(
+            r#""estimator": {{ "measurement_weight": 1e-3 }}, "output": {{ "fixed_point": {fp} }}"#
+        ),
+    )
+}
+
+#[test]
+fn fixed_point_fields_are_each_optional() {
+    // An empty object: every default.
+    let d = ok(&with_fixed_point("{}"));
+    assert_eq!(d.output.fixed_point.coefficient_bits, 32);
+    assert_eq!(d.output.fixed_point.step_tolerance, 1e-3);
+    assert_eq!(d.output.fixed_point.step_fraction, 0.5);
+    // One number applies to every channel; an array gives one per channel, design order.
+    let d = ok(&with_fixed_point(
+        r#"{ "coefficient_bits": 24, "step_fraction": 1, "sensor_full_scale": 2.5e-4,
+             "actuator_full_scale": [0.5, 3] }"#,
+    ));
+    let fp = &d.output.fixed_point;
+    assert_eq!(fp.coefficient_bits, 24);
+    assert_eq!(fp.step_tolerance, 1e-3);
+    assert_eq!(fp.step_fraction, 1.0);
+    assert_eq!(fp.sensor_full_scale, [2.5e-4]);
+    assert_eq!(fp.actuator_full_scale, [0.5, 3.0]);
+    let d = ok(&with_fixed_point(
+        r#"{ "sensor_full_scale": [7], "actuator_full_scale": 2 }"#,
+    ));
+    assert_eq!(d.output.fixed_point.sensor_full_scale, [7.0]);
+    assert_eq!(d.output.fixed_point.actuator_full_scale, [2.0, 2.0]);
+}
+
+#[test]
+fn fixed_point_fields_are_validated_with_their_paths() {
+    for (fp, expected) in [
+        (
+            r#"{ "coefficient_bits": 33 }"#,
+            "test.json: output.fixed_point.coefficient_bits: must be an integer in 16..=32, found 33",
+        ),
+        (
+            r#"{ "step_tolerance": 0 }"#,
+            "test.json: output.fixed_point.step_tolerance: must be > 0, found 0",
+        ),
+        (
+            r#"{ "step_fraction": 1.5 }"#,
+            "test.json: output.fixed_point.step_fraction: must be in (0, 1] (the step amplitude \
+             as a fraction of full scale), found 1.5",
+        ),
+        (
+            r#"{ "step_fraction": 0 }"#,
+            "test.json: output.fixed_point.step_fraction: must be in (0, 1] (the step amplitude \
+             as a fraction of full scale), found 0",
+        ),
+        (
+            r#"{ "sensor_full_scale": -1 }"#,
+            "test.json: output.fixed_point.sensor_full_scale: must be > 0, found -1",
+        ),
+        (
+            r#"{ "actuator_full_scale": [1, 0] }"#,
+            "test.json: output.fixed_point.actuator_full_scale[1]: must be > 0, found 0",
+        ),
+        (
+            r#"{ "actuator_full_scale": [1, 2, 3] }"#,
+            "test.json: output.fixed_point.actuator_full_scale: must be one number or an array \
+             with one entry per actuator (2, in design order), found an array of 3",
+        ),
+        (
+            r#"{ "sensor_full_scale": [] }"#,
+            "test.json: output.fixed_point.sensor_full_scale: must be one number or an array \
+             with one entry per sensor (1, in design order), found an array of 0",
+        ),
+    ] {
+        assert_eq!(err(&with_fixed_point(fp)).to_string(), expected, "{fp}");
+    }
+    // Wrong types and unknown fields are reported at the field.
+    let e = err(&with_fixed_point(r#"{ "sensor_full_scale": "big" }"#));
+    assert_eq!(e.path, "output.fixed_point.sensor_full_scale", "{e}");
+    let e = err(&with_fixed_point(r#"{ "full_scale": 1 }"#));
+    assert!(e.to_string().contains("full_scale"), "{e}");
 }

@@ -6,8 +6,8 @@
 use nalgebra::{Cholesky, DMatrix, DVector};
 
 use super::raw::{
-    RawAsd, RawChannel, RawClassic, RawControl, RawDesign, RawEstimator, RawMatrices, RawNoise,
-    RawOutput, RawPendulum, RawStage, StateWeight,
+    RawAsd, RawChannel, RawClassic, RawControl, RawDesign, RawEstimator, RawFixedPoint,
+    RawMatrices, RawNoise, RawOutput, RawPendulum, RawStage, StateWeight,
 };
 use super::{
     AsdTable, Channel, ClassicSpec, ControlSpec, Design, DesignError, Dofs, EstimatorSpec,
@@ -96,7 +96,7 @@ pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Des
     let estimator = v.estimator(raw.estimator, modes, sensors.len())?;
     let noise = raw.noise.map(|n| v.noise(n, &sensors)).transpose()?;
     let classic = v.classic(raw.classic.unwrap_or_default(), &sensors, &actuators)?;
-    let output = v.output(raw.output, &raw.name)?;
+    let output = v.output(raw.output, &raw.name, sensors.len(), actuators.len())?;
 
     Ok(Design {
         name: raw.name,
@@ -792,7 +792,13 @@ impl Checker<'_> {
         Ok(out)
     }
 
-    fn output(&self, o: Option<RawOutput>, name: &str) -> Result<OutputSpec, DesignError> {
+    fn output(
+        &self,
+        o: Option<RawOutput>,
+        name: &str,
+        sensors: usize,
+        actuators: usize,
+    ) -> Result<OutputSpec, DesignError> {
         let (module_prefix, sections, fixed_point) = match o {
             Some(o) => (o.module_prefix, o.sections_per_bank, o.fixed_point),
             None => (None, None, None),
@@ -840,28 +846,116 @@ impl Checker<'_> {
             )?,
             None => MAX_SECTIONS_PER_BANK,
         };
-        let fixed_point = match fixed_point {
-            Some(f) => {
-                let bits = self.integer_in(
-                    "output.fixed_point.coefficient_bits",
-                    f.coefficient_bits,
-                    COEFFICIENT_BITS,
-                    "",
-                )?;
-                let step_tolerance =
-                    self.positive("output.fixed_point.step_tolerance", f.step_tolerance)?;
-                Some(FixedPointSpec {
-                    coefficient_bits: u32::try_from(bits).unwrap_or(u32::MAX),
-                    step_tolerance,
-                })
-            }
-            None => None,
-        };
+        let fixed_point = self.fixed_point(fixed_point, sensors, actuators)?;
         Ok(OutputSpec {
             module_prefix,
             sections_per_bank: usize::try_from(sections_per_bank).unwrap_or(10),
             fixed_point,
         })
+    }
+
+    /// `output.fixed_point`, every field optional (defaults: `crate::fixed::DEFAULT_*`).
+    fn fixed_point(
+        &self,
+        f: Option<RawFixedPoint>,
+        sensors: usize,
+        actuators: usize,
+    ) -> Result<FixedPointSpec, DesignError> {
+        use crate::fixed::{
+            DEFAULT_COEFFICIENT_BITS, DEFAULT_FULL_SCALE, DEFAULT_STEP_FRACTION,
+            DEFAULT_STEP_TOLERANCE,
+        };
+        let f = f.unwrap_or(RawFixedPoint {
+            coefficient_bits: None,
+            step_tolerance: None,
+            step_fraction: None,
+            sensor_full_scale: None,
+            actuator_full_scale: None,
+        });
+        let coefficient_bits = match f.coefficient_bits {
+            Some(b) => self.integer_in(
+                "output.fixed_point.coefficient_bits",
+                b,
+                COEFFICIENT_BITS,
+                "",
+            )?,
+            None => u64::from(DEFAULT_COEFFICIENT_BITS),
+        };
+        let step_tolerance = match f.step_tolerance {
+            Some(t) => self.positive("output.fixed_point.step_tolerance", t)?,
+            None => DEFAULT_STEP_TOLERANCE,
+        };
+        let step_fraction = match f.step_fraction {
+            Some(x) => {
+                let path = "output.fixed_point.step_fraction";
+                self.finite(path, x)?;
+                if x <= 0.0 || x > 1.0 {
+                    return Err(self.err(
+                        path,
+                        format!(
+                            "must be in (0, 1] (the step amplitude as a fraction of full \
+                             scale), found {}",
+                            num(x)
+                        ),
+                    ));
+                }
+                x
+            }
+            None => DEFAULT_STEP_FRACTION,
+        };
+        let sensor_full_scale = self.full_scales(
+            "output.fixed_point.sensor_full_scale",
+            f.sensor_full_scale,
+            sensors,
+            "sensor",
+            DEFAULT_FULL_SCALE,
+        )?;
+        let actuator_full_scale = self.full_scales(
+            "output.fixed_point.actuator_full_scale",
+            f.actuator_full_scale,
+            actuators,
+            "actuator",
+            DEFAULT_FULL_SCALE,
+        )?;
+        Ok(FixedPointSpec {
+            coefficient_bits: u32::try_from(coefficient_bits).unwrap_or(u32::MAX),
+            step_tolerance,
+            step_fraction,
+            sensor_full_scale,
+            actuator_full_scale,
+        })
+    }
+
+    /// One positive finite number for every channel, or an array with one per channel
+    /// (`count` of them, design order); absent: `default` for each.
+    fn full_scales(
+        &self,
+        path: &str,
+        value: Option<StateWeight>,
+        count: usize,
+        what: &str,
+        default: f64,
+    ) -> Result<Vec<f64>, DesignError> {
+        match value {
+            None => Ok(vec![default; count]),
+            Some(StateWeight::One(x)) => Ok(vec![self.positive(path, x)?; count]),
+            Some(StateWeight::PerMode(xs)) => {
+                if xs.len() != count {
+                    return Err(self.err(
+                        path,
+                        format!(
+                            "must be one number or an array with one entry per {what} ({count}, \
+                             in design order), found an array of {}",
+                            xs.len()
+                        ),
+                    ));
+                }
+                for (i, &x) in xs.iter().enumerate() {
+                    self.positive(&format!("{path}[{i}]"), x)?;
+                }
+                Ok(xs)
+            }
+        }
     }
 }
 

@@ -5,6 +5,7 @@
 //! * `report.md`, the figures a reviewer checks.
 
 pub mod c;
+pub mod fixed_report;
 pub mod rust;
 
 use serde::Serialize;
@@ -12,6 +13,7 @@ use serde::Serialize;
 use crate::Error;
 use crate::analysis::Settling;
 use crate::checks::Checks;
+use crate::fixed::StepCheck;
 use crate::pipeline::Generated;
 
 pub const GENERATOR_NAME: &str = "modalgen";
@@ -57,6 +59,7 @@ struct CoefficientFile<'a> {
     banks: Vec<BankInfo<'a>>,
     drive_matrix: DriveMatrix<'a>,
     estimator: EstimatorInfo,
+    fixed_point: fixed_report::FixedPointInfo<'a>,
 }
 
 #[derive(Serialize)]
@@ -123,8 +126,13 @@ fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
 }
 
 /// coefficients.json, pretty-printed with a trailing newline. Fails if any number is not
-/// finite (JSON has no NaN; serde_json would silently write `null`).
-pub fn coefficients_json(g: &Generated, design_path: &str) -> Result<String, Error> {
+/// finite (JSON has no NaN; serde_json would silently write `null`). `fixed` is the
+/// fixed-point realisation and its step check (`fixed_point`).
+pub fn coefficients_json(
+    g: &Generated,
+    fixed: &StepCheck,
+    design_path: &str,
+) -> Result<String, Error> {
     let d = &g.design;
     let est = &g.estimator;
     let nm = g.modes.len();
@@ -202,6 +210,7 @@ pub fn coefficients_json(g: &Generated, design_path: &str) -> Result<String, Err
             l: rows(&est.l),
             m: rows(&est.m),
         },
+        fixed_point: fixed_report::json(fixed),
     };
     let value = serde_json::to_value(&file).map_err(|e| Error::Stage {
         stage: "emit",
@@ -244,24 +253,26 @@ fn first_null(v: &serde_json::Value, path: String) -> Option<String> {
 }
 
 /// Every output file of a design, as (file name, content), in a fixed order. The CLI writes
-/// them into `<out>/<design name>/` (or compares them, with `--check`).
+/// them into `<out>/<design name>/` (or compares them, with `--check`). `step` is the
+/// fixed-point step check (or the opt-out); its controller is the one emitted.
 pub fn render_all(
     g: &Generated,
     checks: &Checks,
     settling: Option<&Settling>,
+    step: &StepCheck,
     design_path: &str,
 ) -> Result<Vec<(String, String)>, Error> {
-    let fixed = c::FixedCell::new();
+    let fixed = c::FixedCell::from(step.controller().clone());
     let (header, source) = c::render_c_with(g, design_path, &fixed)?;
     let (header_name, source_name) = c::file_names(g);
     Ok(vec![
         (
             "coefficients.json".to_string(),
-            coefficients_json(g, design_path)?,
+            coefficients_json(g, step, design_path)?,
         ),
         (
             "report.md".to_string(),
-            report_markdown(g, checks, settling, design_path),
+            report_markdown(g, checks, settling, step, design_path),
         ),
         (header_name, header),
         (source_name, source),
@@ -283,11 +294,12 @@ fn fmt_settling(t: Option<f64>) -> String {
     }
 }
 
-/// report.md: modes, estimator, closed loop, banks, checks.
+/// report.md: modes, estimator, closed loop, banks, checks, fixed point.
 pub fn report_markdown(
     g: &Generated,
     checks: &Checks,
     settling: Option<&Settling>,
+    fixed: &StepCheck,
     design_path: &str,
 ) -> String {
     use std::fmt::Write;
@@ -476,6 +488,7 @@ pub fn report_markdown(
             "- settling of every mode and of the target (DESIGN.md §3), simulated over 100 s"
         );
     }
+    r.push_str(&fixed_report::markdown(g, fixed));
     r
 }
 
