@@ -246,3 +246,186 @@ fn install_merges_backs_up_is_idempotent_and_refuses_a_rate_mismatch() {
     assert!(String::from_utf8_lossy(&out.stdout).contains("unchanged"));
     assert_eq!(std::fs::read_to_string(&site).unwrap(), installed);
 }
+
+/// triple_x with 16-bit coefficients and a step tolerance of 1e-5: the 16-bit offset form
+/// reaches ~1e-5–1e-4 (README, "Fixed point"), so the step check fails.
+fn triple_x_16_bits(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("designs/triple_x.json"),
+    )
+    .unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["output"]["fixed_point"] =
+        serde_json::json!({ "coefficient_bits": 16, "step_tolerance": 1e-5 });
+    let design = dir.join("triple_x_16.json");
+    std::fs::write(&design, serde_json::to_string(&v).unwrap()).unwrap();
+    design
+}
+
+#[test]
+fn the_step_check_fails_generation_naming_the_bank_unless_skipped() {
+    let dir = scratch("step_check");
+    let design = triple_x_16_bits(&dir);
+    let out_dir = dir.join("out");
+    let (design_s, out_s) = (design.to_str().unwrap(), out_dir.to_str().unwrap());
+    let out = modalgen(&[design_s, "--out", out_s]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    for needle in [
+        "triple_x_16.json: output.fixed_point: the 16-bit fixed-point realisation (offset \
+         biquad) misses the step tolerance 1e-5",
+        "SUS_TRIPLEX_EST_MODE1_M1_X (max error ",
+        "raise output.fixed_point.coefficient_bits (now 16, at most 32)",
+        "loosen output.fixed_point.step_tolerance",
+        "--skip-step-check",
+    ] {
+        assert!(err.contains(needle), "missing {needle:?} in:\n{err}");
+    }
+    assert!(!out_dir.exists(), "nothing may be written on failure");
+    // --check fails the same way (it runs the same generation).
+    let out = modalgen(&[design_s, "--out", out_s, "--check"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("misses the step tolerance"));
+    // Opting out writes everything and says so.
+    let out = modalgen(&[design_s, "--out", out_s, "--skip-step-check"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report = std::fs::read_to_string(out_dir.join("triple_x/report.md")).unwrap();
+    assert!(report.contains("## Fixed point"), "{report}");
+    assert!(
+        report.contains("The step check was **not run** (`--skip-step-check`)"),
+        "{report}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_slice(&read(&out_dir.join("triple_x/coefficients.json"))).unwrap();
+    let fp = &json["fixed_point"];
+    assert_eq!(fp["step_check"], "skipped");
+    assert_eq!(fp["coefficient_bits"], 16);
+    assert!(fp["banks"][0].get("step").is_none());
+    assert_eq!(fp["pairs"].as_array().map(Vec::len), Some(0));
+}
+
+#[test]
+fn install_runs_the_step_check_before_writing() {
+    let dir = scratch("install_step_check");
+    let design = triple_x_16_bits(&dir);
+    let original = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/foton/L1ISIHAM4.txt"),
+    )
+    .unwrap()
+    .replace("# SAMPLING RATE 4096", "# SAMPLING RATE 16384");
+    let site = dir.join("L1SUS.txt");
+    std::fs::write(&site, &original).unwrap();
+    let args = [
+        "install",
+        design.to_str().unwrap(),
+        "--filter-file",
+        site.to_str().unwrap(),
+    ];
+    let out = modalgen(&args);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("SUS_TRIPLEX_EST_MODE1_M1_X"), "{err}");
+    assert_eq!(std::fs::read_to_string(&site).unwrap(), original);
+    assert!(!dir.join("L1SUS.txt.bak").exists());
+    let out = modalgen(&[&args[..], &["--skip-step-check"]].concat());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        std::fs::read_to_string(&site)
+            .unwrap()
+            .contains("### SUS_TRIPLEX_EST_MODE1_M1_X ")
+    );
+}
+
+#[test]
+fn report_and_json_carry_the_step_check_of_every_bank_and_pair() {
+    let dir = scratch("step_report");
+    let out = modalgen(&["designs/triple_x.json", "--out", dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_slice(&read(&dir.join("triple_x/coefficients.json"))).unwrap();
+    let fp = &json["fixed_point"];
+    assert_eq!(fp["step_check"], "passed");
+    assert_eq!(fp["realisation"], "offset_biquad");
+    assert_eq!(
+        (
+            fp["coefficient_bits"].as_u64(),
+            fp["step_tolerance"].as_f64()
+        ),
+        (Some(32), Some(1e-3))
+    );
+    // One entry per real-time bank (classic baselines run in foton, not in this controller),
+    // each within the tolerance, each run for at least 5 of its time constants.
+    let rt: Vec<&str> = json["banks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|b| b["role"] != "classic")
+        .map(|b| b["name"].as_str().unwrap())
+        .collect();
+    let mut fixed: Vec<&str> = fp["banks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b["name"].as_str().unwrap())
+        .collect();
+    let mut rt_sorted = rt.clone();
+    rt_sorted.sort_unstable();
+    fixed.sort_unstable();
+    assert_eq!(fixed, rt_sorted);
+    let report = std::fs::read_to_string(dir.join("triple_x/report.md")).unwrap();
+    for b in fp["banks"].as_array().unwrap() {
+        let s = &b["step"];
+        assert_eq!(s["passes"], true, "{b}");
+        let e = s["max_error"].as_f64().unwrap();
+        assert!(
+            e <= 1e-3 && s["final_error"].as_f64().unwrap() <= 1e-3,
+            "{b}"
+        );
+        assert_eq!(s["saturations"], 0);
+        assert!(b["l1_bound"].as_f64().unwrap() > 0.0);
+        assert!(report.contains(&format!("| {} |", b["name"].as_str().unwrap())));
+    }
+    // triple_x: one sensor, one actuator.
+    let pairs = fp["pairs"].as_array().unwrap();
+    assert_eq!(pairs.len(), 1);
+    assert_eq!(
+        (pairs[0]["sensor"].as_str(), pairs[0]["passes"].as_bool()),
+        (Some("M1_X"), Some(true))
+    );
+    assert!(report.contains("| M1_X → M1_X |"), "{report}");
+    // The existing top-level fields are unchanged and fixed_point comes last.
+    let keys: Vec<&str> = json
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
+    assert_eq!(
+        keys,
+        [
+            "schema",
+            "notice",
+            "generator",
+            "design",
+            "sample_rate_hz",
+            "sensors",
+            "actuators",
+            "modes",
+            "banks",
+            "drive_matrix",
+            "estimator",
+            "fixed_point"
+        ]
+    );
+}

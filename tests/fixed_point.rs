@@ -207,11 +207,57 @@ fn table_of_step_errors_triple_xp() {
         .map(|r| format!("{}/{}", r.failures().len(), r.banks.len()))
         .collect();
     println!("| banks failing 1e-3 | | {} |", fails.join(" | "));
-    // The offset form passes at every word length; direct form fails at every one.
-    for r in &reports {
-        match r.form {
-            Form::OffsetBiquad => assert!(r.failures().is_empty(), "{} bits", r.coefficient_bits),
-            Form::Direct => assert!(!r.failures().is_empty(), "{} bits", r.coefficient_bits),
+    // The claims of README.md ("Fixed point"), checked on the measurements themselves:
+    let at = |bits: u32, form: Form| {
+        reports
+            .iter()
+            .find(|r| r.coefficient_bits == bits && r.form == form)
+            .unwrap()
+    };
+    let worst = |r: &fixed::StepReport| r.worst().unwrap().max_error;
+    // 1. The offset form passes every bank at every word length, and its error is the
+    //    coefficient quantisation: 8 more bits shrink the worst error by ~2^8 from 16 to 24
+    //    bits (measured 325×); at 32 bits it is far below the tolerance (< 1e-7).
+    for b in bits {
+        let r = at(b, Form::OffsetBiquad);
+        assert!(
+            r.failures().is_empty(),
+            "offset form at {b} bits: {:?}",
+            r.failures()
+        );
+    }
+    let gain = worst(at(16, Form::OffsetBiquad)) / worst(at(24, Form::OffsetBiquad));
+    assert!((50.0..2000.0).contains(&gain), "16 → 24 bits: {gain}");
+    assert!(worst(at(32, Form::OffsetBiquad)) < 1e-7);
+    // 2. Direct form II at 32 bits fails exactly the banks with sub-Hz poles (slowest time
+    //    constant above 10^4 samples, 0.6 s: every estimator bank) and passes the modal
+    //    controllers (poles at twice the mode frequencies).
+    let direct32 = at(32, Form::Direct);
+    for s in &direct32.banks {
+        let b = g
+            .controller
+            .banks
+            .iter()
+            .find(|b| b.name == s.name)
+            .unwrap();
+        let slow = fixed::slowest_time_constant(&b.cascade.sections) > 1e4;
+        assert_eq!(
+            !s.passes(base.step_tolerance),
+            slow,
+            "{}: max error {:e}",
+            s.name,
+            s.max_error
+        );
+    }
+    // 3. At 24 bits direct form fails all but at most one bank, at 16 bits every bank, and
+    //    every estimator bank saturates (its quantised poles are unstable or so misplaced
+    //    that the ℓ1 headroom of the true filter is exceeded).
+    assert!(at(24, Form::Direct).failures().len() + 1 >= at(24, Form::Direct).banks.len());
+    let direct16 = at(16, Form::Direct);
+    assert_eq!(direct16.failures().len(), direct16.banks.len());
+    for s in &direct16.banks {
+        if s.role != modalgen::banks::Role::ModalController {
+            assert!(s.saturations > 0, "{}", s.name);
         }
     }
 }
