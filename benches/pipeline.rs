@@ -31,7 +31,8 @@ fn main() {
     let g = modalgen::generate(&design, Default::default()).expect("generate");
     let checks = modalgen::checks::run(&g);
     let cfg = modalgen::fixed::FixedConfig::from_design(&g.design);
-    let step = modalgen::fixed::StepCheck::Done(Box::new(modalgen::fixed::assess(&g, &cfg)));
+    let step =
+        modalgen::fixed::StepCheck::Done(Box::new(modalgen::fixed::assess(&g, &cfg).unwrap()));
     let runs = 31;
     let t_parse = time(runs, || {
         modalgen::design::parse(&text, "designs/triple_xp.json").unwrap()
@@ -40,7 +41,7 @@ fn main() {
         modalgen::generate(&design, Default::default()).unwrap()
     });
     let t_checks = time(runs, || modalgen::checks::run(&g));
-    let t_step = time(5, || modalgen::fixed::assess(&g, &cfg));
+    let t_step = time(5, || modalgen::fixed::assess(&g, &cfg).unwrap());
     let t_emit = time(runs, || {
         modalgen::emit::render_all(&g, &checks, None, &step, "designs/triple_xp.json").unwrap()
     });
@@ -49,7 +50,7 @@ fn main() {
         let g = modalgen::generate(&d, Default::default()).unwrap();
         let c = modalgen::checks::run(&g);
         let cfg = modalgen::fixed::FixedConfig::from_design(&g.design);
-        let report = modalgen::fixed::assess(&g, &cfg);
+        let report = modalgen::fixed::assess(&g, &cfg).unwrap();
         report.check().unwrap();
         let step = modalgen::fixed::StepCheck::Done(Box::new(report));
         modalgen::emit::render_all(&g, &c, None, &step, "designs/triple_xp.json").unwrap()

@@ -22,10 +22,11 @@
 //!   of four such terms cannot overflow).
 //!
 //! **Peak bounds (headroom).** A node's bound is `L1 · FS`: `FS` the full scale of the
-//! bank's input, `L1 = Σ_k |h_k|` the ℓ1 norm of the impulse response from the bank input to
-//! that node (computed in f64 over ten time constants of the bank's slowest pole). For
-//! `|x| ≤ FS` no node can exceed its bound, so with one bit of headroom nothing saturates
-//! in normal operation. The bank input is clamped to ±FS (counted as a saturation), so an
+//! bank's input, `L1 ≥ Σ_k |h_k|` an upper bound of the ℓ1 norm of the impulse response from
+//! the bank input to that node ([`l1_norms`]: three time constants of the bank's slowest
+//! pole simulated in f64, the rest bounded analytically from each section's poles). For
+//! `|x| ≤ FS` no node can exceed its bound (`|y_k| ≤ Σ_m |h_m| |x_{k−m}|`), so with one bit
+//! of headroom nothing saturates in normal operation. The bank input is clamped to ±FS (counted as a saturation), so an
 //! input beyond full scale saturates instead of overflowing anything downstream.
 //!
 //! **Dynamic range (estimator drive gains 1e-10…1e-8).** Because every node has its own
@@ -88,7 +89,7 @@ pub const DEFAULT_FULL_SCALE: f64 = 1.0;
 const SIGNAL_MAGNITUDE_BITS: i32 = 30;
 /// Magnitude bits of an `i64` node below its headroom bit: peak bound ≤ 2^61.
 const STATE_MAGNITUDE_BITS: i32 = 61;
-/// Longest simulation of the step check and of the ℓ1 bounds, in samples (2^22: 256 s at
+/// Longest simulation of the step check and of the ℓ1 heads, in samples (2^22: 256 s at
 /// 16384 Hz).
 pub const MAX_SAMPLES: usize = 1 << 22;
 /// Shortest step-check run, in samples.
@@ -1135,7 +1136,8 @@ impl FixedPointReport {
 /// Run every fixed-point measurement generation reports ([`FixedPointReport`]); no
 /// tolerance applied. The bank checks of both forms and the whole-controller check run in
 /// parallel (rayon); each result is the same whatever the thread count.
-pub fn assess(g: &Generated, cfg: &FixedConfig) -> FixedPointReport {
+pub fn assess(g: &Generated, cfg: &FixedConfig) -> Result<FixedPointReport, Error> {
+    finite_coefficients(g)?;
     let layout = Layout::new(&g.controller);
     let controller = FixedController::new(g, cfg);
     let direct_cfg = cfg.with(cfg.coefficient_bits, Form::Direct);
@@ -1149,13 +1151,36 @@ pub fn assess(g: &Generated, cfg: &FixedConfig) -> FixedPointReport {
         },
         || stable.then(|| controller_step_with(g, &controller, cfg)),
     );
-    FixedPointReport {
+    Ok(FixedPointReport {
         config: cfg.clone(),
         controller,
         banks,
         direct,
         pairs,
+    })
+}
+
+/// The quantiser ([`Coef::quantise`]) needs finite coefficients: an error naming the first
+/// bank (or the drive matrix) with a non-finite one.
+fn finite_coefficients(g: &Generated) -> Result<(), Error> {
+    let layout = Layout::new(&g.controller);
+    let bad = |what: String| Error::Stage {
+        stage: "fixed point",
+        message: format!("{what} has a coefficient that is not finite: no fixed-point form"),
+    };
+    for b in &layout.banks {
+        let finite = b.gain.is_finite()
+            && b.sos
+                .iter()
+                .all(|s| [s.a1, s.a2, s.b1, s.b2].iter().all(|c| c.is_finite()));
+        if !finite {
+            return Err(bad(format!("bank {}", b.name)));
+        }
     }
+    if layout.drive.iter().flatten().any(|d| !d.is_finite()) {
+        return Err(bad("the drive matrix".into()));
+    }
+    Ok(())
 }
 
 /// What generation did about the fixed-point step check (`report.md`, coefficients.json).
@@ -1169,8 +1194,12 @@ pub enum StepCheck {
 
 impl StepCheck {
     /// The opt-out: build the controller, measure nothing.
-    pub fn skipped(g: &Generated, cfg: &FixedConfig) -> StepCheck {
-        StepCheck::Skipped(Box::new(FixedController::new(g, cfg)), cfg.clone())
+    pub fn skipped(g: &Generated, cfg: &FixedConfig) -> Result<StepCheck, Error> {
+        finite_coefficients(g)?;
+        Ok(StepCheck::Skipped(
+            Box::new(FixedController::new(g, cfg)),
+            cfg.clone(),
+        ))
     }
 
     pub fn config(&self) -> &FixedConfig {

@@ -158,9 +158,9 @@ fn step_check(
     use modalgen::fixed::{self, FixedConfig, StepCheck};
     let cfg = FixedConfig::from_design(&generated.design);
     if skip {
-        return Ok(StepCheck::skipped(generated, &cfg));
+        return StepCheck::skipped(generated, &cfg);
     }
-    let report = fixed::assess(generated, &cfg);
+    let report = fixed::assess(generated, &cfg)?;
     report.check()?;
     Ok(StepCheck::Done(Box::new(report)))
 }

@@ -262,6 +262,39 @@ fn table_of_step_errors_triple_xp() {
     }
 }
 
+#[test]
+fn assess_is_independent_of_the_thread_count_and_fails_with_a_tight_tolerance() {
+    let (g, cfg) = config("triple_x");
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| fixed::assess(&g, &cfg).unwrap());
+    let many = fixed::assess(&g, &cfg).unwrap();
+    assert_eq!(one.banks, many.banks);
+    assert_eq!(one.direct, many.direct);
+    assert_eq!(one.pairs, many.pairs);
+    assert_eq!(one.controller, many.controller);
+    many.check().unwrap_or_else(|e| panic!("{e}"));
+    // 16 bits against 1e-5: the worst bank is named first, with its measured errors.
+    let tight = FixedConfig {
+        step_tolerance: 1e-5,
+        ..cfg.with(16, Form::OffsetBiquad)
+    };
+    let report = fixed::assess(&g, &tight).unwrap();
+    let worst = report.banks.worst().unwrap();
+    assert!(worst.max_error > 1e-5, "{worst:?}");
+    let text = report.check().expect_err("16 bits miss 1e-5").to_string();
+    let first = text.split(": ").nth(2).unwrap_or_default();
+    assert!(
+        first.starts_with(&format!(
+            "{} (max error {:.3e}",
+            worst.name, worst.max_error
+        )),
+        "{text}"
+    );
+}
+
 mod bit_exact {
     //! The emitted fixed-point code (`<name>_step_fixed` in C, `ControllerFixed` in Rust),
     //! compiled and run on 100 000 samples of an impulse, a step and a seeded random input

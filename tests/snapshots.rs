@@ -62,7 +62,7 @@ fn every_design_snapshots() {
         // The fixed-point structure (exponents, ℓ1 bounds) without the step measurements:
         // those are in generated/ (checked by `--check` in tests/cli.rs) and tests/fixed_point.rs.
         let cfg = modalgen::fixed::FixedConfig::from_design(&g.design);
-        let step = modalgen::fixed::StepCheck::skipped(&g, &cfg);
+        let step = modalgen::fixed::StepCheck::skipped(&g, &cfg).unwrap();
         let json =
             modalgen::emit::coefficients_json(&g, &step, &format!("designs/{}.json", design.name))
                 .unwrap();

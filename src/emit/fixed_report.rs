@@ -100,8 +100,8 @@ pub fn markdown(g: &Generated, check: &StepCheck) -> String {
     let _ = writeln!(
         r,
         "- bank nodes and section states: `i64`, E per node so that the node's peak bound is \
-         at most 2^61; a bank's gain is applied first with a full mantissa, so a gain of 1e-10 \
-         loses no input bit (the node after it is ~33 binary orders finer);"
+         at most 2^61; a bank's gain is applied first with a full mantissa into a node whose \
+         exponent is set by gain × full scale, so a gain of 1e-10 loses no input bit;"
     );
     let _ = writeln!(
         r,
@@ -204,17 +204,39 @@ fn step_tables(r: &mut String, rep: &FixedPointReport) {
          bank in direct form II with the same word length.\n",
         cfg.step_fraction
     );
+    // The smallest gain (estimator drive banks: ~1e-10…1e-8) and how that bank fared.
+    let smallest = rep
+        .banks
+        .banks
+        .iter()
+        .zip(&fc.banks)
+        .min_by(|a, b| a.1.gain.value().abs().total_cmp(&b.1.gain.value().abs()));
+    if let Some((s, fb)) = smallest {
+        let _ = writeln!(
+            r,
+            "Smallest bank gain: {:.3e} ({}), applied first with a full {}-bit mantissa into \
+             a node whose count is 2^{} times finer than the input's; its step error is \
+             {:.2e} (max) and {:.2e} (final).\n",
+            fb.gain.value(),
+            s.name,
+            fc.coefficient_bits,
+            fb.input_exp - fb.gain_exp,
+            s.max_error,
+            s.final_error
+        );
+    }
     let _ = writeln!(
         r,
-        "| bank | input full scale | ‖h‖₁ bound | samples | max error | final error | \
+        "| bank | gain | input full scale | ‖h‖₁ bound | samples | max error | final error | \
          saturations | result | direct form II max error |"
     );
-    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|---|");
     for ((s, fb), dir) in rep.banks.banks.iter().zip(&fc.banks).zip(&rep.direct.banks) {
         let _ = writeln!(
             r,
-            "| {} | {:.3e} | {:.3e} | {} | {:.2e} | {:.2e} | {} | {} | {:.2e}{} |",
+            "| {} | {:.3e} | {:.3e} | {:.3e} | {} | {:.2e} | {:.2e} | {} | {} | {:.2e}{} |",
             s.name,
+            fb.gain.value(),
             fb.input_full_scale,
             fb.output_bound / fb.input_full_scale,
             s.samples,
