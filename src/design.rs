@@ -39,6 +39,12 @@ pub fn parse(text: &str, source: &str) -> Result<Design, DesignError> {
 /// Read, parse and validate a design file. `Design::sha256` is the hash of the file's bytes
 /// exactly as read; errors name the file as `path.display()` shows it.
 pub fn load(path: &Path) -> Result<Design, DesignError> {
+    load_with_text(path).map(|(design, _)| design)
+}
+
+/// [`load`], also returning the file's text (for tools that rewrite the file, such as
+/// `modalgen tune`, which changes only some fields and keeps the rest as written).
+pub fn load_with_text(path: &Path) -> Result<(Design, String), DesignError> {
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| DesignError {
         file: file.clone(),
@@ -49,7 +55,7 @@ pub fn load(path: &Path) -> Result<Design, DesignError> {
         column: None,
     })?;
     let text = std::str::from_utf8(&bytes).map_err(|e| encoding_error(&file, &bytes, &e))?;
-    parse(text, &file)
+    Ok((parse(text, &file)?, text.to_string()))
 }
 
 /// What kind of problem a [`DesignError`] reports.
@@ -339,6 +345,8 @@ pub struct Design {
     pub classic: Vec<ClassicSpec>,
     /// `output`, with its defaults applied when omitted.
     pub output: OutputSpec,
+    /// `tune`, optional: the problem `modalgen tune` solves (defaults applied when given).
+    pub tune: Option<TuneSpec>,
 }
 
 /// `plant`: exactly one of `pendulum` and `matrices`.
@@ -521,4 +529,120 @@ pub struct FixedPointSpec {
     /// Tolerance of the fixed-point accuracy check, > 0 (DESIGN.md does not define it
     /// further; its meaning belongs to that check).
     pub step_tolerance: f64,
+}
+
+/// `tune`: the co-design problem of `modalgen tune` (`crate::tune`). Objective: the sensor
+/// noise at the target at `frequency_hz`; constraints: nominal closed loop stable, every
+/// mode and the target settle within `settling_s`, and the Monte-Carlo unstable fraction at
+/// ±`spread` has its 95 % Wilson upper bound below `threshold` on `confirm_trials` paired
+/// trials drawn from `seed`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TuneSpec {
+    /// Hz, > 0; default 20 (the paper's headline frequency).
+    pub frequency_hz: f64,
+    /// s, in (0, 100] (the settling window); default 10.
+    pub settling_s: f64,
+    /// p of U[1 − p, 1 + p], in (0, 1); default 0.05.
+    pub spread: f64,
+    /// Upper limit of the 95 % Wilson upper bound of the unstable fraction, in (0, 1);
+    /// default 0.01.
+    pub threshold: f64,
+    /// Trials of the screening stage, ≥ 1; default 200 (the first trials of the confirm set).
+    pub screen_trials: usize,
+    /// Trials of the confirmation stage, ≥ `screen_trials` and enough for 0 unstable trials to
+    /// prove the threshold; default 2000.
+    pub confirm_trials: usize,
+    /// Monte-Carlo seed; default 1.
+    pub seed: u64,
+    /// The knobs the search may change; default all of them, in [`TuneKnob::ALL`] order.
+    pub knobs: Vec<TuneKnob>,
+    pub bounds: TuneBounds,
+}
+
+/// A knob of `tune.knobs`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum TuneKnob {
+    /// `control.modes[i].pole_q`, per mode.
+    PoleQ,
+    /// `control.modes[i].pole_ratio`, per mode.
+    PoleRatio,
+    /// `estimator.state_weight[i]`, per mode.
+    StateWeight,
+    /// `control.modes[i].gain`, per mode (raised only where settling exceeds the requirement,
+    /// lowered only when that lowers the noise).
+    Gain,
+    /// `estimator.measurement_weight` (R1).
+    MeasurementWeight,
+    /// `estimator.measurement_ratios[1..]` (R2, one value for every sensor after the first).
+    MeasurementRatio,
+}
+
+impl TuneKnob {
+    pub const ALL: [TuneKnob; 6] = [
+        TuneKnob::PoleQ,
+        TuneKnob::PoleRatio,
+        TuneKnob::StateWeight,
+        TuneKnob::Gain,
+        TuneKnob::MeasurementWeight,
+        TuneKnob::MeasurementRatio,
+    ];
+
+    /// The name in `tune.knobs`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TuneKnob::PoleQ => "pole_q",
+            TuneKnob::PoleRatio => "pole_ratio",
+            TuneKnob::StateWeight => "state_weight",
+            TuneKnob::Gain => "gain",
+            TuneKnob::MeasurementWeight => "measurement_weight",
+            TuneKnob::MeasurementRatio => "measurement_ratio",
+        }
+    }
+}
+
+/// `tune.bounds`: `(min, max)` per knob, 0 < min ≤ max. `gain_factor` is relative to the
+/// design's gain of each mode; the others are absolute.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TuneBounds {
+    /// Default (0.5, 4).
+    pub pole_q: (f64, f64),
+    /// Default (1.2, 8).
+    pub pole_ratio: (f64, f64),
+    /// Default (1e-3, 1e6).
+    pub state_weight: (f64, f64),
+    /// Default (0.25, 4).
+    pub gain_factor: (f64, f64),
+    /// Default (1e-4, 10).
+    pub measurement_weight: (f64, f64),
+    /// Default (1, 1e5).
+    pub measurement_ratio: (f64, f64),
+}
+
+impl Default for TuneBounds {
+    fn default() -> Self {
+        TuneBounds {
+            pole_q: (0.5, 4.0),
+            pole_ratio: (1.2, 8.0),
+            state_weight: (1e-3, 1e6),
+            gain_factor: (0.25, 4.0),
+            measurement_weight: (1e-4, 10.0),
+            measurement_ratio: (1.0, 1e5),
+        }
+    }
+}
+
+impl Default for TuneSpec {
+    fn default() -> Self {
+        TuneSpec {
+            frequency_hz: 20.0,
+            settling_s: 10.0,
+            spread: 0.05,
+            threshold: 0.01,
+            screen_trials: 200,
+            confirm_trials: 2000,
+            seed: 1,
+            knobs: TuneKnob::ALL.to_vec(),
+            bounds: TuneBounds::default(),
+        }
+    }
 }

@@ -23,6 +23,7 @@ pub mod plant;
 pub mod realise;
 pub mod simulate;
 pub mod sos;
+pub mod tune;
 pub mod zpk;
 
 use num_complex::Complex64;

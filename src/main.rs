@@ -103,6 +103,34 @@ enum Tool {
         #[arg(long)]
         json: bool,
     },
+    /// Robustness-constrained co-design of modal gains, controller poles and estimator
+    /// weights (the design's `tune` block, or its defaults): minimise the sensor noise at the
+    /// target subject to settling and a Monte-Carlo unstable-fraction bound; writes the
+    /// tuned design and prints a report (before/after, Pareto front, per-mode diagnostic).
+    Tune {
+        design: PathBuf,
+        /// Where to write the tuned design (default: print the report only).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Rename the tuned design (its `name`, hence its output folder).
+        #[arg(long)]
+        name: Option<String>,
+        /// Write the Pareto front as SVG.
+        #[arg(long)]
+        pareto_svg: Option<PathBuf>,
+        /// Write the report as markdown.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Worker threads (default: one per core); the result does not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Stop the search after this many candidate evaluations.
+        #[arg(long)]
+        max_evaluations: Option<usize>,
+        /// Machine-readable report (schema modalgen/tune/v1) on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// foton filter-file tools.
     Foton {
         #[command(subcommand)]
@@ -376,6 +404,91 @@ fn sweep(
     }
 }
 
+/// `modalgen tune`.
+#[allow(clippy::too_many_arguments)]
+fn tune(
+    path: &Path,
+    out: Option<&Path>,
+    name: Option<&str>,
+    pareto_svg: Option<&Path>,
+    report_path: Option<&Path>,
+    threads: Option<usize>,
+    max_evaluations: Option<usize>,
+    json: bool,
+) -> Result<(), modalgen::Error> {
+    let (design, text) = modalgen::design::load_with_text(path)?;
+    let shown = path.display().to_string();
+    let g = modalgen::generate(
+        &design,
+        modalgen::Options {
+            allow_unstable: true,
+        },
+    )
+    .map_err(|e| modalgen::Error::Io {
+        path: shown.clone(),
+        message: e.to_string(),
+    })?;
+    let spec = design.tune.clone().unwrap_or_default();
+    let t0 = std::time::Instant::now();
+    let progress = |line: &str| eprintln!("tune: {line} [{:.1} s]", t0.elapsed().as_secs_f64());
+    let options = modalgen::tune::Options {
+        threads,
+        max_evaluations,
+        progress: Some(&progress),
+    };
+    let outcome = modalgen::tune::run(&g, &spec, &options)?;
+    let tuned_text = modalgen::tune::report::tuned_design_text(&text, &design, &outcome, name)
+        .map_err(|message| modalgen::Error::Io {
+            path: shown.clone(),
+            message,
+        })?;
+    // The tuned design is re-loaded and re-generated in full (banks included) for the report.
+    let tuned_design = modalgen::design::parse(&tuned_text, "(tuned design)")?;
+    let tuned = modalgen::generate(&tuned_design, modalgen::Options::default()).map_err(|e| {
+        modalgen::Error::Io {
+            path: "(tuned design)".into(),
+            message: e.to_string(),
+        }
+    })?;
+    let report = modalgen::tune::report::build(&g, &tuned, &outcome)?;
+    let elapsed = t0.elapsed().as_secs_f64();
+    let write = |p: &Path, content: String| -> Result<(), modalgen::Error> {
+        let dir = p
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let file = p
+            .file_name()
+            .and_then(|n| n.to_str())
+            .ok_or_else(|| modalgen::Error::Io {
+                path: p.display().to_string(),
+                message: "not a file name".into(),
+            })?;
+        modalgen::output::write_all(dir, &[(file, content)])?;
+        Ok(())
+    };
+    if let Some(p) = out {
+        write(p, tuned_text)?;
+    }
+    if let Some(p) = pareto_svg {
+        write(p, modalgen::tune::report::pareto_svg(&outcome)?)?;
+    }
+    let markdown = modalgen::tune::report::to_markdown(&report, &outcome);
+    if let Some(p) = report_path {
+        write(p, markdown.clone())?;
+    }
+    if json {
+        print_value(&modalgen::tune::report::to_json(&report, &outcome))?;
+    } else {
+        print!("{markdown}");
+    }
+    eprintln!(
+        "tune: {} candidates evaluated in {elapsed:.1} s",
+        outcome.history.len()
+    );
+    Ok(())
+}
+
 /// `modalgen foton check`.
 fn foton_check(
     path: &Path,
@@ -454,6 +567,26 @@ fn main() -> ExitCode {
             seed,
             json,
         }) => sweep(design, r1, r2, *trials, *seed, *json).map(|()| true),
+        Some(Tool::Tune {
+            design,
+            out,
+            name,
+            pareto_svg,
+            report,
+            threads,
+            max_evaluations,
+            json,
+        }) => tune(
+            design,
+            out.as_deref(),
+            name.as_deref(),
+            pareto_svg.as_deref(),
+            report.as_deref(),
+            *threads,
+            *max_evaluations,
+            *json,
+        )
+        .map(|()| true),
         None => return generate_all(&command.generate),
     };
     match result {

@@ -28,6 +28,7 @@ pub(super) struct RawDesign {
     pub noise: Option<RawNoise>,
     pub classic: Option<Vec<RawClassic>>,
     pub output: Option<RawOutput>,
+    pub tune: Option<RawTune>,
 }
 
 /// `plant`: exactly one of `pendulum` and `matrices` (checked in `validate`).
@@ -160,6 +161,33 @@ pub(super) struct RawFixedPoint {
     pub step_tolerance: f64,
 }
 
+/// `tune` (`modalgen tune`): every field optional.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, remote = "Self")]
+pub(super) struct RawTune {
+    pub frequency_hz: Option<f64>,
+    pub settling_s: Option<f64>,
+    pub spread: Option<f64>,
+    pub threshold: Option<f64>,
+    pub screen_trials: Option<u64>,
+    pub confirm_trials: Option<u64>,
+    pub seed: Option<u64>,
+    pub knobs: Option<Vec<String>>,
+    pub bounds: Option<RawTuneBounds>,
+}
+
+/// `tune.bounds`: each an optional `[min, max]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, remote = "Self")]
+pub(super) struct RawTuneBounds {
+    pub pole_q: Option<Vec<f64>>,
+    pub pole_ratio: Option<Vec<f64>>,
+    pub state_weight: Option<Vec<f64>>,
+    pub gain_factor: Option<Vec<f64>>,
+    pub measurement_weight: Option<Vec<f64>>,
+    pub measurement_ratio: Option<Vec<f64>>,
+}
+
 /// A JSON object with free keys, in file order, duplicates kept (so that `validate` can
 /// name a key given twice instead of silently keeping the last one).
 #[derive(Debug)]
@@ -202,6 +230,8 @@ objects_only!(
     RawClassic => "a classic filter object",
     RawOutput => "an output object",
     RawFixedPoint => "a fixed_point object",
+    RawTune => "a tune object",
+    RawTuneBounds => "a bounds object",
 );
 
 impl<'de> Deserialize<'de> for StateWeight {

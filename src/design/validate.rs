@@ -7,12 +7,12 @@ use nalgebra::{Cholesky, DMatrix, DVector};
 
 use super::raw::{
     RawAsd, RawChannel, RawClassic, RawControl, RawDesign, RawEstimator, RawMatrices, RawNoise,
-    RawOutput, RawPendulum, RawStage, StateWeight,
+    RawOutput, RawPendulum, RawStage, RawTune, RawTuneBounds, StateWeight,
 };
 use super::{
     AsdTable, Channel, ClassicSpec, ControlSpec, Design, DesignError, Dofs, EstimatorSpec,
     FixedPointSpec, ForceMap, MatrixSpec, ModeControl, NoiseSpec, OutputSpec, PendulumSpec,
-    PlantSpec, StageSpec,
+    PlantSpec, StageSpec, TuneBounds, TuneKnob, TuneSpec,
 };
 use crate::zpk::SZpk;
 
@@ -97,6 +97,7 @@ pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Des
     let noise = raw.noise.map(|n| v.noise(n, &sensors)).transpose()?;
     let classic = v.classic(raw.classic.unwrap_or_default(), &sensors, &actuators)?;
     let output = v.output(raw.output, &raw.name)?;
+    let tune = raw.tune.map(|t| v.tune(t, sensors.len())).transpose()?;
 
     Ok(Design {
         name: raw.name,
@@ -114,6 +115,7 @@ pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Des
         noise,
         classic,
         output,
+        tune,
     })
 }
 
@@ -861,6 +863,184 @@ impl Checker<'_> {
             module_prefix,
             sections_per_bank: usize::try_from(sections_per_bank).unwrap_or(10),
             fixed_point,
+        })
+    }
+}
+
+/// Settling window of the analysis (`analysis::SETTLING_WINDOW_S`): a `tune.settling_s`
+/// beyond it could never be verified.
+const SETTLING_WINDOW_S: f64 = 100.0;
+
+impl Checker<'_> {
+    /// `tune` (DESIGN.md §5 addendum, README "The tune block").
+    fn tune(&self, t: RawTune, sensors: usize) -> Result<TuneSpec, DesignError> {
+        let d = TuneSpec::default();
+        let open_unit = |path: &str, x: Option<f64>, default: f64| -> Result<f64, DesignError> {
+            match x {
+                None => Ok(default),
+                Some(x) => {
+                    self.finite(path, x)?;
+                    if x > 0.0 && x < 1.0 {
+                        Ok(x)
+                    } else {
+                        Err(self.err(path, format!("must be in (0, 1), found {}", num(x))))
+                    }
+                }
+            }
+        };
+        let frequency_hz = match t.frequency_hz {
+            Some(f) => self.positive("tune.frequency_hz", f)?,
+            None => d.frequency_hz,
+        };
+        let settling_s = match t.settling_s {
+            Some(s) => {
+                self.positive("tune.settling_s", s)?;
+                if s > SETTLING_WINDOW_S {
+                    return Err(self.err(
+                        "tune.settling_s",
+                        format!(
+                            "must be at most {SETTLING_WINDOW_S} (the settling window of the \
+                             analysis), found {}",
+                            num(s)
+                        ),
+                    ));
+                }
+                s
+            }
+            None => d.settling_s,
+        };
+        let spread = open_unit("tune.spread", t.spread, d.spread)?;
+        let threshold = open_unit("tune.threshold", t.threshold, d.threshold)?;
+        let trials = |path: &str, x: Option<u64>, default: usize| -> Result<usize, DesignError> {
+            match x {
+                None => Ok(default),
+                Some(n) => {
+                    let n = self.integer_in(path, n, 1..=10_000_000, "")?;
+                    Ok(usize::try_from(n).unwrap_or(usize::MAX))
+                }
+            }
+        };
+        let screen_trials = trials("tune.screen_trials", t.screen_trials, d.screen_trials)?;
+        let confirm_trials = trials("tune.confirm_trials", t.confirm_trials, d.confirm_trials)?;
+        if confirm_trials < screen_trials {
+            return Err(self.err(
+                "tune.confirm_trials",
+                format!(
+                    "must be >= tune.screen_trials ({screen_trials}: the screening trials are \
+                     the first trials of the confirmation set), found {confirm_trials}"
+                ),
+            ));
+        }
+        // With k = 0 unstable trials of n, the 95 % Wilson upper bound is z²/(n + z²)
+        // (z = 1.96); it must be able to fall below the threshold.
+        let z2 = 1.959_963_984_540_054f64.powi(2);
+        let upper0 = z2 / (confirm_trials as f64 + z2);
+        if upper0 >= threshold {
+            let needed = (z2 * (1.0 - threshold) / threshold).floor() as u64 + 1;
+            return Err(self.err(
+                "tune.confirm_trials",
+                format!(
+                    "too few to show an unstable fraction below tune.threshold = {}: with 0 \
+                     unstable trials the 95 % Wilson upper bound is {}; use at least {needed}, \
+                     found {confirm_trials}",
+                    num(threshold),
+                    num(upper0)
+                ),
+            ));
+        }
+        let seed = t.seed.unwrap_or(d.seed);
+        let knobs = match t.knobs {
+            None => d.knobs,
+            Some(names) => {
+                let mut knobs = Vec::new();
+                for (i, name) in names.iter().enumerate() {
+                    let path = format!("tune.knobs[{i}]");
+                    let Some(k) = TuneKnob::ALL.iter().find(|k| k.as_str() == name) else {
+                        return Err(self.err(
+                            path,
+                            format!(
+                                "must be one of {}, found {}",
+                                TuneKnob::ALL.map(|k| quote(k.as_str())).join(", "),
+                                quote(name)
+                            ),
+                        ));
+                    };
+                    if knobs.contains(k) {
+                        return Err(self.err(
+                            path,
+                            format!("knob {} is given more than once", quote(name)),
+                        ));
+                    }
+                    if *k == TuneKnob::MeasurementRatio && sensors < 2 {
+                        return Err(self.err(
+                            path,
+                            format!(
+                                "measurement_ratio (R2) scales the measurement weight of the \
+                                 sensors after the first; the design has {sensors} sensor"
+                            ),
+                        ));
+                    }
+                    knobs.push(*k);
+                }
+                knobs.sort();
+                knobs
+            }
+        };
+        let bounds = self.tune_bounds(t.bounds)?;
+        Ok(TuneSpec {
+            frequency_hz,
+            settling_s,
+            spread,
+            threshold,
+            screen_trials,
+            confirm_trials,
+            seed,
+            knobs,
+            bounds,
+        })
+    }
+
+    fn tune_bounds(&self, b: Option<RawTuneBounds>) -> Result<TuneBounds, DesignError> {
+        let d = TuneBounds::default();
+        let Some(b) = b else { return Ok(d) };
+        let pair = |name: &str, v: Option<Vec<f64>>, default: (f64, f64)| {
+            let path = format!("tune.bounds.{name}");
+            match v {
+                None => Ok(default),
+                Some(v) => {
+                    if v.len() != 2 {
+                        return Err(self.err(
+                            path,
+                            format!("must be [min, max], found an array of {}", v.len()),
+                        ));
+                    }
+                    let lo = self.positive(&format!("{path}[0]"), v[0])?;
+                    let hi = self.positive(&format!("{path}[1]"), v[1])?;
+                    if hi < lo {
+                        return Err(self.err(
+                            format!("{path}[1]"),
+                            format!("must be >= {path}[0] = {}, found {}", num(lo), num(hi)),
+                        ));
+                    }
+                    Ok((lo, hi))
+                }
+            }
+        };
+        Ok(TuneBounds {
+            pole_q: pair("pole_q", b.pole_q, d.pole_q)?,
+            pole_ratio: pair("pole_ratio", b.pole_ratio, d.pole_ratio)?,
+            state_weight: pair("state_weight", b.state_weight, d.state_weight)?,
+            gain_factor: pair("gain_factor", b.gain_factor, d.gain_factor)?,
+            measurement_weight: pair(
+                "measurement_weight",
+                b.measurement_weight,
+                d.measurement_weight,
+            )?,
+            measurement_ratio: pair(
+                "measurement_ratio",
+                b.measurement_ratio,
+                d.measurement_ratio,
+            )?,
         })
     }
 }

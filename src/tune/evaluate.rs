@@ -1,0 +1,374 @@
+//! One candidate's figures: noise at the target, settling, Monte-Carlo robustness.
+//!
+//! A candidate is evaluated on a light re-generation of the nominal design (the approach of
+//! `analysis::sweep`): the estimator is re-designed (DARE) and the modal controllers are
+//! re-discretised exactly as `pipeline::generate` does (foton's bilinear transform and
+//! section grouping), but the estimator banks are not re-factored and the 318-state bank
+//! closed loop is not formed. The loop is closed with the state-space estimator (equal to its
+//! banks to ~1e-9, which `checks` and tests/banks.rs verify on every generation) and the
+//! emitted controller sections (`analysis::closed_loop::modal_loop`). The tuned design is
+//! re-generated in full before it is written (`modalgen tune` in main.rs, and the tests).
+//!
+//! Figures (DESIGN.md §3): the objective is the total sensor-noise ASD at the target at the
+//! tune frequency, `sqrt(Σ_j (|z/v_j| ASD_j)²)` (the bare transmissions when the design has
+//! no noise tables); settling times per mode and of the target from `analysis::settling`;
+//! the Monte-Carlo unstable count from `analysis::montecarlo::run`, whose trials are drawn
+//! per index from the seed, so every candidate sees the same perturbed plants (paired
+//! trials), and the screening trials are the first trials of the confirmation set.
+
+use super::knobs::Knobs;
+use crate::Error;
+use crate::analysis::{closed_loop, montecarlo, noise, settling};
+use crate::banks::Role;
+use crate::control;
+use crate::design::{Design, TuneSpec};
+use crate::discrete;
+use crate::estimator;
+use crate::pipeline::Generated;
+
+/// A Monte-Carlo count on the candidate: `unstable` of `trials`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Robustness {
+    pub spread: f64,
+    pub trials: usize,
+    pub seed: u64,
+    pub unstable: usize,
+    /// 95 % Wilson interval of the unstable fraction.
+    pub wilson95: (f64, f64),
+    /// Largest closed-loop pole radius over the trials (≥ 1: some trial unstable).
+    pub worst_radius: f64,
+}
+
+impl Robustness {
+    pub fn fraction(&self) -> f64 {
+        if self.trials == 0 {
+            0.0
+        } else {
+            self.unstable as f64 / self.trials as f64
+        }
+    }
+}
+
+/// The nominal figures of a candidate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Nominal {
+    /// Nominal closed-loop spectral radius.
+    pub max_pole_radius: f64,
+    /// Objective: total sensor noise at the target at the tune frequency.
+    pub noise: f64,
+    /// Per sensor, design order.
+    pub noise_sensors: Vec<f64>,
+    pub settling_modes: Vec<Option<f64>>,
+    pub settling_target: Option<f64>,
+}
+
+impl Nominal {
+    /// Worst settling time, `None` if a response does not settle in the window.
+    pub fn settling_worst(&self) -> Option<f64> {
+        self.settling_modes
+            .iter()
+            .chain(std::iter::once(&self.settling_target))
+            .try_fold(0.0f64, |m, t| t.map(|t| m.max(t)))
+    }
+
+    /// Settling violation: `Σ max(0, t − S)/S` over the responses, a response that does not
+    /// settle counting as the 100 s window.
+    pub fn settling_violation(&self, requirement_s: f64) -> f64 {
+        self.settling_modes
+            .iter()
+            .chain(std::iter::once(&self.settling_target))
+            .map(|t| {
+                let t = t.unwrap_or(crate::analysis::SETTLING_WINDOW_S);
+                (t - requirement_s).max(0.0) / requirement_s
+            })
+            .sum()
+    }
+
+    pub fn settles(&self, requirement_s: f64) -> bool {
+        self.settling_worst().is_some_and(|t| t <= requirement_s)
+    }
+}
+
+/// A candidate: its knobs and what is known about it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Candidate {
+    pub knobs: Knobs,
+    /// `Err` when the estimator or the controllers cannot be built or the nominal loop is
+    /// unstable (the message says which).
+    pub nominal: Result<Nominal, String>,
+    /// On the screening trials.
+    pub screen: Option<Robustness>,
+    /// On the confirmation trials.
+    pub confirm: Option<Robustness>,
+}
+
+impl Candidate {
+    pub fn noise(&self) -> f64 {
+        self.nominal.as_ref().map_or(f64::INFINITY, |n| n.noise)
+    }
+
+    /// Nominally stable and settles within the requirement.
+    pub fn nominal_ok(&self, spec: &TuneSpec) -> bool {
+        self.nominal
+            .as_ref()
+            .is_ok_and(|n| n.settles(spec.settling_s))
+    }
+
+    /// Infeasibility on the screening trials: unstable trials beyond the allowance
+    /// [`screen_allowance`] plus the settling violation weighted as `screen_trials` unstable
+    /// trials per requirement exceeded; `f64::INFINITY` for a nominally unstable or
+    /// unbuildable candidate.
+    pub fn violation(&self, spec: &TuneSpec) -> f64 {
+        match (&self.nominal, &self.screen) {
+            (Err(_), _) => f64::INFINITY,
+            (Ok(n), s) => {
+                let settle = n.settling_violation(spec.settling_s) * spec.screen_trials as f64;
+                let excess = s.map_or(0, |s| s.unstable.saturating_sub(screen_allowance(spec)));
+                settle + excess as f64
+            }
+        }
+    }
+
+    /// Meets every constraint on the confirmation trials.
+    pub fn confirmed(&self, spec: &TuneSpec) -> bool {
+        self.nominal_ok(spec) && self.confirm.is_some_and(|c| c.wilson95.1 < spec.threshold)
+    }
+}
+
+/// Unstable screening trials a feasible candidate may have: ⌊threshold · screen_trials / 4⌋
+/// (a quarter of the threshold, leaving margin for the confirmation; 0 for the defaults,
+/// 1 % of 200).
+pub fn screen_allowance(spec: &TuneSpec) -> usize {
+    (0.25 * spec.threshold * spec.screen_trials as f64).floor() as usize
+}
+
+/// The nominal generation with other knob values, for the analysis (module doc).
+pub fn variant(g: &Generated, design: &Design) -> Result<Generated, String> {
+    let nm = g.modes.len();
+    let (q1, q2) = estimator::sampled_weights(design, nm);
+    let est = estimator::design(g.estimator.model.clone(), q1, q2)
+        .map_err(|e| format!("estimator: {}", e.0))?;
+    if est.spectral_radius() >= 1.0 {
+        return Err(format!(
+            "estimator: not stable, max |eig(A − L C)| = {}",
+            est.spectral_radius()
+        ));
+    }
+    let fs = design.sample_rate_hz;
+    let mut g2 = g.clone();
+    for bank in g2.controller.banks.iter_mut() {
+        if bank.role != Role::ModalController {
+            continue;
+        }
+        let i = bank.output_index;
+        let mc = &design.control.modes[i];
+        if mc.pole_ratio * g.modes.frequency_hz(i) >= 0.25 * fs {
+            return Err(format!(
+                "mode {}: controller pole above fs/4 (pole_ratio {})",
+                i + 1,
+                mc.pole_ratio
+            ));
+        }
+        let s = control::modal_controller(g.modes.frequencies_rad_s[i], mc);
+        let z = discrete::foton_bilinear(&s, fs).map_err(|e| format!("mode {}: {e}", i + 1))?;
+        bank.cascade = discrete::foton_sections(&z);
+        if bank.cascade.sections.len() > bank.capacity {
+            return Err(format!(
+                "mode {}: controller exceeds the bank capacity",
+                i + 1
+            ));
+        }
+        bank.design = Some(crate::pipeline::zpk_design_string(&s));
+        g2.controllers[i] = z;
+    }
+    g2.design = design.clone();
+    g2.estimator = est;
+    g2.closed_loop_poles = Vec::new();
+    Ok(g2)
+}
+
+/// Total sensor noise at the target at `f` on a loop, and per sensor.
+pub fn sensor_noise(
+    design: &Design,
+    sys: &closed_loop::LoopSystem,
+    f: f64,
+) -> Option<(f64, Vec<f64>)> {
+    let r = sys.response(f)?;
+    let tf: Vec<f64> = r.sensor.iter().map(|c| c.norm()).collect();
+    let per: Vec<f64> = match &design.noise {
+        Some(_) => noise::budget(design, f, &tf, 0.0).sensors,
+        None => tf,
+    };
+    let total = per.iter().map(|x| x * x).sum::<f64>().sqrt();
+    Some((total, per))
+}
+
+/// Nominal figures of a (light or full) generation.
+pub fn nominal(g: &Generated, spec: &TuneSpec) -> Result<Nominal, String> {
+    let sys = closed_loop::nominal_modal(g);
+    let poles = sys
+        .poles()
+        .map_err(|e| format!("closed-loop poles: {}", e.0))?;
+    let radius = closed_loop::spectral_radius(&poles);
+    if radius.is_nan() || radius >= 1.0 {
+        return Err(format!("nominal closed loop unstable (max |λ| = {radius})"));
+    }
+    let (noise, noise_sensors) = sensor_noise(&g.design, &sys, spec.frequency_hz)
+        .ok_or_else(|| "the closed loop has a pole at the tune frequency".to_string())?;
+    let s = settling::loop_settling(&sys, &g.modal, &poles);
+    Ok(Nominal {
+        max_pole_radius: radius,
+        noise,
+        noise_sensors,
+        settling_modes: s.modes,
+        settling_target: s.target,
+    })
+}
+
+/// Monte-Carlo count of a generation on `trials` trials at `spread` from `seed` (all
+/// parameters; the current rayon pool).
+pub fn robustness(
+    g: &Generated,
+    spread: f64,
+    trials: usize,
+    seed: u64,
+) -> Result<Robustness, Error> {
+    let (s, t) = montecarlo::run(g, &montecarlo::Options::new(trials, spread, seed), None)?;
+    let worst_radius = t
+        .iter()
+        .map(|t| {
+            if t.max_pole_radius.is_nan() {
+                f64::INFINITY
+            } else {
+                t.max_pole_radius
+            }
+        })
+        .fold(0.0f64, f64::max);
+    Ok(Robustness {
+        spread,
+        trials,
+        seed,
+        unstable: s.unstable,
+        wilson95: s.wilson95,
+        worst_radius,
+    })
+}
+
+/// Evaluate a candidate's nominal figures (no Monte-Carlo).
+pub fn candidate(
+    base: &Generated,
+    knobs: &Knobs,
+    spec: &TuneSpec,
+) -> (Candidate, Option<Generated>) {
+    let design = knobs.apply(&base.design);
+    match variant(base, &design) {
+        Err(e) => (
+            Candidate {
+                knobs: knobs.clone(),
+                nominal: Err(e),
+                screen: None,
+                confirm: None,
+            },
+            None,
+        ),
+        Ok(g) => {
+            let nominal = nominal(&g, spec);
+            let ok = nominal.is_ok();
+            (
+                Candidate {
+                    knobs: knobs.clone(),
+                    nominal,
+                    screen: None,
+                    confirm: None,
+                },
+                ok.then_some(g),
+            )
+        }
+    }
+}
+
+/// Per-mode estimator decay rates (1/s): each mode gets the estimator pole (eig(F), upper
+/// half plane) nearest to it in frequency, greedily in mode order, and its decay rate
+/// `σ = −ln|λ|·fs`. Poles come from `Estimator::poles` (faer via `numerics`).
+pub fn estimator_decay_rates(g: &Generated) -> Vec<f64> {
+    let fs = g.design.sample_rate_hz;
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let mut poles: Vec<(f64, f64)> = g
+        .estimator
+        .poles
+        .iter()
+        .filter(|p| p.im >= 0.0)
+        .map(|p| (p.arg().abs() * fs / two_pi, -p.norm().ln() * fs))
+        .collect();
+    let mut out = Vec::with_capacity(g.modes.len());
+    for i in 0..g.modes.len() {
+        let f = g.modes.frequency_hz(i);
+        let best = poles
+            .iter()
+            .enumerate()
+            .min_by(|a, b| {
+                let da = (a.1.0.max(1e-9) / f).ln().abs();
+                let db = (b.1.0.max(1e-9) / f).ln().abs();
+                da.total_cmp(&db)
+            })
+            .map(|(k, _)| k);
+        match best {
+            Some(k) => out.push(poles.remove(k).1),
+            None => out.push(f64::NAN),
+        }
+    }
+    out
+}
+
+/// Per mode: the 95th percentile of |f' − f| (Hz) over the perturbed plants of trials
+/// `0..trials` at `spread` from `seed` (mode i of a perturbed plant = its i-th frequency in
+/// ascending order; plants whose stiffness is not positive definite are skipped).
+pub fn frequency_spread(
+    g: &Generated,
+    spread: f64,
+    trials: usize,
+    seed: u64,
+) -> Result<Vec<f64>, Error> {
+    use rayon::prelude::*;
+    let crate::design::PlantSpec::Pendulum(p) = &g.design.plant else {
+        return Err(Error::Invalid {
+            path: "plant",
+            message: "modalgen tune needs a plant.pendulum design (the Monte-Carlo robustness \
+                      constraint perturbs pendulum parameters)"
+                .into(),
+        });
+    };
+    let nm = g.modes.len();
+    let all = montecarlo::Parameter::ALL;
+    let shifts: Vec<Option<Vec<f64>>> = (0..trials)
+        .into_par_iter()
+        .map(|t| {
+            let factors = montecarlo::draw_factors(seed, t as u64, p.stages.len(), spread);
+            let (modal, _) = montecarlo::perturbed_models(g, p, &factors, &all)?;
+            Some(
+                (0..nm)
+                    .map(|i| {
+                        let two_pi = 2.0 * std::f64::consts::PI;
+                        (modal.frequencies_rad_s[i] / two_pi - g.modes.frequency_hz(i)).abs()
+                    })
+                    .collect(),
+            )
+        })
+        .collect();
+    let mut per_mode = vec![Vec::new(); nm];
+    for s in shifts.iter().flatten() {
+        for (i, v) in s.iter().enumerate() {
+            per_mode[i].push(*v);
+        }
+    }
+    Ok(per_mode
+        .into_iter()
+        .map(|mut v| {
+            if v.is_empty() {
+                return f64::NAN;
+            }
+            v.sort_by(f64::total_cmp);
+            v[((v.len() - 1) as f64 * 0.95).round() as usize]
+        })
+        .collect())
+}

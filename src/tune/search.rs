@@ -1,0 +1,542 @@
+//! The staged search of `modalgen tune`.
+//!
+//! Problem (`design::TuneSpec`): minimise the sensor noise at the target at the tune
+//! frequency subject to (1) a stable nominal loop, (2) every mode and the target settling
+//! within the requirement, (3) the 95 % Wilson upper bound of the Monte-Carlo unstable
+//! fraction at ±spread below the threshold on the confirmation trials.
+//!
+//! Steps (every candidate is evaluated on the same perturbed plants: paired trials):
+//! 1. **Initial.** The design as given, screened and confirmed. If it meets everything it is
+//!    the starting point (so the result is never worse than a design that already meets the
+//!    constraints).
+//! 2. **Spread start** (otherwise). Per mode, the 95th percentile of the frequency shift
+//!    |Δf_i| over the confirmation plants is compared with the estimator's decay rate σ_i of
+//!    that mode (`evaluate::estimator_decay_rates`); a mode whose frequency is more uncertain
+//!    than its estimator can follow (2π·Δf_i > σ_i) gets its state weight raised until
+//!    σ_i ≥ 2π·Δf_i (secant iteration on ln σ against ln w, at most 8 DARE solves).
+//! 3. **Repair** (while infeasible on the screening trials). Each round tries every single
+//!    knob ×f and ÷f (gains: only raised, only on modes that settle too slowly) and takes
+//!    the move that removes the most violation (`Candidate::violation`: unstable screening
+//!    trials plus the settling excess) per unit of added log-noise; moves that lower the noise
+//!    and the violation come first. f = 2, then 4 when no move helps.
+//! 4. **Descent.** Each round tries every knob ×f and ÷f and takes the lowest-noise move
+//!    that keeps the candidate feasible on the screening trials (settles, unstable trials
+//!    within `evaluate::screen_allowance`: 0 for the defaults);
+//!    f = 2, √2, 2^¼, each until no move helps.
+//! 5. **Confirm.** The result is checked on the confirmation trials; if it fails, the
+//!    accepted steps of the descent are bisected for the last one that passes (the first,
+//!    the repaired or initial point, is confirmed too). Nothing confirmed: the least
+//!    infeasible candidate is returned with `met = false`.
+//!
+//! Determinism: candidates of a round are evaluated in parallel (rayon) but collected in
+//! order; every choice is a sequential scan with `total_cmp` and ties broken by move order;
+//! Monte-Carlo results do not depend on the thread count (`analysis::montecarlo`). So the
+//! search depends only on the design and the seed, not on the thread count.
+
+use rayon::prelude::*;
+
+use super::evaluate::{self, Candidate};
+use super::knobs::{Knobs, Param};
+use crate::Error;
+use crate::design::{TuneKnob, TuneSpec};
+use crate::pipeline::Generated;
+
+/// Options that are not part of the problem.
+#[derive(Clone, Copy, Default)]
+pub struct Options<'a> {
+    /// Worker threads (default: rayon's global pool); the result does not depend on it.
+    pub threads: Option<usize>,
+    /// Stop the repair and descent stages after this many candidate evaluations (the
+    /// confirmation stage still runs).
+    pub max_evaluations: Option<usize>,
+    /// Called with one line per stage and round.
+    pub progress: Option<&'a (dyn Fn(&str) + Sync)>,
+}
+
+/// Which stage produced a candidate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    Initial,
+    SpreadStart,
+    Repair,
+    Descent,
+}
+
+impl Stage {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Stage::Initial => "initial",
+            Stage::SpreadStart => "spread start",
+            Stage::Repair => "repair",
+            Stage::Descent => "descent",
+        }
+    }
+}
+
+/// One evaluated candidate with where it came from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Evaluated {
+    pub stage: Stage,
+    pub candidate: Candidate,
+    /// The move that produced it (`None` for the initial and start points).
+    pub change: Option<(Param, f64)>,
+}
+
+/// The search's result.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    pub spec: TuneSpec,
+    /// The design as given (screened and confirmed when nominally fine).
+    pub initial: Candidate,
+    /// The returned candidate (confirmed when `met`).
+    pub best: Candidate,
+    /// Whether `best` meets every constraint on the confirmation trials.
+    pub met: bool,
+    /// What happened, one sentence.
+    pub message: String,
+    /// Every candidate evaluated, in evaluation order.
+    pub history: Vec<Evaluated>,
+    /// Per mode, the 95th percentile of |Δf| (Hz) over the confirmation plants.
+    pub frequency_spread_hz: Vec<f64>,
+}
+
+struct Search<'a> {
+    base: &'a Generated,
+    spec: &'a TuneSpec,
+    base_knobs: Knobs,
+    params: Vec<Param>,
+    history: Vec<Evaluated>,
+    evaluations: usize,
+    options: Options<'a>,
+}
+
+impl Search<'_> {
+    fn say(&self, line: &str) {
+        if let Some(p) = self.options.progress {
+            p(line);
+        }
+    }
+
+    fn budget_left(&self) -> bool {
+        self.options
+            .max_evaluations
+            .is_none_or(|m| self.evaluations < m)
+    }
+
+    /// Nominal figures and, when `screen`, the screening count of every candidate that is
+    /// nominally stable (and settles, unless `screen_all`), in parallel, in order.
+    fn evaluate_batch(
+        &mut self,
+        batch: Vec<(Knobs, Option<(Param, f64)>)>,
+        stage: Stage,
+        screen: impl Fn(&Candidate) -> bool + Sync,
+    ) -> Result<Vec<Candidate>, Error> {
+        let spec = self.spec;
+        let base = self.base;
+        let out: Vec<Result<Candidate, Error>> = batch
+            .par_iter()
+            .map(|(k, _)| {
+                let (mut c, g) = evaluate::candidate(base, k, spec);
+                if let Some(g) = g
+                    && screen(&c)
+                {
+                    c.screen = Some(evaluate::robustness(
+                        &g,
+                        spec.spread,
+                        spec.screen_trials,
+                        spec.seed,
+                    )?);
+                }
+                Ok(c)
+            })
+            .collect();
+        let out: Vec<Candidate> = out.into_iter().collect::<Result<_, _>>()?;
+        self.evaluations += out.len();
+        for (c, (_, change)) in out.iter().zip(&batch) {
+            self.history.push(Evaluated {
+                stage,
+                candidate: c.clone(),
+                change: *change,
+            });
+        }
+        Ok(out)
+    }
+
+    fn confirm(&mut self, c: &mut Candidate) -> Result<(), Error> {
+        if c.confirm.is_some() {
+            return Ok(());
+        }
+        let design = c.knobs.apply(&self.base.design);
+        if let Ok(g) = evaluate::variant(self.base, &design)
+            && c.nominal.is_ok()
+        {
+            c.confirm = Some(evaluate::robustness(
+                &g,
+                self.spec.spread,
+                self.spec.confirm_trials,
+                self.spec.seed,
+            )?);
+            // Keep the history's copy in step.
+            if let Some(h) = self
+                .history
+                .iter_mut()
+                .rev()
+                .find(|h| h.candidate.knobs == c.knobs)
+            {
+                h.candidate.confirm = c.confirm;
+            }
+        }
+        Ok(())
+    }
+
+    /// The single-knob moves from `k` with factor `f` (both directions), gains restricted by
+    /// `gain_ok(mode, up)`; with the gain knob enabled, every `pole_q`/`pole_ratio` move also
+    /// comes with its damping-keeping gain change (`Knobs::moved_keeping_damping`), the
+    /// coupled move a single-knob search cannot make when settling binds.
+    fn moves(
+        &self,
+        k: &Knobs,
+        f: f64,
+        gain_ok: impl Fn(usize, bool) -> bool,
+    ) -> Vec<(Knobs, Option<(Param, f64)>)> {
+        let mut out = Vec::new();
+        let gains = self.spec.knobs.contains(&TuneKnob::Gain);
+        for &p in &self.params {
+            for (factor, up) in [(f, true), (1.0 / f, false)] {
+                if let Param::Gain(i) = p
+                    && !gain_ok(i, up)
+                {
+                    continue;
+                }
+                if let Some(m) = k.moved(p, factor, &self.spec.bounds, &self.base_knobs) {
+                    out.push((m, Some((p, factor))));
+                }
+                if gains
+                    && let Some(m) =
+                        k.moved_keeping_damping(p, factor, &self.spec.bounds, &self.base_knobs)
+                    && !out.iter().any(|(o, _)| *o == m)
+                {
+                    out.push((m, Some((p, factor))));
+                }
+            }
+        }
+        out
+    }
+
+    /// Step 2: raise the state weights of modes with 2π·Δf_i > σ_i.
+    fn spread_start(&self, from: &Knobs, spread_hz: &[f64]) -> Knobs {
+        let mut k = from.clone();
+        if !self.spec.knobs.contains(&TuneKnob::StateWeight) {
+            return k;
+        }
+        let two_pi = 2.0 * std::f64::consts::PI;
+        let (lo, hi) = self.spec.bounds.state_weight;
+        let mut slope = vec![0.5f64; k.state_weight.len()];
+        let mut last: Vec<Option<(f64, f64)>> = vec![None; k.state_weight.len()];
+        for _ in 0..8 {
+            let design = k.apply(&self.base.design);
+            let Ok(g) = evaluate::variant(self.base, &design) else {
+                break;
+            };
+            let sigma = evaluate::estimator_decay_rates(&g);
+            let mut changed = false;
+            for i in 0..k.state_weight.len() {
+                let target = two_pi * spread_hz[i];
+                if !(sigma[i].is_finite() && target.is_finite() && sigma[i] > 0.0) {
+                    continue;
+                }
+                let w = k.state_weight[i];
+                if let Some((w0, s0)) = last[i]
+                    && w != w0
+                    && sigma[i] != s0
+                {
+                    slope[i] = ((sigma[i] / s0).ln() / (w / w0).ln()).clamp(0.1, 1.0);
+                }
+                last[i] = Some((w, sigma[i]));
+                if sigma[i] >= target {
+                    continue;
+                }
+                let factor = (target / sigma[i]).powf(1.0 / slope[i]).clamp(1.0, 1e3);
+                let new = super::knobs::round_significant(
+                    (w * factor).clamp(lo, hi),
+                    super::knobs::SIGNIFICANT_DIGITS,
+                );
+                if new != w {
+                    k.state_weight[i] = new;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        k
+    }
+}
+
+fn fmt_move(change: Option<(Param, f64)>) -> String {
+    match change {
+        Some((p, f)) if f >= 1.0 => format!("{} ×{:.3}", p.label(), f),
+        Some((p, f)) => format!("{} ÷{:.3}", p.label(), 1.0 / f),
+        None => "—".into(),
+    }
+}
+
+/// Run the search on the nominal generation `g` of a design (`g.design.tune`, or the
+/// defaults, states the problem).
+pub fn run(g: &Generated, spec: &TuneSpec, options: &Options) -> Result<Outcome, Error> {
+    match options.threads {
+        Some(t) => rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .map_err(|e| Error::Stage {
+                stage: "tune",
+                message: e.to_string(),
+            })?
+            .install(|| run_in_pool(g, spec, options)),
+        None => run_in_pool(g, spec, options),
+    }
+}
+
+fn run_in_pool(g: &Generated, spec: &TuneSpec, options: &Options) -> Result<Outcome, Error> {
+    let base_knobs = Knobs::of(&g.design);
+    let mut s = Search {
+        base: g,
+        spec,
+        params: Param::all(&spec.knobs, g.modes.len(), g.design.sensors.len()),
+        base_knobs: base_knobs.clone(),
+        history: Vec::new(),
+        evaluations: 0,
+        options: *options,
+    };
+    let frequency_spread_hz =
+        evaluate::frequency_spread(g, spec.spread, spec.confirm_trials, spec.seed)?;
+
+    // 1. Initial.
+    let mut initial = s
+        .evaluate_batch(vec![(base_knobs.clone(), None)], Stage::Initial, |_| true)?
+        .remove(0);
+    s.confirm(&mut initial)?;
+    s.say(&format!(
+        "initial: noise {:.4e}, settling worst {}, screen {}, confirm {}",
+        initial.noise(),
+        initial
+            .nominal
+            .as_ref()
+            .ok()
+            .and_then(|n| n.settling_worst())
+            .map_or("—".to_string(), |t| format!("{t:.2} s")),
+        fmt_rob(&initial.screen),
+        fmt_rob(&initial.confirm)
+    ));
+    let mut cur = initial.clone();
+    if !initial.confirmed(spec) {
+        // 2. Spread start.
+        let start = s.spread_start(&base_knobs, &frequency_spread_hz);
+        if start != base_knobs {
+            let c = s
+                .evaluate_batch(vec![(start, None)], Stage::SpreadStart, |_| true)?
+                .remove(0);
+            s.say(&format!(
+                "spread start: noise {:.4e}, violation {:.3}, screen {}",
+                c.noise(),
+                c.violation(spec),
+                fmt_rob(&c.screen)
+            ));
+            if c.violation(spec) < cur.violation(spec) {
+                cur = c;
+            }
+        }
+        // 3. Repair.
+        let mut f = 2.0;
+        let mut round = 0;
+        while cur.violation(spec) > 0.0 && s.budget_left() {
+            round += 1;
+            let slow: Vec<bool> = match &cur.nominal {
+                Ok(n) => n
+                    .settling_modes
+                    .iter()
+                    .map(|t| t.is_none_or(|t| t > spec.settling_s))
+                    .collect(),
+                Err(_) => vec![false; g.modes.len()],
+            };
+            let batch = s.moves(&cur.knobs, f, |i, up| up && slow[i]);
+            let changes: Vec<_> = batch.iter().map(|(_, c)| *c).collect();
+            let cands = s.evaluate_batch(batch, Stage::Repair, |_| true)?;
+            let v0 = cur.violation(spec);
+            let n0 = cur.noise();
+            let mut best: Option<(usize, f64)> = None;
+            for (k, c) in cands.iter().enumerate() {
+                let v = c.violation(spec);
+                if v >= v0 || v.is_nan() {
+                    continue;
+                }
+                let dn = (c.noise() / n0).ln();
+                // Efficiency: violation removed per unit of log-noise added; a move that also
+                // lowers the noise ranks above every move that raises it.
+                let score = if dn <= 0.0 {
+                    1e12 + (v0 - v) - dn
+                } else {
+                    (v0 - v) / dn.max(1e-3)
+                };
+                if best.is_none_or(|(_, b)| score > b) {
+                    best = Some((k, score));
+                }
+            }
+            match best {
+                Some((k, _)) => {
+                    cur = cands[k].clone();
+                    s.say(&format!(
+                        "repair round {round}: {} → violation {:.3} (screen {}), noise {:.4e} \
+                         [{} evaluations]",
+                        fmt_move(changes[k]),
+                        cur.violation(spec),
+                        fmt_rob(&cur.screen),
+                        cur.noise(),
+                        s.evaluations
+                    ));
+                    f = 2.0;
+                }
+                None if f < 3.0 => f = 4.0,
+                None => break,
+            }
+        }
+    }
+    // 4. Descent (from a feasible point only).
+    let mut path = vec![cur.clone()];
+    if cur.violation(spec) == 0.0 {
+        let mut round = 0;
+        for f in [2.0, std::f64::consts::SQRT_2, 2f64.powf(0.25)] {
+            loop {
+                if !s.budget_left() {
+                    break;
+                }
+                round += 1;
+                let batch = s.moves(&cur.knobs, f, |_, _| true);
+                let changes: Vec<_> = batch.iter().map(|(_, c)| *c).collect();
+                let n0 = cur.noise();
+                let cands = s.evaluate_batch(batch, Stage::Descent, |c| {
+                    c.nominal_ok(spec) && c.noise() < n0
+                })?;
+                let mut best: Option<usize> = None;
+                for (k, c) in cands.iter().enumerate() {
+                    if c.screen.is_some()
+                        && c.violation(spec) == 0.0
+                        && c.noise() < n0
+                        && best.is_none_or(|b| c.noise() < cands[b].noise())
+                    {
+                        best = Some(k);
+                    }
+                }
+                let Some(k) = best else { break };
+                cur = cands[k].clone();
+                path.push(cur.clone());
+                s.say(&format!(
+                    "descent round {round} (factor {f:.3}): {} → noise {:.4e} (screen {}) [{} \
+                     evaluations]",
+                    fmt_move(changes[k]),
+                    cur.noise(),
+                    fmt_rob(&cur.screen),
+                    s.evaluations
+                ));
+            }
+        }
+    }
+    // 5. Confirm: the last step of the path that passes (bisection; the path's first point
+    // is tried too).
+    let (best, met, message) = if cur.violation(spec) == 0.0 {
+        let last = path.len() - 1;
+        s.confirm(&mut path[last])?;
+        if path[last].confirmed(spec) {
+            let b = path[last].clone();
+            (
+                b,
+                true,
+                "all constraints met on the confirmation trials".to_string(),
+            )
+        } else {
+            // Invariant: path[hi] fails; find the largest index that passes.
+            let mut hi = last;
+            s.confirm(&mut path[0])?;
+            if !path[0].confirmed(spec) {
+                let b = path[last].clone();
+                (
+                    b,
+                    false,
+                    "feasible on the screening trials but the confirmation trials exceed the \
+                     threshold: increase tune.screen_trials"
+                        .to_string(),
+                )
+            } else {
+                let mut lo = 0;
+                while hi - lo > 1 {
+                    let mid = (lo + hi) / 2;
+                    s.confirm(&mut path[mid])?;
+                    if path[mid].confirmed(spec) {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                let b = path[lo].clone();
+                (
+                    b,
+                    true,
+                    format!(
+                        "all constraints met on the confirmation trials (descent step {lo} of \
+                         {last}: later steps failed the confirmation)"
+                    ),
+                )
+            }
+        }
+    } else {
+        let mut b = cur.clone();
+        s.confirm(&mut b)?;
+        (
+            b,
+            false,
+            "no candidate met the constraints on the screening trials: widen tune.bounds or \
+             relax tune.settling_s / tune.threshold"
+                .to_string(),
+        )
+    };
+    // Never return something worse than an initial design that already meets everything.
+    let (best, met, message) =
+        if initial.confirmed(spec) && !(met && best.noise() <= initial.noise()) {
+            (
+                initial.clone(),
+                true,
+                "the design already met the constraints and no confirmed improvement was found"
+                    .to_string(),
+            )
+        } else {
+            (best, met, message)
+        };
+    s.say(&format!(
+        "result: noise {:.4e}, confirm {}: {message}",
+        best.noise(),
+        fmt_rob(&best.confirm)
+    ));
+    Ok(Outcome {
+        spec: spec.clone(),
+        initial,
+        best,
+        met,
+        message,
+        history: s.history,
+        frequency_spread_hz,
+    })
+}
+
+pub fn fmt_rob(r: &Option<evaluate::Robustness>) -> String {
+    match r {
+        Some(r) => format!(
+            "{}/{} unstable (Wilson {:.2}–{:.2} %)",
+            r.unstable,
+            r.trials,
+            100.0 * r.wilson95.0,
+            100.0 * r.wilson95.1
+        ),
+        None => "—".into(),
+    }
+}
