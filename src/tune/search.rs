@@ -25,8 +25,10 @@
 //!    f = 2, √2, 2^¼, each until no move helps.
 //! 5. **Confirm.** The result is checked on the confirmation trials; if it fails, the
 //!    accepted steps of the descent are bisected for the last one that passes (the first,
-//!    the repaired or initial point, is confirmed too). Nothing confirmed: the least
-//!    infeasible candidate is returned with `met = false`.
+//!    the repaired or initial point, is confirmed too). If none passes, the screening set
+//!    grows ×4 (up to the confirmation set; it is always a prefix of it) and steps 3–5
+//!    run again from the end of the path. Nothing confirmed at the end: the last candidate
+//!    is returned with `met = false` and a message saying why.
 //!
 //! Determinism: candidates of a round are evaluated in parallel (rayon) but collected in
 //! order; every choice is a sequential scan with `total_cmp` and ties broken by move order;
@@ -108,6 +110,8 @@ struct Search<'a> {
     history: Vec<Evaluated>,
     evaluations: usize,
     options: Options<'a>,
+    /// Screening trials of the current stage (grows when a confirmation fails).
+    screen_trials: usize,
 }
 
 impl Search<'_> {
@@ -133,6 +137,7 @@ impl Search<'_> {
     ) -> Result<Vec<Candidate>, Error> {
         let spec = self.spec;
         let base = self.base;
+        let screen_trials = self.screen_trials;
         let out: Vec<Result<Candidate, Error>> = batch
             .par_iter()
             .map(|(k, _)| {
@@ -143,7 +148,7 @@ impl Search<'_> {
                     c.screen = Some(evaluate::robustness(
                         &g,
                         spec.spread,
-                        spec.screen_trials,
+                        screen_trials,
                         spec.seed,
                     )?);
                 }
@@ -308,9 +313,13 @@ fn run_in_pool(g: &Generated, spec: &TuneSpec, options: &Options) -> Result<Outc
         history: Vec::new(),
         evaluations: 0,
         options: *options,
+        screen_trials: spec.screen_trials,
     };
     let frequency_spread_hz =
         evaluate::frequency_spread(g, spec.spread, spec.confirm_trials, spec.seed)?;
+    // The problem of the current stage: `screen_trials` grows ×4 (up to the confirmation
+    // set) each time a screened result fails its confirmation.
+    let mut st = spec.clone();
 
     // 1. Initial.
     let mut initial = s
@@ -340,34 +349,49 @@ fn run_in_pool(g: &Generated, spec: &TuneSpec, options: &Options) -> Result<Outc
             s.say(&format!(
                 "spread start: noise {:.4e}, violation {:.3}, screen {}",
                 c.noise(),
-                c.violation(spec),
+                c.violation(&st),
                 fmt_rob(&c.screen)
             ));
-            if c.violation(spec) < cur.violation(spec) {
+            if c.violation(&st) < cur.violation(&st) {
                 cur = c;
             }
         }
+    }
+    let mut round = 0;
+    let (best, met, message) = loop {
+        // Re-screen the starting point on this stage's trials.
+        if cur.nominal.is_ok() && cur.screen.is_some_and(|r| r.trials != s.screen_trials) {
+            let k = cur.knobs.clone();
+            let change = s
+                .history
+                .iter()
+                .rev()
+                .find(|h| h.candidate.knobs == k)
+                .and_then(|h| h.change);
+            cur = s
+                .evaluate_batch(vec![(k, change)], Stage::Repair, |_| true)?
+                .remove(0);
+        }
         // 3. Repair.
         let mut f = 2.0;
-        let mut round = 0;
-        while cur.violation(spec) > 0.0 && s.budget_left() {
+        while cur.violation(&st) > 0.0 && s.budget_left() {
             round += 1;
             let slow: Vec<bool> = match &cur.nominal {
                 Ok(n) => n
                     .settling_modes
                     .iter()
-                    .map(|t| t.is_none_or(|t| t > spec.settling_s))
+                    .map(|t| t.is_none_or(|t| t > st.settling_s))
                     .collect(),
                 Err(_) => vec![false; g.modes.len()],
             };
             let batch = s.moves(&cur.knobs, f, |i, up| up && slow[i]);
             let changes: Vec<_> = batch.iter().map(|(_, c)| *c).collect();
             let cands = s.evaluate_batch(batch, Stage::Repair, |_| true)?;
-            let v0 = cur.violation(spec);
+            let v0 = cur.violation(&st);
             let n0 = cur.noise();
             let mut best: Option<(usize, f64)> = None;
             for (k, c) in cands.iter().enumerate() {
-                let v = c.violation(spec);
+                let v = c.violation(&st);
                 if v >= v0 || v.is_nan() {
                     continue;
                 }
@@ -387,10 +411,11 @@ fn run_in_pool(g: &Generated, spec: &TuneSpec, options: &Options) -> Result<Outc
                 Some((k, _)) => {
                     cur = cands[k].clone();
                     s.say(&format!(
-                        "repair round {round}: {} → violation {:.3} (screen {}), noise {:.4e} \
-                         [{} evaluations]",
+                        "repair round {round} ({} screening trials): {} → violation {:.3} \
+                         (screen {}), noise {:.4e} [{} evaluations]",
+                        s.screen_trials,
                         fmt_move(changes[k]),
-                        cur.violation(spec),
+                        cur.violation(&st),
                         fmt_rob(&cur.screen),
                         cur.noise(),
                         s.evaluations
@@ -401,11 +426,20 @@ fn run_in_pool(g: &Generated, spec: &TuneSpec, options: &Options) -> Result<Outc
                 None => break,
             }
         }
-    }
-    // 4. Descent (from a feasible point only).
-    let mut path = vec![cur.clone()];
-    if cur.violation(spec) == 0.0 {
-        let mut round = 0;
+        if cur.violation(&st) > 0.0 {
+            let mut b = cur.clone();
+            s.confirm(&mut b)?;
+            let why = if s.budget_left() {
+                "no candidate met the constraints on the screening trials: widen tune.bounds or \
+                 relax tune.settling_s / tune.threshold"
+            } else {
+                "the evaluation budget ran out before the constraints were met on the \
+                 screening trials"
+            };
+            break (b, false, why.to_string());
+        }
+        // 4. Descent (from a feasible point).
+        let mut path = vec![cur.clone()];
         for f in [2.0, std::f64::consts::SQRT_2, 2f64.powf(0.25)] {
             loop {
                 if !s.budget_left() {
@@ -415,13 +449,14 @@ fn run_in_pool(g: &Generated, spec: &TuneSpec, options: &Options) -> Result<Outc
                 let batch = s.moves(&cur.knobs, f, |_, _| true);
                 let changes: Vec<_> = batch.iter().map(|(_, c)| *c).collect();
                 let n0 = cur.noise();
+                let stc = &st;
                 let cands = s.evaluate_batch(batch, Stage::Descent, |c| {
-                    c.nominal_ok(spec) && c.noise() < n0
+                    c.nominal_ok(stc) && c.noise() < n0
                 })?;
                 let mut best: Option<usize> = None;
                 for (k, c) in cands.iter().enumerate() {
                     if c.screen.is_some()
-                        && c.violation(spec) == 0.0
+                        && c.violation(&st) == 0.0
                         && c.noise() < n0
                         && best.is_none_or(|b| c.noise() < cands[b].noise())
                     {
@@ -432,8 +467,9 @@ fn run_in_pool(g: &Generated, spec: &TuneSpec, options: &Options) -> Result<Outc
                 cur = cands[k].clone();
                 path.push(cur.clone());
                 s.say(&format!(
-                    "descent round {round} (factor {f:.3}): {} → noise {:.4e} (screen {}) [{} \
-                     evaluations]",
+                    "descent round {round} (factor {f:.3}, {} screening trials): {} → noise \
+                     {:.4e} (screen {}) [{} evaluations]",
+                    s.screen_trials,
                     fmt_move(changes[k]),
                     cur.noise(),
                     fmt_rob(&cur.screen),
@@ -441,64 +477,54 @@ fn run_in_pool(g: &Generated, spec: &TuneSpec, options: &Options) -> Result<Outc
                 ));
             }
         }
-    }
-    // 5. Confirm: the last step of the path that passes (bisection; the path's first point
-    // is tried too).
-    let (best, met, message) = if cur.violation(spec) == 0.0 {
+        // 5. Confirm: the last step of the path that passes (bisection over the path, whose
+        // first point is tried too).
         let last = path.len() - 1;
         s.confirm(&mut path[last])?;
         if path[last].confirmed(spec) {
-            let b = path[last].clone();
-            (
-                b,
+            break (
+                path[last].clone(),
                 true,
                 "all constraints met on the confirmation trials".to_string(),
-            )
-        } else {
-            // Invariant: path[hi] fails; find the largest index that passes.
-            let mut hi = last;
-            s.confirm(&mut path[0])?;
-            if !path[0].confirmed(spec) {
-                let b = path[last].clone();
-                (
-                    b,
-                    false,
-                    "feasible on the screening trials but the confirmation trials exceed the \
-                     threshold: increase tune.screen_trials"
-                        .to_string(),
-                )
-            } else {
-                let mut lo = 0;
-                while hi - lo > 1 {
-                    let mid = (lo + hi) / 2;
-                    s.confirm(&mut path[mid])?;
-                    if path[mid].confirmed(spec) {
-                        lo = mid;
-                    } else {
-                        hi = mid;
-                    }
-                }
-                let b = path[lo].clone();
-                (
-                    b,
-                    true,
-                    format!(
-                        "all constraints met on the confirmation trials (descent step {lo} of \
-                         {last}: later steps failed the confirmation)"
-                    ),
-                )
-            }
+            );
         }
-    } else {
-        let mut b = cur.clone();
-        s.confirm(&mut b)?;
-        (
-            b,
-            false,
-            "no candidate met the constraints on the screening trials: widen tune.bounds or \
-             relax tune.settling_s / tune.threshold"
-                .to_string(),
-        )
+        s.confirm(&mut path[0])?;
+        if path[0].confirmed(spec) {
+            let (mut lo, mut hi) = (0, last);
+            while hi - lo > 1 {
+                let mid = (lo + hi) / 2;
+                s.confirm(&mut path[mid])?;
+                if path[mid].confirmed(spec) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            break (
+                path[lo].clone(),
+                true,
+                format!(
+                    "all constraints met on the confirmation trials (descent step {lo} of \
+                     {last}; later steps failed the confirmation)"
+                ),
+            );
+        }
+        // Nothing on the path confirmed: a stricter screen, from the path's end.
+        if s.screen_trials >= spec.confirm_trials || !s.budget_left() {
+            break (
+                path[last].clone(),
+                false,
+                "feasible on the screening trials but not on the confirmation trials".to_string(),
+            );
+        }
+        s.screen_trials = (4 * s.screen_trials).min(spec.confirm_trials);
+        st.screen_trials = s.screen_trials;
+        s.say(&format!(
+            "confirmation failed ({}): screening on {} trials now",
+            fmt_rob(&path[last].confirm),
+            s.screen_trials
+        ));
+        cur = path[last].clone();
     };
     // Never return something worse than an initial design that already meets everything.
     let (best, met, message) =

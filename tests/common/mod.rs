@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use modalgen::Generated;
 use modalgen::design::Design;
 
-pub const SHIPPED: [&str; 3] = ["triple_xp", "triple_x", "quad_xp"];
+pub const SHIPPED: [&str; 4] = ["triple_xp", "triple_x", "quad_xp", "triple_xp_robust"];
 
 pub fn design_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
