@@ -251,3 +251,48 @@ fn tune_block_defaults_and_subset_of_knobs() {
     // No tune block: None (the CLI then uses the defaults).
     assert!(common::parse(&text).tune.is_none());
 }
+
+#[test]
+fn cli_writes_a_loadable_tuned_design_a_pareto_svg_and_json() {
+    let dir = std::env::temp_dir().join(format!("modalgen-tune-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // triple_x with a small tune block.
+    let text = std::fs::read_to_string(common::design_path("triple_x")).unwrap();
+    let mut v: Value = serde_json::from_str(&text).unwrap();
+    v["tune"] = serde_json::json!({"screen_trials": 20, "confirm_trials": 400, "seed": 3});
+    let input = dir.join("in.json");
+    std::fs::write(&input, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    let (out, svg) = (dir.join("tuned.json"), dir.join("pareto.svg"));
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_modalgen"))
+        .args([
+            "tune",
+            input.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args([
+            "--name",
+            "triple_x_tuned",
+            "--pareto-svg",
+            svg.to_str().unwrap(),
+        ])
+        .args(["--max-evaluations", "1", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let report: Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(report["schema"], "modalgen/tune/v1");
+    assert_eq!(report["after"]["montecarlo"].as_array().unwrap().len(), 3);
+    let tuned = modalgen::design::load(&out).unwrap();
+    assert_eq!(tuned.name, "triple_x_tuned");
+    assert!(tuned.tune.is_some(), "the tune block is kept");
+    let svg = std::fs::read_to_string(&svg).unwrap();
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    // Progress went to stderr, one line per stage.
+    assert!(String::from_utf8_lossy(&run.stderr).contains("tune: initial"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
