@@ -982,6 +982,12 @@ impl Checker<'_> {
                     }
                     knobs.push(*k);
                 }
+                if knobs.is_empty() {
+                    return Err(self.err(
+                        "tune.knobs",
+                        "must list at least one knob (omit the field for all of them), found none",
+                    ));
+                }
                 knobs.sort();
                 knobs
             }
