@@ -75,13 +75,22 @@ impl Stage {
     }
 }
 
+/// A move: knob, factor, and whether the mode's gain was rescaled to keep its damping
+/// (`Knobs::moved_keeping_damping`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Move {
+    pub param: Param,
+    pub factor: f64,
+    pub keeps_damping: bool,
+}
+
 /// One evaluated candidate with where it came from.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Evaluated {
     pub stage: Stage,
     pub candidate: Candidate,
     /// The move that produced it (`None` for the initial and start points).
-    pub change: Option<(Param, f64)>,
+    pub change: Option<Move>,
 }
 
 /// The search's result.
@@ -131,7 +140,7 @@ impl Search<'_> {
     /// nominally stable (and settles, unless `screen_all`), in parallel, in order.
     fn evaluate_batch(
         &mut self,
-        batch: Vec<(Knobs, Option<(Param, f64)>)>,
+        batch: Vec<(Knobs, Option<Move>)>,
         stage: Stage,
         screen: impl Fn(&Candidate) -> bool + Sync,
     ) -> Result<Vec<Candidate>, Error> {
@@ -203,7 +212,7 @@ impl Search<'_> {
         k: &Knobs,
         f: f64,
         gain_ok: impl Fn(usize, bool) -> bool,
-    ) -> Vec<(Knobs, Option<(Param, f64)>)> {
+    ) -> Vec<(Knobs, Option<Move>)> {
         let mut out = Vec::new();
         let gains = self.spec.knobs.contains(&TuneKnob::Gain);
         for &p in &self.params {
@@ -213,15 +222,22 @@ impl Search<'_> {
                 {
                     continue;
                 }
+                let mv = |keeps_damping| {
+                    Some(Move {
+                        param: p,
+                        factor,
+                        keeps_damping,
+                    })
+                };
                 if let Some(m) = k.moved(p, factor, &self.spec.bounds, &self.base_knobs) {
-                    out.push((m, Some((p, factor))));
+                    out.push((m, mv(false)));
                 }
                 if gains
                     && let Some(m) =
                         k.moved_keeping_damping(p, factor, &self.spec.bounds, &self.base_knobs)
                     && !out.iter().any(|(o, _)| *o == m)
                 {
-                    out.push((m, Some((p, factor))));
+                    out.push((m, mv(true)));
                 }
             }
         }
@@ -279,10 +295,20 @@ impl Search<'_> {
     }
 }
 
-fn fmt_move(change: Option<(Param, f64)>) -> String {
+fn fmt_move(change: Option<Move>) -> String {
     match change {
-        Some((p, f)) if f >= 1.0 => format!("{} ×{:.3}", p.label(), f),
-        Some((p, f)) => format!("{} ÷{:.3}", p.label(), 1.0 / f),
+        Some(m) => {
+            let step = if m.factor >= 1.0 {
+                format!("{} ×{:.3}", m.param.label(), m.factor)
+            } else {
+                format!("{} ÷{:.3}", m.param.label(), 1.0 / m.factor)
+            };
+            if m.keeps_damping {
+                format!("{step} (gain rescaled to keep the damping)")
+            } else {
+                step
+            }
+        }
         None => "—".into(),
     }
 }
