@@ -246,6 +246,47 @@ impl Knobs {
 mod tests {
     use super::*;
 
+    /// The damping-keeping move keeps Re[C_i(jω_i)/(jω_i)], evaluated on the controller's
+    /// own zpk (`control::modal_controller`), to the 4-digit rounding of the gain.
+    #[test]
+    fn damping_keeping_move_keeps_the_damping_coefficient_at_the_mode() {
+        use num_complex::Complex64;
+        let w = 2.0 * std::f64::consts::PI * 4.1;
+        let k = Knobs {
+            gain: vec![0.0084506],
+            pole_ratio: vec![2.0],
+            pole_q: vec![std::f64::consts::FRAC_1_SQRT_2],
+            state_weight: vec![1.0],
+            measurement_weight: 0.04,
+            measurement_ratios: vec![1.0],
+        };
+        let damping = |k: &Knobs| {
+            let c = crate::control::modal_controller(
+                w,
+                &crate::design::ModeControl {
+                    gain: k.gain[0],
+                    pole_ratio: k.pole_ratio[0],
+                    pole_q: k.pole_q[0],
+                },
+            );
+            let s = Complex64::new(0.0, w);
+            let h = c.gain * (s - c.zeros[0]) / ((s - c.poles[0]) * (s - c.poles[1]));
+            (h / s).re
+        };
+        let b = TuneBounds::default();
+        for (p, f) in [(Param::PoleQ(0), 2.0), (Param::PoleRatio(0), 0.5f64.sqrt())] {
+            let m = k.moved_keeping_damping(p, f, &b, &k).unwrap();
+            assert_ne!(m.gain[0], k.gain[0]);
+            let (d0, d1) = (damping(&k), damping(&m));
+            assert!((d1 - d0).abs() < 1e-3 * d0, "{p:?}: {d0} → {d1}");
+        }
+        // Other knobs have no damping-keeping variant.
+        assert!(
+            k.moved_keeping_damping(Param::Gain(0), 2.0, &b, &k)
+                .is_none()
+        );
+    }
+
     #[test]
     fn rounding_keeps_four_significant_digits() {
         assert_eq!(round_significant(123.456, 4), 123.5);
