@@ -2,7 +2,9 @@
 //! only when all of them are written and synced are they renamed into place. If a rename
 //! fails, the files already replaced are put back from hard-linked copies of the previous
 //! versions, so a failed run leaves the earlier outputs as they were. Files whose content is
-//! unchanged are not rewritten.
+//! unchanged are not rewritten. A file name may contain `/`-separated sub-directories
+//! (`plots/noise_budget.svg`): they are created first, and each file's temporary sits next to
+//! it, so every rename stays within one directory.
 
 use std::fs;
 use std::io::Write;
@@ -40,18 +42,37 @@ pub fn write_all(dir: &Path, files: &[(&str, String)]) -> Result<Vec<PathBuf>, E
     };
     for (name, content) in files {
         let target = dir.join(name);
+        let parent = target.parent().unwrap_or(dir).to_path_buf();
+        let leaf = target
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        if !is_relative_name(name) || leaf.is_empty() {
+            discard(&staged);
+            return Err(io(
+                &target,
+                std::io::Error::new(
+                    std::io::ErrorKind::InvalidInput,
+                    "output names must be relative paths without `..`",
+                ),
+            ));
+        }
+        if let Err(e) = fs::create_dir_all(&parent) {
+            discard(&staged);
+            return Err(io(&parent, e));
+        }
         if fs::read(&target)
             .map(|old| old == content.as_bytes())
             .unwrap_or(false)
         {
             continue;
         }
-        let tmp = dir.join(format!(".{name}.tmp-{pid}"));
+        let tmp = parent.join(format!(".{leaf}.tmp-{pid}"));
         let written = fs::File::create(&tmp).and_then(|mut f| {
             f.write_all(content.as_bytes())?;
             f.sync_all()
         });
-        let previous = dir.join(format!(".{name}.old-{pid}"));
+        let previous = parent.join(format!(".{leaf}.old-{pid}"));
         let _ = fs::remove_file(&previous);
         let previous = match written {
             Err(e) => {
@@ -97,15 +118,44 @@ pub fn write_all(dir: &Path, files: &[(&str, String)]) -> Result<Vec<PathBuf>, E
             let _ = fs::remove_file(p);
         }
     }
-    if let Ok(d) = fs::File::open(dir) {
-        let _ = d.sync_all();
+    let mut parents: Vec<&Path> = staged.iter().filter_map(|s| s.target.parent()).collect();
+    parents.sort();
+    parents.dedup();
+    for p in parents.into_iter().chain(std::iter::once(dir)) {
+        if let Ok(d) = fs::File::open(p) {
+            let _ = d.sync_all();
+        }
     }
     Ok(staged.into_iter().map(|s| s.target).collect())
 }
 
+/// `name` is a relative path of normal components (no `..`, no root, no `.`).
+fn is_relative_name(name: &str) -> bool {
+    let p = Path::new(name);
+    !name.is_empty()
+        && p.components()
+            .all(|c| matches!(c, std::path::Component::Normal(_)))
+}
+
+/// Every file below `dir`, as `/`-separated relative names (sorted); sub-directories are
+/// walked (hidden temporaries included: a left-over temporary is also stale).
+fn files_below(dir: &Path, prefix: &str, out: &mut Vec<String>) {
+    let Ok(entries) = fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.filter_map(|e| e.ok()) {
+        let name = format!("{prefix}{}", e.file_name().to_string_lossy());
+        match e.file_type() {
+            Ok(t) if t.is_dir() => files_below(&e.path(), &format!("{name}/"), out),
+            Ok(t) if t.is_file() => out.push(name),
+            _ => {}
+        }
+    }
+}
+
 /// What `--check` reports for `dir`: files whose content differs from `files` or that are
-/// missing, and files in `dir` that this design does not produce (left over, e.g. after a
-/// change of `output.module_prefix`).
+/// missing, and files in `dir` or its sub-directories (`plots/`) that this design does not
+/// produce (left over, e.g. after a change of `output.module_prefix`).
 pub fn stale_files(dir: &Path, files: &[(&str, String)]) -> Vec<String> {
     let mut stale: Vec<String> = files
         .iter()
@@ -116,17 +166,15 @@ pub fn stale_files(dir: &Path, files: &[(&str, String)]) -> Vec<String> {
         })
         .map(|(name, _)| name.to_string())
         .collect();
-    if let Ok(entries) = fs::read_dir(dir) {
-        let mut extra: Vec<String> = entries
-            .filter_map(|e| e.ok())
-            .filter(|e| e.file_type().map(|t| t.is_file()).unwrap_or(false))
-            .map(|e| e.file_name().to_string_lossy().into_owned())
-            .filter(|n| !files.iter().any(|(name, _)| name == n))
-            .map(|n| format!("{n} (not produced by this design)"))
-            .collect();
-        extra.sort();
-        stale.extend(extra);
-    }
+    let mut present = Vec::new();
+    files_below(dir, "", &mut present);
+    let mut extra: Vec<String> = present
+        .into_iter()
+        .filter(|n| !files.iter().any(|(name, _)| name == n))
+        .map(|n| format!("{n} (not produced by this design)"))
+        .collect();
+    extra.sort();
+    stale.extend(extra);
     stale
 }
 
@@ -162,6 +210,53 @@ mod tests {
             stale,
             vec!["stray.txt (not produced by this design)".to_string()]
         );
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn sub_directories_are_written_atomically_and_checked() {
+        let dir = std::env::temp_dir().join(format!("modalgen-output-sub-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        let files = [
+            ("report.md", "r".to_string()),
+            ("plots/a.svg", "<svg/>".to_string()),
+        ];
+        let written = write_all(&dir, &files).unwrap();
+        assert_eq!(written.len(), 2);
+        assert_eq!(
+            fs::read_to_string(dir.join("plots/a.svg")).unwrap(),
+            "<svg/>"
+        );
+        assert!(stale_files(&dir, &files).is_empty());
+        // Unchanged: nothing rewritten.
+        assert!(write_all(&dir, &files).unwrap().is_empty());
+        // A changed plot, a stray plot and a missing one are all reported.
+        fs::write(dir.join("plots/a.svg"), "<svg></svg>").unwrap();
+        fs::write(dir.join("plots/old.svg"), "x").unwrap();
+        let mut more = files.to_vec();
+        more.push(("plots/b.svg", "b".to_string()));
+        assert_eq!(
+            stale_files(&dir, &more),
+            vec![
+                "plots/a.svg".to_string(),
+                "plots/b.svg".to_string(),
+                "plots/old.svg (not produced by this design)".to_string()
+            ]
+        );
+        // A failure in the sub-directory (a directory where a plot goes) leaves the top-level
+        // file as it was, and no temporaries.
+        fs::create_dir_all(dir.join("plots/c.svg/inside")).unwrap();
+        let err = write_all(
+            &dir,
+            &[("report.md", "new".into()), ("plots/c.svg", "c".into())],
+        );
+        assert!(err.is_err());
+        assert_eq!(fs::read_to_string(dir.join("report.md")).unwrap(), "r");
+        let mut left = Vec::new();
+        files_below(&dir, "", &mut left);
+        left.sort();
+        assert_eq!(left, vec!["plots/a.svg", "plots/old.svg", "report.md"]);
+        assert!(write_all(&dir, &[("../x", "x".into())]).is_err());
         fs::remove_dir_all(&dir).unwrap();
     }
 }
