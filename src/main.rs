@@ -85,16 +85,27 @@ enum Tool {
         #[arg(long)]
         json: bool,
     },
-    /// Trade-off sweep over log grids of R1 and R2 (paper §5.3, Fig. 19–20): noise at 20 Hz
-    /// per sensor, settling, the 10 s mark, ±5 % Monte-Carlo unstable fraction, best point.
+    /// Trade-off sweep over log grids of R1 and R2 (paper §5.3, Fig. 19–20), or of one mode's
+    /// gain (`--mode I --gain A:B:N`, paper §5.2): noise at 20 Hz per sensor, settling, the
+    /// 10 s mark, ±5 % Monte-Carlo unstable fraction, best point.
     Sweep {
         design: PathBuf,
         /// R1 grid A:B:N (log-spaced, inclusive).
-        #[arg(long)]
-        r1: String,
+        #[arg(long, requires = "r2", conflicts_with_all = ["mode", "gain"])]
+        r1: Option<String>,
         /// R2 grid A:B:N (log-spaced, inclusive); sets measurement_ratios = [1, R2, R2, …].
+        #[arg(long, requires = "r1")]
+        r2: Option<String>,
+        /// The mode (1-based) whose controller gain is swept (with --gain).
+        #[arg(long, requires = "gain")]
+        mode: Option<usize>,
+        /// Gain grid A:B:N (log-spaced, inclusive) for --mode.
+        #[arg(long, requires = "mode")]
+        gain: Option<String>,
+        /// Write the sweep maps (paper Fig. 19–20: sweep_noise.svg, sweep_settling.svg) of an
+        /// (R1, R2) sweep into this directory.
         #[arg(long)]
-        r2: String,
+        plots: Option<PathBuf>,
         /// Monte-Carlo trials per point at ±5 % (0 = none).
         #[arg(long, default_value_t = 50)]
         trials: usize,
@@ -160,9 +171,12 @@ fn run_one(cli: &Cli, path: &Path) -> Result<String, modalgen::Error> {
     };
     let generated = modalgen::generate(&design, options).map_err(with_file)?;
     let checks = modalgen::checks::run(&generated);
-    let settling = modalgen::analysis::settling(&generated);
-    let files = modalgen::emit::render_all(&generated, &checks, Some(&settling), &shown)
-        .map_err(with_file)?;
+    // report.md's headline figures and plots/ (issue 5; DESIGN.md §3).
+    let headline = modalgen::analysis::report::headline(&generated).map_err(with_file)?;
+    let plots = modalgen::analysis::plots::plots(&generated).map_err(with_file)?;
+    let files =
+        modalgen::emit::render_all_with_analysis(&generated, &checks, &headline, &plots, &shown)
+            .map_err(with_file)?;
     let files: Vec<(&str, String)> = files.iter().map(|(n, c)| (n.as_str(), c.clone())).collect();
     let dir = cli.out.join(&design.name);
     if cli.check {
@@ -277,6 +291,52 @@ fn print_value(v: &serde_json::Value) -> Result<(), modalgen::Error> {
     Ok(())
 }
 
+/// A progress bar on stderr for long Monte-Carlo runs, drawn only when stderr is a terminal
+/// (`std::io::IsTerminal`); redrawn when the whole percentage changes.
+struct Progress {
+    total: usize,
+    shown: std::sync::Mutex<Option<usize>>,
+    enabled: bool,
+}
+
+impl Progress {
+    /// Runs with fewer trials finish in about a second: no bar.
+    const MIN_TRIALS: usize = 2000;
+
+    fn new(total: usize) -> Progress {
+        use std::io::IsTerminal;
+        Progress {
+            total,
+            shown: std::sync::Mutex::new(None),
+            enabled: total >= Self::MIN_TRIALS && std::io::stderr().is_terminal(),
+        }
+    }
+
+    fn update(&self, done: usize) {
+        if !self.enabled {
+            return;
+        }
+        let percent = 100 * done / self.total.max(1);
+        let Ok(mut shown) = self.shown.lock() else {
+            return;
+        };
+        if *shown == Some(percent) {
+            return;
+        }
+        *shown = Some(percent);
+        let filled = percent / 2;
+        eprint!(
+            "\r[{}{}] {percent:>3} % ({done}/{})",
+            "#".repeat(filled),
+            ".".repeat(50 - filled),
+            self.total
+        );
+        if done >= self.total {
+            eprintln!();
+        }
+    }
+}
+
 /// `modalgen analyze`.
 #[allow(clippy::too_many_arguments)]
 fn analyze(
@@ -295,7 +355,13 @@ fn analyze(
     let a = report::analyze(&g, &options)?;
     let mut mc = Vec::new();
     for &p in spreads {
-        let (s, _) = montecarlo::run(&g, &montecarlo::Options::new(trials, p, seed), None)?;
+        let bar = Progress::new(trials);
+        let (s, _) = montecarlo::run_with_progress(
+            &g,
+            &montecarlo::Options::new(trials, p, seed),
+            None,
+            &|d| bar.update(d),
+        )?;
         mc.push(s);
     }
     if json {
@@ -329,7 +395,8 @@ fn montecarlo(
     })?;
     options.settling = settling;
     let t0 = std::time::Instant::now();
-    let (s, _) = montecarlo::run(&g, &options, threads)?;
+    let bar = Progress::new(trials);
+    let (s, _) = montecarlo::run_with_progress(&g, &options, threads, &|d| bar.update(d))?;
     let elapsed = t0.elapsed();
     if json {
         print_value(&serde_json::json!({
@@ -344,35 +411,75 @@ fn montecarlo(
     }
 }
 
+/// The grids of `modalgen sweep`: (R1, R2) or one mode's gain.
+enum SweepGrid<'a> {
+    Weights { r1: &'a str, r2: &'a str },
+    Gain { mode: usize, gain: &'a str },
+}
+
 /// `modalgen sweep`.
 fn sweep(
     path: &Path,
-    r1: &str,
-    r2: &str,
+    grid: SweepGrid,
     trials: usize,
     seed: u64,
+    plots: Option<&Path>,
     json: bool,
 ) -> Result<(), modalgen::Error> {
     use modalgen::analysis::sweep;
     let g = load_generated(path, true)?;
-    let grid = |text: &str, name: &'static str| {
+    let parse = |text: &str, name: &'static str| {
         sweep::parse_grid(text).map_err(|message| modalgen::Error::Invalid {
             path: name,
             message,
         })
     };
-    let options = sweep::Options {
-        r1: grid(r1, "--r1")?,
-        r2: grid(r2, "--r2")?,
-        trials,
-        seed,
-    };
-    let result = sweep::run(&g, &options)?;
-    if json {
-        print_value(&sweep::to_json(&g, &result))
-    } else {
-        print!("{}", sweep::to_text(&g, &result));
-        Ok(())
+    match grid {
+        SweepGrid::Weights { r1, r2 } => {
+            let options = sweep::Options {
+                r1: parse(r1, "--r1")?,
+                r2: parse(r2, "--r2")?,
+                trials,
+                seed,
+            };
+            let result = sweep::run(&g, &options)?;
+            if let Some(dir) = plots {
+                let maps = modalgen::analysis::plots::sweep_maps(&g, &result)?;
+                let files: Vec<(&str, String)> =
+                    maps.iter().map(|(n, c)| (n.as_str(), c.clone())).collect();
+                modalgen::output::write_all(dir, &files)?;
+            }
+            if json {
+                print_value(&sweep::to_json(&g, &result))
+            } else {
+                print!("{}", sweep::to_text(&g, &result));
+                Ok(())
+            }
+        }
+        SweepGrid::Gain { mode, gain } => {
+            if plots.is_some() {
+                return Err(modalgen::Error::Invalid {
+                    path: "--plots",
+                    message: "the sweep maps (paper Fig. 19–20) are for --r1/--r2 sweeps".into(),
+                });
+            }
+            let options = sweep::GainOptions {
+                mode: mode.checked_sub(1).ok_or(modalgen::Error::Invalid {
+                    path: "--mode",
+                    message: "modes are numbered from 1, found 0".into(),
+                })?,
+                gains: parse(gain, "--gain")?,
+                trials,
+                seed,
+            };
+            let result = sweep::run_gain(&g, &options)?;
+            if json {
+                print_value(&sweep::gain_to_json(&g, &result))
+            } else {
+                print!("{}", sweep::gain_to_text(&g, &result));
+                Ok(())
+            }
+        }
     }
 }
 
@@ -450,10 +557,28 @@ fn main() -> ExitCode {
             design,
             r1,
             r2,
+            mode,
+            gain,
+            plots,
             trials,
             seed,
             json,
-        }) => sweep(design, r1, r2, *trials, *seed, *json).map(|()| true),
+        }) => {
+            let grid = match (r1, r2, mode, gain) {
+                (Some(r1), Some(r2), None, None) => Some(SweepGrid::Weights { r1, r2 }),
+                (None, None, Some(mode), Some(gain)) => Some(SweepGrid::Gain { mode: *mode, gain }),
+                _ => None,
+            };
+            match grid {
+                Some(grid) => {
+                    sweep(design, grid, *trials, *seed, plots.as_deref(), *json).map(|()| true)
+                }
+                None => Err(modalgen::Error::Invalid {
+                    path: "sweep",
+                    message: "give either --r1 A:B:N --r2 A:B:N or --mode I --gain A:B:N".into(),
+                }),
+            }
+        }
         None => return generate_all(&command.generate),
     };
     match result {

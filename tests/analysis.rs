@@ -24,6 +24,8 @@ fn fast_settling_matches_the_16khz_simulation() {
             fast
         );
         assert_eq!(sim.mode_actuators, fast.mode_actuators);
+        // Every shipped modal design meets 10 s in the 16 kHz simulation.
+        assert!(sim.worst().is_some_and(|t| t <= 10.0), "{name}: {sim:?}");
         let fs = g.design.sample_rate_hz;
         for (a, b) in sim
             .modes
@@ -147,6 +149,13 @@ fn classic_settling_matches_a_direct_simulation() {
             "{name} classic: simulation modes {sim_modes:?} target {sim_target:?}; fast {:?} {:?}",
             fast.modes, fast.target
         );
+        if name == "triple_xp" {
+            // Issue 5: the shipped classic baseline meets the 10 s requirement (the sample-by-
+            // sample simulation, not the fast method, decides).
+            for t in sim_modes.iter().chain([&sim_target]) {
+                assert!(t.is_some_and(|t| t <= 10.0), "triple_xp classic: {t:?}");
+            }
+        }
         for (a, b) in sim_modes
             .iter()
             .chain([&sim_target])
@@ -354,32 +363,276 @@ fn analyze_report_has_the_schema_names() {
     println!("{}", report::to_text(&a, &[]));
 }
 
+/// The text contents of an SVG document, trimmed (plotters writes each on its own line).
+fn svg_texts(svg: &str) -> Vec<String> {
+    svg.split('<')
+        .filter_map(|part| part.split_once('>').map(|(_, t)| t.trim().to_string()))
+        .filter(|t| !t.is_empty())
+        .collect()
+}
+
+/// A minimal XML well-formedness check (XML 1.0 §2: one root element, properly nested and
+/// matching start/end tags, quoted attribute values without `<`, only the predefined or
+/// numeric entities, comments and the `<?xml …?>` declaration). Returns the element names in
+/// document order, or what is wrong.
+fn xml_elements(text: &str) -> Result<Vec<String>, String> {
+    let mut stack: Vec<String> = Vec::new();
+    let mut names = Vec::new();
+    let mut roots = 0;
+    let mut rest = text;
+    let check_text = |t: &str| -> Result<(), String> {
+        let mut s = t;
+        while let Some(i) = s.find('&') {
+            let end = s[i..]
+                .find(';')
+                .ok_or(format!("unterminated entity in {t:?}"))?;
+            let e = &s[i + 1..i + end];
+            let ok = matches!(e, "amp" | "lt" | "gt" | "quot" | "apos")
+                || e.strip_prefix("#x")
+                    .is_some_and(|h| u32::from_str_radix(h, 16).is_ok())
+                || e.strip_prefix('#')
+                    .is_some_and(|d| d.parse::<u32>().is_ok());
+            if !ok {
+                return Err(format!("unknown entity &{e};"));
+            }
+            s = &s[i + end + 1..];
+        }
+        Ok(())
+    };
+    while let Some(i) = rest.find('<') {
+        let before = &rest[..i];
+        if stack.is_empty() && !before.trim().is_empty() {
+            return Err(format!("text outside the root: {before:?}"));
+        }
+        check_text(before)?;
+        rest = &rest[i..];
+        if let Some(r) = rest.strip_prefix("<!--") {
+            let end = r.find("-->").ok_or("unterminated comment")?;
+            rest = &r[end + 3..];
+            continue;
+        }
+        if let Some(r) = rest.strip_prefix("<?") {
+            let end = r.find("?>").ok_or("unterminated declaration")?;
+            rest = &r[end + 2..];
+            continue;
+        }
+        // A tag: up to the first '>' outside quotes.
+        let mut quote = None;
+        let mut end = None;
+        for (k, c) in rest.char_indices().skip(1) {
+            match (quote, c) {
+                (None, '"' | '\'') => quote = Some(c),
+                (Some(q), c) if c == q => quote = None,
+                (Some(_), '<') => return Err("'<' in an attribute value".into()),
+                (None, '>') => {
+                    end = Some(k);
+                    break;
+                }
+                (None, '<') => return Err("'<' inside a tag".into()),
+                _ => {}
+            }
+        }
+        let end = end.ok_or("unterminated tag")?;
+        let tag = &rest[1..end];
+        rest = &rest[end + 1..];
+        if let Some(name) = tag.strip_prefix('/') {
+            let open = stack
+                .pop()
+                .ok_or(format!("</{name}> without a start tag"))?;
+            if open != name.trim() {
+                return Err(format!("<{open}> closed by </{name}>"));
+            }
+            continue;
+        }
+        let self_closing = tag.ends_with('/');
+        let body = tag.trim_end_matches('/');
+        let name: String = body.chars().take_while(|c| !c.is_whitespace()).collect();
+        if name.is_empty()
+            || !name
+                .chars()
+                .all(|c| c.is_alphanumeric() || "-_:.".contains(c))
+        {
+            return Err(format!("bad element name in <{tag}>"));
+        }
+        // Attributes: name="value" pairs.
+        let mut attrs = body[name.len()..].trim();
+        while !attrs.is_empty() {
+            let eq = attrs
+                .find('=')
+                .ok_or(format!("attribute without a value in <{tag}>"))?;
+            let q = attrs[eq + 1..]
+                .chars()
+                .next()
+                .ok_or("attribute without a value")?;
+            if q != '"' && q != '\'' {
+                return Err(format!("unquoted attribute in <{tag}>"));
+            }
+            let close = attrs[eq + 2..].find(q).ok_or("unterminated attribute")?;
+            check_text(&attrs[eq + 2..eq + 2 + close])?;
+            attrs = attrs[eq + 2 + close + 1..].trim_start();
+        }
+        if stack.is_empty() {
+            roots += 1;
+        }
+        names.push(name.clone());
+        if !self_closing {
+            stack.push(name);
+        }
+    }
+    if !rest.trim().is_empty() {
+        return Err(format!("text after the root: {rest:?}"));
+    }
+    if let Some(open) = stack.pop() {
+        return Err(format!("<{open}> never closed"));
+    }
+    if roots != 1 {
+        return Err(format!("{roots} root elements"));
+    }
+    Ok(names)
+}
+
 #[test]
-fn plots_are_well_formed_deterministic_svg() {
-    let g = generate("triple_xp");
-    let a = modalgen::analysis::plots::plots(&g).unwrap();
-    let b = modalgen::analysis::plots::plots(&g).unwrap();
-    assert_eq!(a, b);
-    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
-    for (name, svg) in &a {
-        std::fs::write(dir.join(name), svg).unwrap();
-        assert!(svg.starts_with("<svg"), "{name}");
-        assert!(svg.trim_end().ends_with("</svg>"), "{name}");
-        // Balanced elements: every opening tag closed (a minimal XML well-formedness check).
-        let opens = svg.matches('<').count();
-        let closes = svg.matches('>').count();
-        assert_eq!(opens, closes, "{name}");
-    }
-    let budget = &a.iter().find(|(n, _)| n == "noise_budget.svg").unwrap().1;
-    for series in [
-        "modal: total",
-        "classic: total",
-        "modal: sensor M1_X",
-        "modal: seismic",
+fn the_xml_check_rejects_malformed_documents() {
+    assert!(xml_elements("<svg><g></g><path d=\"M 0 0\"/></svg>").is_ok());
+    for bad in [
+        "<svg><g></svg>",
+        "<svg></svg><svg></svg>",
+        "<svg a=b></svg>",
+        "<svg>&nbsp;</svg>",
+        "<svg><text>a < b</text></svg>",
+        "<svg>",
+        "x<svg></svg>",
     ] {
-        assert!(budget.contains(series), "missing series {series}");
+        assert!(xml_elements(bad).is_err(), "{bad}");
     }
-    assert!(budget.matches("<polyline").count() >= 8);
+}
+
+/// Every plot of every shipped design is well-formed XML with an `<svg>` root, deterministic,
+/// and carries its expected series (legend texts) and one polyline per line series.
+#[test]
+fn plots_are_well_formed_deterministic_svg_with_the_expected_series() {
+    for name in ["triple_xp", "quad_xp"] {
+        let g = generate(name);
+        let a = analysis::plots::plots(&g).unwrap();
+        let b = analysis::plots::plots(&g).unwrap();
+        assert_eq!(a, b, "{name}: plots differ between two runs");
+        let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+        for (file, svg) in &a {
+            std::fs::write(dir.join(format!("{name}_{file}")), svg).unwrap();
+            let elements = xml_elements(svg).unwrap_or_else(|e| panic!("{name} {file}: {e}"));
+            assert_eq!(elements[0], "svg", "{name} {file}");
+        }
+        let get = |f: &str| {
+            &a.iter()
+                .find(|(n, _)| n == f)
+                .unwrap_or_else(|| panic!("{name}: no {f}"))
+                .1
+        };
+        let sensors: Vec<&str> = g.design.sensors.iter().map(|s| s.name.as_str()).collect();
+        let has_classic = !g.design.classic.is_empty();
+        let budget = get("noise_budget.svg");
+        let mut series = vec!["modal: total".to_string(), "modal: seismic".to_string()];
+        for s in &sensors {
+            series.push(format!("modal: sensor {s}"));
+            if has_classic {
+                series.push(format!("classic: sensor {s}"));
+            }
+        }
+        if has_classic {
+            series.push("classic: total".into());
+        }
+        for s in &series {
+            assert!(
+                svg_texts(budget).contains(s),
+                "{name}: noise budget lacks {s}"
+            );
+        }
+        assert!(budget.matches("<polyline").count() >= series.len());
+        let bode = get("bode_controllers.svg");
+        for b in g.controller.banks.iter().filter(|b| {
+            matches!(
+                b.role,
+                modalgen::banks::Role::ModalController | modalgen::banks::Role::Classic
+            )
+        }) {
+            assert!(
+                svg_texts(bode).contains(&b.name),
+                "{name}: Bode lacks {}",
+                b.name
+            );
+        }
+        let n_ctrl = g.modes.len() + g.design.classic.len();
+        // Magnitude and phase per bank, plus the legend samples.
+        assert!(bode.matches("<polyline").count() >= 2 * n_ctrl, "{name}");
+        let est = get("bode_estimator.svg");
+        let n_est = g
+            .controller
+            .banks
+            .iter()
+            .filter(|b| {
+                !matches!(
+                    b.role,
+                    modalgen::banks::Role::ModalController | modalgen::banks::Role::Classic
+                )
+            })
+            .count();
+        assert!(est.matches("<polyline").count() >= 2 * n_est, "{name}");
+        let imp = get("impulse_responses.svg");
+        for i in 1..=g.modes.len() {
+            assert!(
+                svg_texts(imp)
+                    .iter()
+                    .any(|t| t.starts_with(&format!("mode {i} ("))),
+                "{name}: impulse lacks mode {i}"
+            );
+        }
+        let texts = svg_texts(imp);
+        assert!(
+            texts.iter().any(|t| t == "target") && texts.iter().any(|t| t == "10 s requirement")
+        );
+        let poles = get("montecarlo_poles.svg");
+        let texts = svg_texts(poles);
+        assert!(texts.iter().any(|t| t == "nominal") && texts.iter().any(|t| t == "stable trials"));
+        assert!(
+            poles.matches("<circle").count() > 100,
+            "{name}: pole map nearly empty"
+        );
+    }
+}
+
+/// The sweep maps (paper Fig. 19/20): one line per R1 (noise against R2) and per R2
+/// (settling against R1), well-formed.
+#[test]
+fn sweep_maps_have_one_line_per_weight() {
+    use modalgen::analysis::sweep;
+    let g = generate("triple_x");
+    let s = sweep::run(
+        &g,
+        &sweep::Options {
+            r1: sweep::parse_grid("0.005:0.02:3").unwrap(),
+            r2: sweep::parse_grid("1:10:2").unwrap(),
+            trials: 0,
+            seed: 1,
+        },
+    )
+    .unwrap();
+    let maps = analysis::plots::sweep_maps(&g, &s).unwrap();
+    let get = |f: &str| &maps.iter().find(|(n, _)| n == f).unwrap().1;
+    for (_, svg) in &maps {
+        xml_elements(svg).unwrap();
+    }
+    let noise = get("sweep_noise.svg");
+    let settling = get("sweep_settling.svg");
+    for r1 in [0.005, 0.01, 0.02] {
+        assert!(svg_texts(noise).contains(&format!("R1 = {r1:.3e}")), "{r1}");
+    }
+    for r2 in [1.0, 10.0] {
+        assert!(
+            svg_texts(settling).contains(&format!("R2 = {r2:.3e}")),
+            "{r2}"
+        );
+    }
+    assert!(svg_texts(settling).iter().any(|t| t == "10 s requirement"));
 }
 
 /// A sweep point at the design's own (R1, R2) re-designs the estimator (DARE) and must
@@ -433,4 +686,180 @@ fn headline_figures_for_the_report() {
             .map(|m| (m.spread, m.unstable_fraction))
             .collect::<Vec<_>>()
     );
+}
+
+/// White Gaussian samples (Box–Muller on ChaCha8 uniforms), unit variance.
+fn gaussian(rng: &mut rand_chacha::ChaCha8Rng) -> f64 {
+    use rand::RngExt;
+    let u1: f64 = rng.random();
+    let u2: f64 = rng.random();
+    (-2.0 * (1.0 - u1).ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+/// Welch estimates at the bins `bins_hz` (segments of `seg` samples with the window
+/// sin⁴(πn/N), 50 % overlap, one-sided, DFT evaluated only at the wanted bins):
+/// (S_zz, S_vv, S_vz) per bin. sin⁴ (Hann squared) is smooth to the third derivative, so
+/// its side lobes fall as 1/k⁵ (Hann: 1/k³): the closed loop's low-frequency response is
+/// ~10⁹ above its 20 Hz response and would otherwise leak into the 20 Hz bins.
+fn welch(v: &[f64], z: &[f64], fs: f64, seg: usize, bins_hz: &[f64]) -> Vec<(f64, f64, Complex64)> {
+    let w: Vec<f64> = (0..seg)
+        .map(|n| (std::f64::consts::PI * n as f64 / seg as f64).sin().powi(4))
+        .collect();
+    let norm = 2.0 / (fs * w.iter().map(|x| x * x).sum::<f64>());
+    let mut out = Vec::new();
+    for &f in bins_hz {
+        let kernel: Vec<Complex64> = (0..seg)
+            .map(|n| {
+                w[n] * Complex64::from_polar(1.0, -2.0 * std::f64::consts::PI * f * n as f64 / fs)
+            })
+            .collect();
+        let (mut szz, mut svv, mut svz, mut count) = (0.0, 0.0, Complex64::new(0.0, 0.0), 0);
+        let mut start = 0;
+        while start + seg <= v.len() {
+            let (mut vs, mut zs) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+            for n in 0..seg {
+                vs += kernel[n] * v[start + n];
+                zs += kernel[n] * z[start + n];
+            }
+            szz += zs.norm_sqr();
+            svv += vs.norm_sqr();
+            svz += vs.conj() * zs;
+            count += 1;
+            start += seg / 2;
+        }
+        let c = norm / count as f64;
+        out.push((szz * c, svv * c, svz * c));
+    }
+    out
+}
+
+/// Sensor-noise transmission by an independent route (DESIGN.md §3, paper Eq. 5.1): a long
+/// simulation with white Gaussian noise (unit variance per sample, one-sided PSD 2/fs) on one
+/// sensor at a time, the emitted banks (`RtController` for the modal loop, the classic banks
+/// in RCG direct form II for the classic loop) around the ZOH plant; the target's spectrum
+/// by Welch (sin⁴ window, 4 s segments = 0.25 Hz bins, 50 % overlap, 40 segments after a
+/// 20 s settle-in), against the closed-loop frequency response of the minimal state-space
+/// loop. The target signal is pre-whitened by three first differences, `D(z) = (1 − z⁻¹)³`
+/// (|D| = (2 sin(πf/fs))³, known exactly and applied to the prediction too), which lowers
+/// the 0.65 Hz resonance by another 3·10⁴ relative to 20 Hz before windowing.
+///
+/// Tolerances. (1) Output spectrum: the mean of S_zz over the 17 bins 18–22 Hz against the
+/// mean of |T D|²·2/fs; 40 overlapped segments × ~9 independent bins (the window's noise
+/// bandwidth is ≈ 1.9 bins) give ~350 degrees of freedom, a relative standard deviation of
+/// ≈ 5.3 % in power, 2.7 % in amplitude: tolerance 10 % in amplitude (3.7 σ). (2) The
+/// cross-spectral (H1) estimate |S_vz/S_vv| at 20 Hz: the loop is noise-free and linear
+/// (coherence 1), so only leakage and segment-edge effects are left: tolerance 1 %.
+#[test]
+fn noise_transmission_matches_a_welch_spectrum_of_a_long_noise_simulation() {
+    use rand_chacha::rand_core::SeedableRng;
+    let g = generate("triple_xp");
+    let p = &g.estimator.model;
+    let fs = g.design.sample_rate_hz;
+    let n = p.state_count();
+    let ny = p.c.nrows();
+    let nu = p.b.ncols();
+    // Dense row-major plant matrices for a tight loop.
+    let ami: Vec<f64> = (0..n * n)
+        .map(|k| p.a_minus_identity[(k / n, k % n)])
+        .collect();
+    let bm: Vec<f64> = (0..n * nu).map(|k| p.b[(k / nu, k % nu)]).collect();
+    let cm: Vec<f64> = (0..ny * n).map(|k| p.c[(k / n, k % n)]).collect();
+    let ct: Vec<f64> = (0..n).map(|k| p.c_target[k]).collect();
+    let seg = (4.0 * fs) as usize;
+    let settle = (20.0 * fs) as usize;
+    let samples = settle + 41 * seg / 2;
+    let bins: Vec<f64> = (0..17).map(|k| 18.0 + 0.25 * k as f64).collect();
+    let classic_banks: Vec<_> = g
+        .controller
+        .banks
+        .iter()
+        .filter(|b| b.role == modalgen::banks::Role::Classic)
+        .collect();
+    let modal_sys = closed_loop::nominal_modal(&g);
+    let classic_sys = closed_loop::classic_loop(p, &g).unwrap();
+    let mut asd_20 = [[0.0; 2]; 2];
+    for (l, sys) in [&modal_sys, &classic_sys].into_iter().enumerate() {
+        for j in 0..ny {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11 + j as u64);
+            let mut rt = RtController::new(&g.controller);
+            let mut filters: Vec<Df2> =
+                classic_banks.iter().map(|b| Df2::new(&b.cascade)).collect();
+            let mut x = vec![0.0; n];
+            let mut dx = vec![0.0; n];
+            let mut y = vec![0.0; ny];
+            let mut u = vec![0.0; nu];
+            let (mut vs, mut zs) = (Vec::with_capacity(samples), Vec::with_capacity(samples));
+            for k in 0..samples {
+                let v = gaussian(&mut rng);
+                for (s, ys) in y.iter_mut().enumerate() {
+                    *ys = (0..n).map(|q| cm[s * n + q] * x[q]).sum();
+                }
+                y[j] += v;
+                if k + 3 >= settle {
+                    vs.push(v);
+                    zs.push((0..n).map(|q| ct[q] * x[q]).sum::<f64>());
+                }
+                if l == 0 {
+                    rt.step_into(&y, &mut u);
+                } else {
+                    u.iter_mut().for_each(|a| *a = 0.0);
+                    for (b, f) in classic_banks.iter().zip(filters.iter_mut()) {
+                        u[b.output_index] += f.step(y[b.input_index]);
+                    }
+                }
+                for r in 0..n {
+                    let mut acc: f64 = (0..n).map(|q| ami[r * n + q] * x[q]).sum();
+                    acc += (0..nu).map(|a| bm[r * nu + a] * u[a]).sum::<f64>();
+                    dx[r] = acc;
+                }
+                for r in 0..n {
+                    x[r] += dx[r];
+                }
+            }
+            // Three first differences of z (v loses its first three samples to stay aligned).
+            for _ in 0..3 {
+                zs = zs.windows(2).map(|w| w[1] - w[0]).collect();
+            }
+            let vs = &vs[3..];
+            let est = welch(vs, &zs, fs, seg, &bins);
+            let d3 = |f: f64| (2.0 * (std::f64::consts::PI * f / fs).sin()).powi(3);
+            let t: Vec<f64> = bins
+                .iter()
+                .map(|&f| sys.response(f).unwrap().sensor[j].norm() * d3(f))
+                .collect();
+            let predicted =
+                (t.iter().map(|t| t * t).sum::<f64>() / t.len() as f64 * 2.0 / fs).sqrt();
+            let measured = (est.iter().map(|e| e.0).sum::<f64>() / est.len() as f64).sqrt();
+            let rel_asd = measured / predicted - 1.0;
+            let (_, svv, svz) = est[8];
+            let h1 = (svz / svv).norm();
+            let rel_h1 = h1 / t[8] - 1.0;
+            println!(
+                "{} loop, noise on sensor {j}: |T(20 Hz)| {:.5e}; Welch H1 {:.5e} ({rel_h1:+.2e}); \
+                 output ASD 18–22 Hz {:.4e} vs predicted {:.4e} ({rel_asd:+.3})",
+                sys.kind.as_str(),
+                t[8] / d3(20.0),
+                h1 / d3(20.0),
+                measured / d3(20.0),
+                predicted / d3(20.0),
+            );
+            assert!(
+                rel_asd.abs() < 0.10,
+                "{:?} sensor {j}: ASD {rel_asd}",
+                sys.kind
+            );
+            assert!(
+                rel_h1.abs() < 0.01,
+                "{:?} sensor {j}: H1 {rel_h1}",
+                sys.kind
+            );
+            asd_20[l][j] = measured / d3(20.0);
+        }
+    }
+    for (j, (c, m)) in asd_20[1].iter().zip(&asd_20[0]).enumerate() {
+        println!(
+            "sensor {j}: classic/modal output ASD ratio 18–22 Hz (simulation) {:.1}",
+            c / m
+        );
+    }
 }

@@ -33,7 +33,7 @@ fn two_runs_give_byte_identical_files() {
             String::from_utf8_lossy(&out.stderr)
         );
     }
-    for f in ["coefficients.json", "report.md"] {
+    for f in ["coefficients.json", "report.md", "plots/noise_budget.svg"] {
         let (x, y) = (
             read(&a.join("triple_xp").join(f)),
             read(&b.join("triple_xp").join(f)),
@@ -99,9 +99,19 @@ fn a_failed_run_leaves_earlier_outputs_intact_and_check_detects_staleness() {
         .unwrap()
         .map(|e| e.unwrap().file_name())
         .collect();
-    // coefficients.json, report.md, triple_x.h, triple_x.c, triple_x.rs, SUS_TRIPLEX.txt;
-    // no temporaries.
-    assert_eq!(leftovers.len(), 6, "{leftovers:?}");
+    // coefficients.json, report.md, triple_x.h, triple_x.c, triple_x.rs, SUS_TRIPLEX.txt and
+    // the plots/ folder; no temporaries (in plots/ either).
+    assert_eq!(leftovers.len(), 7, "{leftovers:?}");
+    let plots: Vec<_> = std::fs::read_dir(dir.join("triple_x/plots"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        plots
+            .iter()
+            .all(|p| p.ends_with(".svg") && !p.starts_with('.')),
+        "{plots:?}"
+    );
     // A changed design makes the check mode fail with instructions.
     v["output"]["sections_per_bank"] = 9.into();
     std::fs::write(&bad, serde_json::to_string(&v).unwrap()).unwrap();

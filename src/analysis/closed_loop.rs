@@ -348,3 +348,64 @@ pub fn plant_target_response(plant: &DiscreteModel, frequency_hz: f64) -> Option
 pub fn spectral_radius(poles: &[Complex64]) -> f64 {
     numerics::spectral_radius(poles)
 }
+
+/// Open-loop plant response from the drives to the sensors, `C (zI − A)⁻¹ B`
+/// (sensors × actuators), the discrete ZOH plant at `frequency_hz`.
+pub fn plant_sensor_response(
+    plant: &DiscreteModel,
+    frequency_hz: f64,
+) -> Option<DMatrix<Complex64>> {
+    let n = plant.state_count();
+    let dz = sos::z_minus_one_at(frequency_hz, plant.sample_rate_hz);
+    let m = DMatrix::from_fn(n, n, |i, j| {
+        let d = if i == j { dz } else { Complex64::new(0.0, 0.0) };
+        d - plant.a_minus_identity[(i, j)]
+    });
+    let x = m.lu().solve(&plant.b.map(Complex64::from))?;
+    Some(plant.c.map(Complex64::from) * x)
+}
+
+/// The classic controller's response `H(f)` (actuators × sensors), `u = H y`: the sum of the
+/// design's classic banks at each (actuator, sensor) position. `None` without classic banks.
+pub fn classic_response(g: &Generated, frequency_hz: f64) -> Option<DMatrix<Complex64>> {
+    let banks: Vec<_> = g
+        .controller
+        .banks
+        .iter()
+        .filter(|b| b.role == Role::Classic)
+        .collect();
+    if banks.is_empty() {
+        return None;
+    }
+    let mut h = DMatrix::zeros(g.controller.actuator_count, g.controller.sensor_count);
+    for b in banks {
+        h[(b.output_index, b.input_index)] +=
+            b.cascade.response(frequency_hz, g.design.sample_rate_hz);
+    }
+    Some(h)
+}
+
+/// Loop-at-a-time stability margins of a loop `u = K y` around the plant `y = G u` at one
+/// frequency: for each actuator a, the loop broken at a with every other loop closed has the
+/// return ratio `t_a = e_aᵀ M (I − D_a M)⁻¹ e_a`, `M = K G`, `D_a = I − e_a e_aᵀ` (positive
+/// feedback: `u = K y`), and the margin is `|1 − t_a|` (= |1 + L| with the negative-feedback
+/// loop gain `L = −t_a`: the distance of the Nyquist curve from the critical point, the
+/// "modulus margin"). A modulus margin m ≤ 1 over all frequencies guarantees a gain margin of
+/// at least `1/(1 − m)` and a phase margin of at least `2 asin(m/2)` in that loop (m = 0.5:
+/// 6 dB and 29°). `None` if `I − D_a M` is singular.
+pub fn loop_margins(k: &DMatrix<Complex64>, g: &DMatrix<Complex64>) -> Option<Vec<f64>> {
+    let m = k * g;
+    let nu = m.nrows();
+    (0..nu)
+        .map(|a| {
+            let mut d = DMatrix::<Complex64>::identity(nu, nu);
+            d[(a, a)] = Complex64::new(0.0, 0.0);
+            let lhs = DMatrix::<Complex64>::identity(nu, nu) - &d * &m;
+            let mut e = DMatrix::<Complex64>::zeros(nu, 1);
+            e[(a, 0)] = Complex64::new(1.0, 0.0);
+            let u = lhs.lu().solve(&e)?;
+            let t: Complex64 = (0..nu).map(|j| m[(a, j)] * u[(j, 0)]).sum();
+            Some((Complex64::new(1.0, 0.0) - t).norm())
+        })
+        .collect()
+}

@@ -343,6 +343,18 @@ pub fn run(
     options: &Options,
     threads: Option<usize>,
 ) -> Result<(Summary, Vec<Trial>), Error> {
+    run_with_progress(g, options, threads, &|_| {})
+}
+
+/// [`run`], calling `progress(done)` from the worker threads after each finished trial
+/// (`done` counts finished trials, in completion order; the results do not depend on it).
+pub fn run_with_progress(
+    g: &Generated,
+    options: &Options,
+    threads: Option<usize>,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<(Summary, Vec<Trial>), Error> {
+    let done = std::sync::atomic::AtomicUsize::new(0);
     let nominal = pendulum(g)?;
     if !(0.0..1.0).contains(&options.spread) {
         return Err(Error::Invalid {
@@ -354,7 +366,11 @@ pub fn run(
     let work = || -> Vec<Trial> {
         (0..options.trials)
             .into_par_iter()
-            .map(|i| run_trial(g, nominal, &cascades, options, i))
+            .map(|i| {
+                let t = run_trial(g, nominal, &cascades, options, i);
+                progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
+                t
+            })
             .collect()
     };
     let trials = match threads {

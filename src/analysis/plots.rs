@@ -7,13 +7,22 @@
 //! * `impulse_responses.svg`: impulse responses per mode and of the target (paper
 //!   Fig. 12/18), normalised, with the 10 % band and the 10 s mark;
 //! * `montecarlo_poles.svg`: Monte-Carlo pole map (paper Fig. 17), as z − 1 offsets
-//!   (the poles sit within 1e-3 of z = 1), nominal and perturbed.
+//!   (the poles sit within 1e-3 of z = 1), nominal and perturbed;
+//! * `bode_controllers.svg`, `bode_estimator.svg`: Bode plots (magnitude and phase) of the
+//!   emitted banks (`Cascade::response`, the SOS as the front end runs them): the modal
+//!   controllers and classic filters, and the estimator banks;
+//! * `sweep_noise.svg`, `sweep_settling.svg` (`sweep_maps`, from a `sweep::Sweep`): paper
+//!   Fig. 19 (sensor noise at the target at 20 Hz against R2, one line per R1) and Fig. 20
+//!   (worst settling time against R1, one line per R2, with the 10 s requirement).
+//!
+//! Every plot is byte-deterministic: the SVG back end writes integer pixel coordinates, and
+//! the data come from sequential computations (Monte-Carlo sums in trial order).
 
+use num_complex::Complex64;
 use plotters::prelude::*;
 
 use super::closed_loop;
 use super::noise;
-use super::report::{self, AnalyzeOptions};
 use crate::Error;
 use crate::pipeline::Generated;
 
@@ -99,13 +108,37 @@ fn loglog(
     Ok(out)
 }
 
-/// Noise budget at the target, modal vs classic (paper Fig. 21).
+/// Noise budget at the target, modal vs classic (paper Fig. 21): `noise::budget` of each
+/// loop's closed-loop transmissions (`LoopSystem::response`) on 0.1–100 Hz.
 pub fn noise_budget(g: &Generated) -> Result<String, Error> {
-    let options = AnalyzeOptions {
-        frequencies_hz: vec![report::HEADLINE_FREQUENCY_HZ],
-        noise_grid_hz: noise::log_grid(0.1, 100.0, 121),
+    struct Budget {
+        kind: closed_loop::LoopKind,
+        target_noise_asd: Vec<noise::TargetNoise>,
+    }
+    let grid = noise::log_grid(0.1, 100.0, 121);
+    let budget = |sys: &closed_loop::LoopSystem| -> Result<Budget, Error> {
+        let target_noise_asd = grid
+            .iter()
+            .map(|&f| {
+                let r = sys.response(f).ok_or_else(|| plot_err("singular loop"))?;
+                let tf: Vec<f64> = r.sensor.iter().map(|c| c.norm()).collect();
+                Ok(noise::budget(&g.design, f, &tf, r.ground.norm()))
+            })
+            .collect::<Result<Vec<_>, Error>>()?;
+        Ok(Budget {
+            kind: sys.kind,
+            target_noise_asd,
+        })
     };
-    let a = report::analyze(g, &options)?;
+    let modal = budget(&closed_loop::nominal_modal(g))?;
+    let classic = closed_loop::classic_loop(&g.estimator.model, g)
+        .map(|s| budget(&s))
+        .transpose()?;
+    struct Pair {
+        modal: Budget,
+        classic: Option<Budget>,
+    }
+    let a = Pair { modal, classic };
     let mut series = Vec::new();
     for l in std::iter::once(&a.modal).chain(a.classic.as_ref()) {
         let k = l.kind.as_str();
@@ -383,14 +416,314 @@ pub fn impulse_responses(g: &Generated) -> Result<String, Error> {
     Ok(out)
 }
 
+/// The title of a plot file (for the links in report.md).
+pub fn title(file: &str) -> &'static str {
+    match file {
+        "noise_budget.svg" => "Noise at the target, modal vs classic (paper Fig. 21)",
+        "mode_transmission.svg" => "Sensor-noise transmission per mode (paper Fig. 10–11)",
+        "impulse_responses.svg" => {
+            "Impulse responses per mode and of the target (paper Fig. 12/18)"
+        }
+        "montecarlo_poles.svg" => "Monte-Carlo pole map, ±20 % (paper Fig. 17)",
+        "bode_controllers.svg" => "Bode plots of the modal-controller and classic banks",
+        "bode_estimator.svg" => "Bode plots of the estimator banks",
+        "sweep_noise.svg" => "Sensor noise at 20 Hz against R2 per R1 (paper Fig. 19)",
+        "sweep_settling.svg" => "Worst settling time against R1 per R2 (paper Fig. 20)",
+        _ => "plot",
+    }
+}
+
+/// Magnitude and phase of named frequency responses, two panels (log f; log |H|, phase in
+/// degrees, wrapped to (−180°, 180°]).
+fn bode(title: &str, series: &[(String, Vec<(f64, Complex64)>)]) -> Result<String, Error> {
+    let mags: Vec<(String, Vec<(f64, f64)>)> = series
+        .iter()
+        .map(|(n, p)| (n.clone(), p.iter().map(|(f, h)| (*f, h.norm())).collect()))
+        .collect();
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (_, p) in &mags {
+        for &(x, y) in p.iter().filter(|(x, y)| *x > 0.0 && *y > 0.0) {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+    }
+    if x0 >= x1 || y0 >= y1 {
+        return Err(plot_err("nothing to plot"));
+    }
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (900, 800)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let root = root.titled(title, ("sans-serif", 20)).map_err(plot_err)?;
+        let (upper, lower) = root.split_vertically(430);
+        let mut mag = ChartBuilder::on(&upper)
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(80)
+            .build_cartesian_2d((x0..x1).log_scale(), (y0 / 2.0..y1 * 2.0).log_scale())
+            .map_err(plot_err)?;
+        mag.configure_mesh()
+            .y_desc("|H|")
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .draw()
+            .map_err(plot_err)?;
+        let mut phase = ChartBuilder::on(&lower)
+            .margin(10)
+            .x_label_area_size(45)
+            .y_label_area_size(80)
+            .build_cartesian_2d((x0..x1).log_scale(), -180.0..180.0)
+            .map_err(plot_err)?;
+        phase
+            .configure_mesh()
+            .x_desc("frequency (Hz)")
+            .y_desc("phase (°)")
+            .draw()
+            .map_err(plot_err)?;
+        for (k, ((name, m), (_, h))) in mags.iter().zip(series).enumerate() {
+            let c = COLOURS[k % COLOURS.len()];
+            mag.draw_series(LineSeries::new(
+                m.iter().copied().filter(|(x, y)| *x > 0.0 && *y > 0.0),
+                c.stroke_width(2),
+            ))
+            .map_err(plot_err)?
+            .label(name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            phase
+                .draw_series(LineSeries::new(
+                    h.iter().map(|(f, h)| (*f, h.arg().to_degrees())),
+                    c.stroke_width(1),
+                ))
+                .map_err(plot_err)?;
+        }
+        mag.configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(out)
+}
+
+/// Bode plots of the emitted banks with the given roles (their SOS cascades as the front end
+/// runs them, `Cascade::response`), 0.01 Hz – 0.45 fs, 200 log-spaced points.
+pub fn bank_bode(
+    g: &Generated,
+    roles: &[crate::banks::Role],
+    title: &str,
+) -> Result<String, Error> {
+    let fs = g.design.sample_rate_hz;
+    let freqs = noise::log_grid(0.01, 0.45 * fs, 200);
+    let series: Vec<(String, Vec<(f64, Complex64)>)> = g
+        .controller
+        .banks
+        .iter()
+        .filter(|b| roles.contains(&b.role))
+        .map(|b| {
+            (
+                b.name.clone(),
+                freqs
+                    .iter()
+                    .map(|&f| (f, b.cascade.response(f, fs)))
+                    .collect(),
+            )
+        })
+        .collect();
+    bode(&format!("{}: {title}", g.design.name), &series)
+}
+
+/// A chart with a log x axis and a linear y axis of named series.
+fn semilogx(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+    mark_y: Option<(f64, &str)>,
+) -> Result<String, Error> {
+    let pts = || {
+        series
+            .iter()
+            .flat_map(|(_, p)| p.iter())
+            .filter(|(x, y)| *x > 0.0 && y.is_finite())
+    };
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, 0.0f64, f64::MIN);
+    for &(x, y) in pts() {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if let Some((m, _)) = mark_y {
+        y1 = y1.max(m);
+    }
+    if x0 > x1 || y0 >= y1 {
+        return Err(plot_err("nothing to plot"));
+    }
+    if x0 == x1 {
+        (x0, x1) = (x0 / 1.5, x1 * 1.5);
+    }
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (900, 600)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(80)
+            .build_cartesian_2d((x0..x1).log_scale(), y0..y1 * 1.05)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .x_label_formatter(&|v| format!("{v:.2e}"))
+            .draw()
+            .map_err(plot_err)?;
+        for (k, (name, p)) in series.iter().enumerate() {
+            let c = COLOURS[k % COLOURS.len()];
+            let p: Vec<(f64, f64)> = p.iter().copied().filter(|(_, y)| y.is_finite()).collect();
+            chart
+                .draw_series(LineSeries::new(p.iter().copied(), c.stroke_width(2)))
+                .map_err(plot_err)?
+                .label(name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+            chart
+                .draw_series(p.iter().map(|&q| Circle::new(q, 3, c.filled())))
+                .map_err(plot_err)?;
+        }
+        if let Some((m, label)) = mark_y {
+            chart
+                .draw_series(LineSeries::new(vec![(x0, m), (x1, m)], RED.stroke_width(1)))
+                .map_err(plot_err)?
+                .label(label)
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(out)
+}
+
+/// The sweep maps of paper Fig. 19 and 20 from a sweep over (R1, R2):
+/// `sweep_noise.svg` (total sensor noise at the target at 20 Hz against R2, one line per
+/// R1; unstable points left out) and `sweep_settling.svg` (worst settling time against R1,
+/// one line per R2; points that do not settle in 100 s left out), with the 10 s mark.
+pub fn sweep_maps(g: &Generated, s: &super::sweep::Sweep) -> Result<Vec<(String, String)>, Error> {
+    let mut r1s: Vec<f64> = s.points.iter().map(|p| p.r1).collect();
+    let mut r2s: Vec<f64> = s.points.iter().map(|p| p.r2).collect();
+    for v in [&mut r1s, &mut r2s] {
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+    }
+    let unit = if g.design.noise.is_some() {
+        "sensor noise at the target at 20 Hz (unit/√Hz)"
+    } else {
+        "sensor-noise transmission at 20 Hz, √Σ|z/v_j|²"
+    };
+    let noise: Vec<(String, Vec<(f64, f64)>)> = r1s
+        .iter()
+        .map(|&r1| {
+            (
+                format!("R1 = {r1:.3e}"),
+                s.points
+                    .iter()
+                    .filter(|p| p.r1 == r1 && p.noise_20hz_total.is_finite())
+                    .map(|p| (p.r2, p.noise_20hz_total))
+                    .collect(),
+            )
+        })
+        .collect();
+    let settling: Vec<(String, Vec<(f64, f64)>)> = r2s
+        .iter()
+        .map(|&r2| {
+            (
+                format!("R2 = {r2:.3e}"),
+                s.points
+                    .iter()
+                    .filter(|p| p.r2 == r2)
+                    .filter_map(|p| p.settling_worst.map(|t| (p.r1, t)))
+                    .collect(),
+            )
+        })
+        .collect();
+    let noise_svg = if r2s.len() > 1 {
+        loglog(
+            &format!("{}: 20 Hz sensor noise against R2", g.design.name),
+            unit,
+            &noise,
+        )
+        .map(|t| t.replace("frequency (Hz)", "R2"))?
+    } else {
+        semilogx(
+            &format!("{}: 20 Hz sensor noise against R1", g.design.name),
+            "R1",
+            unit,
+            &[(
+                "R2 fixed".to_string(),
+                s.points
+                    .iter()
+                    .map(|p| (p.r1, p.noise_20hz_total))
+                    .collect(),
+            )],
+            None,
+        )?
+    };
+    Ok(vec![
+        ("sweep_noise.svg".to_string(), noise_svg),
+        (
+            "sweep_settling.svg".to_string(),
+            semilogx(
+                &format!("{}: worst settling time against R1", g.design.name),
+                "R1",
+                "worst settling time (s)",
+                &settling,
+                Some((super::sweep::REQUIREMENT_S, "10 s requirement")),
+            )?,
+        ),
+    ])
+}
+
 /// Every plot of a design as `(file name, SVG text)`; deterministic bytes.
 pub fn plots(g: &Generated) -> Result<Vec<(String, String)>, Error> {
-    let mut v = vec![
-        ("noise_budget.svg".to_string(), noise_budget(g)?),
-        ("mode_transmission.svg".to_string(), mode_transmission(g)?),
-        ("impulse_responses.svg".to_string(), impulse_responses(g)?),
-    ];
-    if matches!(g.design.plant, crate::design::PlantSpec::Pendulum(_)) {
+    use crate::banks::Role;
+    // An unstable loop (written with --allow-unstable) has no noise budget or impulse
+    // response worth drawing; its banks are still plotted.
+    let stable = g.closed_loop_spectral_radius() < 1.0;
+    let mut v = Vec::new();
+    if stable {
+        v.push(("noise_budget.svg".to_string(), noise_budget(g)?));
+        v.push(("mode_transmission.svg".to_string(), mode_transmission(g)?));
+        v.push(("impulse_responses.svg".to_string(), impulse_responses(g)?));
+    }
+    v.extend([
+        (
+            "bode_controllers.svg".to_string(),
+            bank_bode(
+                g,
+                &[Role::ModalController, Role::Classic],
+                "modal-controller and classic banks",
+            )?,
+        ),
+        (
+            "bode_estimator.svg".to_string(),
+            bank_bode(
+                g,
+                &[Role::EstimatorSensor, Role::EstimatorDrive],
+                "estimator banks",
+            )?,
+        ),
+    ]);
+    if stable && matches!(g.design.plant, crate::design::PlantSpec::Pendulum(_)) {
         v.push((
             "montecarlo_poles.svg".to_string(),
             montecarlo_poles(g, 0.2, 100, 1)?,

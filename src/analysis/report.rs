@@ -345,15 +345,42 @@ pub struct Headline {
     pub sensor_noise_20hz: Option<(f64, Option<f64>)>,
     /// Empty for a plant.matrices design (Monte-Carlo not applicable).
     pub montecarlo: Vec<super::montecarlo::Summary>,
+    /// The classic loop's modulus margin per actuator and where it occurs
+    /// ([`classic_margins`]).
+    pub classic_margins: Option<Vec<(f64, f64)>>,
+}
+
+/// The frequencies of the classic margin: 400 log-spaced points, 0.05–100 Hz.
+pub fn margin_grid() -> Vec<f64> {
+    noise::log_grid(0.05, 100.0, 400)
+}
+
+/// Per actuator, the minimum over `margin_grid()` of the classic loop's loop-at-a-time
+/// modulus margin (`closed_loop::loop_margins`), with the frequency where it occurs; `None`
+/// without a classic baseline.
+pub fn classic_margins(g: &Generated) -> Option<Vec<(f64, f64)>> {
+    let mut worst = vec![(f64::INFINITY, 0.0); g.controller.actuator_count];
+    for f in margin_grid() {
+        let h = closed_loop::classic_response(g, f)?;
+        let p = closed_loop::plant_sensor_response(&g.estimator.model, f)?;
+        for (w, m) in worst.iter_mut().zip(closed_loop::loop_margins(&h, &p)?) {
+            if m < w.0 {
+                *w = (m, f);
+            }
+        }
+    }
+    Some(worst)
 }
 
 /// Spreads, trial count and seed of the report.md Monte-Carlo figures.
 pub const HEADLINE_SPREADS: [f64; 3] = [0.05, 0.1, 0.2];
-pub const HEADLINE_TRIALS: usize = 2000;
+pub const HEADLINE_TRIALS: usize = 500;
 pub const HEADLINE_SEED: u64 = 1;
 
-/// Compute the headline figures (≈ 0.2 s of settling plus 3 × 2000 Monte-Carlo trials,
-/// ≈ 1 s on 2 cores for triple_xp).
+/// Compute the headline figures: settling of both loops, the 20 Hz figures, the classic
+/// margins and 3 × `HEADLINE_TRIALS` Monte-Carlo trials (500 per spread, seed 1: a Wilson
+/// interval ≈ ±1.5 % wide at a few % unstable; the trial count keeps `modalgen designs/*.json`,
+/// which the tests run in debug builds, to a few seconds per design).
 pub fn headline(g: &Generated) -> Result<Headline, Error> {
     let a = analyze(
         g,
@@ -402,5 +429,179 @@ pub fn headline(g: &Generated) -> Result<Headline, Error> {
         transmission_20hz,
         sensor_noise_20hz,
         montecarlo,
+        classic_margins: classic_margins(g),
     })
+}
+
+fn md_settling(t: Option<f64>) -> String {
+    t.map_or("not settled in 100 s".to_string(), |t| format!("{t:.2} s"))
+}
+
+fn verdict(s: &Settling) -> &'static str {
+    if s.worst().is_some_and(|t| t <= super::sweep::REQUIREMENT_S) {
+        "meets 10 s"
+    } else {
+        "**misses 10 s**"
+    }
+}
+
+/// The report.md section of the headline figures (Markdown), with links to `plots`
+/// (`(file name, title)`, relative to report.md).
+pub fn headline_markdown(g: &Generated, h: &Headline, plots: &[(String, String)]) -> String {
+    use std::fmt::Write;
+    let mut r = String::new();
+    let _ = writeln!(r, "## Headline figures\n");
+    let _ = writeln!(
+        r,
+        "Computed on the emitted discrete realisation (DESIGN.md §3, paper §5): the ZOH plant, \
+         the state-space estimator (equal to its banks to ~1e-9) and the emitted controller \
+         and classic sections.\n"
+    );
+    let _ = writeln!(
+        r,
+        "**Settling** (10 % of the peak, 100 s window; requirement 10 s; exact powers of the \
+         closed-loop matrix, `analysis::settling`):\n"
+    );
+    let classic = h.classic_settling.as_ref();
+    if classic.is_some() {
+        let _ = writeln!(r, "| response | modal | classic |\n|---|---|---|");
+    } else {
+        let _ = writeln!(r, "| response | modal |\n|---|---|");
+    }
+    let nm = h.modal_settling.modes.len();
+    for i in 0..=nm {
+        let (name, m, c) = if i < nm {
+            (
+                format!("mode {} ({:.4} Hz)", i + 1, g.modes.frequency_hz(i)),
+                h.modal_settling.modes[i],
+                classic.map(|c| c.modes[i]),
+            )
+        } else {
+            (
+                "target after a suspension-point impulse".to_string(),
+                h.modal_settling.target,
+                classic.map(|c| c.target),
+            )
+        };
+        match c {
+            Some(c) => {
+                let _ = writeln!(r, "| {name} | {} | {} |", md_settling(m), md_settling(c));
+            }
+            None => {
+                let _ = writeln!(r, "| {name} | {} |", md_settling(m));
+            }
+        }
+    }
+    match classic {
+        Some(c) => {
+            let _ = writeln!(
+                r,
+                "| **worst** | {} ({}) | {} ({}) |",
+                md_settling(h.modal_settling.worst()),
+                verdict(&h.modal_settling),
+                md_settling(c.worst()),
+                verdict(c)
+            );
+        }
+        None => {
+            let _ = writeln!(
+                r,
+                "| **worst** | {} ({}) |",
+                md_settling(h.modal_settling.worst()),
+                verdict(&h.modal_settling)
+            );
+        }
+    }
+    if let Some(ms) = &h.classic_margins {
+        let _ = writeln!(
+            r,
+            "\nClassic loop, each loop broken at its actuator with the other loops closed: \
+             modulus margin min |1 + L| over 0.05–100 Hz {} (≥ 0.5 guarantees a 6 dB gain \
+             margin and 29° of phase margin).",
+            ms.iter()
+                .zip(&g.design.actuators)
+                .map(|((m, f), a)| format!("{}: {m:.3} at {f:.3} Hz", a.name))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    let _ = writeln!(
+        r,
+        "\n**Sensor noise at the target at {HEADLINE_FREQUENCY_HZ} Hz** (closed-loop |z/v_j|, \
+         and × the design's sensor ASD):\n"
+    );
+    if classic.is_some() {
+        let _ = writeln!(
+            r,
+            "| sensor | modal \\|z/v\\| | classic \\|z/v\\| | classic / modal |\n|---|---|---|---|"
+        );
+    } else {
+        let _ = writeln!(r, "| sensor | modal \\|z/v\\| |\n|---|---|");
+    }
+    for (s, m, c) in &h.transmission_20hz {
+        match c {
+            Some(c) => {
+                let _ = writeln!(r, "| {s} | {m:.4e} | {c:.4e} | {:.1} |", c / m);
+            }
+            None => {
+                let _ = writeln!(r, "| {s} | {m:.4e} |");
+            }
+        }
+    }
+    if let Some((m, c)) = h.sensor_noise_20hz {
+        match c {
+            Some(c) => {
+                let _ = writeln!(
+                    r,
+                    "\nTotal sensor-noise ASD at the target at 20 Hz: modal {m:.4e}, classic \
+                     {c:.4e} per √Hz: classic / modal = **{:.1}×**.",
+                    c / m
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    r,
+                    "\nTotal sensor-noise ASD at the target at 20 Hz: {m:.4e} per √Hz."
+                );
+            }
+        }
+    }
+    if let Some(m) = h.montecarlo.first() {
+        let _ = writeln!(
+            r,
+            "\n**Monte-Carlo robustness** (DESIGN.md §3: every stage parameter × U[1 − p, 1 + p], \
+             controller and estimator nominal; {} trials per spread, seed {}, reproducible and \
+             independent of the thread count; 95 % Wilson intervals):\n",
+            m.trials, m.seed
+        );
+        let _ = writeln!(
+            r,
+            "| spread | unstable | fraction | 95 % Wilson interval |\n|---|---|---|---|"
+        );
+        for m in &h.montecarlo {
+            let _ = writeln!(
+                r,
+                "| ±{:.0} % | {}/{} | {:.2} % | {:.2}–{:.2} % |",
+                100.0 * m.spread,
+                m.unstable,
+                m.trials,
+                100.0 * m.unstable_fraction,
+                100.0 * m.wilson95.0,
+                100.0 * m.wilson95.1
+            );
+        }
+    } else {
+        let _ = writeln!(
+            r,
+            "\nMonte-Carlo robustness: not applicable (a `plant.matrices` design has no pendulum \
+             parameters to perturb)."
+        );
+    }
+    if !plots.is_empty() {
+        let _ = writeln!(r, "\n**Plots** (`plots/`, SVG):\n");
+        for (file, title) in plots {
+            let _ = writeln!(r, "- [{title}](plots/{file})");
+        }
+    }
+    r
 }

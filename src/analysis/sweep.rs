@@ -63,6 +63,24 @@ pub struct Point {
     pub unstable_fraction_5pc: Option<(f64, (f64, f64))>,
 }
 
+impl Point {
+    /// A point whose estimator could not be designed or whose loop could not be analysed.
+    fn failed(r1: f64, r2: f64, modes: usize) -> Point {
+        Point {
+            r1,
+            r2,
+            max_pole_radius: None,
+            noise_20hz: Vec::new(),
+            noise_20hz_total: f64::NAN,
+            settling_modes: vec![None; modes],
+            settling_target: None,
+            settling_worst: None,
+            meets_requirement: false,
+            unstable_fraction_5pc: None,
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Sweep {
     pub points: Vec<Point>,
@@ -79,18 +97,7 @@ fn point(g: &Generated, r1: f64, r2: f64, options: &Options) -> Point {
         *r = if j == 0 { 1.0 } else { r2 };
     }
     let nm = g.modes.len();
-    let failed = Point {
-        r1,
-        r2,
-        max_pole_radius: None,
-        noise_20hz: Vec::new(),
-        noise_20hz_total: f64::NAN,
-        settling_modes: vec![None; nm],
-        settling_target: None,
-        settling_worst: None,
-        meets_requirement: false,
-        unstable_fraction_5pc: None,
-    };
+    let failed = Point::failed(r1, r2, nm);
     let (q1, q2) = estimator::sampled_weights(&design, nm);
     let Ok(est) = estimator::design(g.estimator.model.clone(), q1, q2) else {
         return failed;
@@ -98,7 +105,16 @@ fn point(g: &Generated, r1: f64, r2: f64, options: &Options) -> Point {
     let mut g2 = g.clone();
     g2.design = design;
     g2.estimator = est;
-    let sys = closed_loop::nominal_modal(&g2);
+    evaluate(&g2, r1, r2, options.trials, options.seed)
+}
+
+/// The figures of one sweep point for a controller `g2` (estimator re-designed or a mode's
+/// gain changed): closed-loop poles, noise at 20 Hz per sensor, settling, the ±5 %
+/// Monte-Carlo unstable fraction (`trials` > 0).
+fn evaluate(g2: &Generated, r1: f64, r2: f64, trials: usize, seed: u64) -> Point {
+    let nm = g2.modes.len();
+    let failed = Point::failed(r1, r2, nm);
+    let sys = closed_loop::nominal_modal(g2);
     let Ok(poles) = sys.poles() else {
         return failed;
     };
@@ -113,22 +129,18 @@ fn point(g: &Generated, r1: f64, r2: f64, options: &Options) -> Point {
         return failed;
     };
     let tf: Vec<f64> = resp.sensor.iter().map(|c| c.norm()).collect();
-    let noise_20hz: Vec<f64> = match &g.design.noise {
-        Some(_) => noise::budget(&g.design, HEADLINE_FREQUENCY_HZ, &tf, 0.0).sensors,
+    let noise_20hz: Vec<f64> = match &g2.design.noise {
+        Some(_) => noise::budget(&g2.design, HEADLINE_FREQUENCY_HZ, &tf, 0.0).sensors,
         None => tf,
     };
     let noise_20hz_total = noise_20hz.iter().map(|x| x * x).sum::<f64>().sqrt();
     let s = settling::loop_settling(&sys, &g2.modal, &poles);
     let worst = s.worst();
-    let unstable_fraction_5pc = (options.trials > 0)
+    let unstable_fraction_5pc = (trials > 0)
         .then(|| {
-            montecarlo::run(
-                &g2,
-                &montecarlo::Options::new(options.trials, 0.05, options.seed),
-                None,
-            )
-            .ok()
-            .map(|(m, _)| (m.unstable_fraction, m.wilson95))
+            montecarlo::run(g2, &montecarlo::Options::new(trials, 0.05, seed), None)
+                .ok()
+                .map(|(m, _)| (m.unstable_fraction, m.wilson95))
         })
         .flatten();
     Point {
@@ -143,6 +155,171 @@ fn point(g: &Generated, r1: f64, r2: f64, options: &Options) -> Point {
         meets_requirement: worst.is_some_and(|t| t <= REQUIREMENT_S),
         unstable_fraction_5pc,
     }
+}
+
+/// Sweep of one mode's controller gain (DESIGN.md §3 "Trade-off tools", paper §5.2): the
+/// design's estimator is kept; per gain the design is regenerated with
+/// `control.modes[mode].gain = gain` (the same pipeline as `modalgen DESIGN.json`, unstable
+/// loops allowed and reported) and the same figures as an (R1, R2) point are computed.
+#[derive(Clone, Debug)]
+pub struct GainOptions {
+    /// 0-based mode index.
+    pub mode: usize,
+    pub gains: Vec<f64>,
+    pub trials: usize,
+    pub seed: u64,
+}
+
+/// One gain of a [`GainSweep`]; `point.r1`/`point.r2` are the design's.
+#[derive(Clone, Debug)]
+pub struct GainPoint {
+    pub gain: f64,
+    pub point: Point,
+}
+
+#[derive(Clone, Debug)]
+pub struct GainSweep {
+    pub mode: usize,
+    pub points: Vec<GainPoint>,
+    /// Index of the gain meeting 10 s with the least total 20 Hz noise.
+    pub best: Option<usize>,
+    pub trials: usize,
+    pub seed: u64,
+}
+
+/// Run a gain sweep (gains in parallel, results in grid order).
+pub fn run_gain(g: &Generated, options: &GainOptions) -> Result<GainSweep, Error> {
+    let nm = g.modes.len();
+    if options.mode >= nm {
+        return Err(Error::Invalid {
+            path: "--mode",
+            message: format!(
+                "the design has modes 1 to {nm} (1-based), found {}",
+                options.mode + 1
+            ),
+        });
+    }
+    let r1 = g.design.estimator.measurement_weight;
+    let r2 = g
+        .design
+        .estimator
+        .measurement_ratios
+        .get(1)
+        .copied()
+        .unwrap_or(1.0);
+    let points: Vec<GainPoint> = options
+        .gains
+        .par_iter()
+        .map(|&gain| {
+            let mut design = g.design.clone();
+            design.control.modes[options.mode].gain = gain;
+            let point = match crate::generate(
+                &design,
+                crate::Options {
+                    allow_unstable: true,
+                },
+            ) {
+                Ok(g2) => evaluate(&g2, r1, r2, options.trials, options.seed),
+                Err(_) => Point::failed(r1, r2, nm),
+            };
+            GainPoint { gain, point }
+        })
+        .collect();
+    let best = points
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.point.meets_requirement)
+        .min_by(|a, b| {
+            a.1.point
+                .noise_20hz_total
+                .total_cmp(&b.1.point.noise_20hz_total)
+        })
+        .map(|(i, _)| i);
+    Ok(GainSweep {
+        mode: options.mode,
+        points,
+        best,
+        trials: options.trials,
+        seed: options.seed,
+    })
+}
+
+fn point_json(p: &Point) -> Value {
+    json!({
+        "r1": p.r1, "r2": p.r2, "max_pole_radius": p.max_pole_radius,
+        "noise_20hz": p.noise_20hz,
+        "noise_20hz_total": if p.noise_20hz_total.is_finite() { json!(p.noise_20hz_total) } else { Value::Null },
+        "settling_s": {"modes": p.settling_modes, "target": p.settling_target, "worst": p.settling_worst},
+        "meets_requirement": p.meets_requirement,
+        "unstable_fraction_5pc": p.unstable_fraction_5pc.map(|(f, _)| f),
+        "wilson95_5pc": p.unstable_fraction_5pc.map(|(_, w)| [w.0, w.1]),
+    })
+}
+
+/// JSON of a gain sweep (schema `modalgen/gain_sweep/v1`): `mode` is 1-based; each point is
+/// an (R1, R2) sweep point plus its `gain`.
+pub fn gain_to_json(g: &Generated, s: &GainSweep) -> Value {
+    json!({
+        "schema": "modalgen/gain_sweep/v1",
+        "design": g.design.name,
+        "mode": s.mode + 1,
+        "sensors": g.design.sensors.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
+        "requirement_s": REQUIREMENT_S,
+        "montecarlo": {"spread": 0.05, "trials": s.trials, "seed": s.seed},
+        "points": s.points.iter().map(|p| {
+            let mut v = point_json(&p.point);
+            v["gain"] = json!(p.gain);
+            v
+        }).collect::<Vec<_>>(),
+        "best": s.best,
+    })
+}
+
+/// Text table of a gain sweep.
+pub fn gain_to_text(g: &Generated, s: &GainSweep) -> String {
+    let names: Vec<&str> = g.design.sensors.iter().map(|s| s.name.as_str()).collect();
+    let mut out = format!(
+        "mode {} gain sweep (R1 {}, ratios {:?})\n{:>12} {} {:>12} {:>10} {:>5} {:>10}\n",
+        s.mode + 1,
+        g.design.estimator.measurement_weight,
+        g.design.estimator.measurement_ratios,
+        "gain",
+        names
+            .iter()
+            .map(|n| format!("{:>12}", format!("noise {n}")))
+            .collect::<Vec<_>>()
+            .join(" "),
+        "total",
+        "settling",
+        "10 s",
+        "±5 % unst."
+    );
+    for (i, gp) in s.points.iter().enumerate() {
+        out += &format!(
+            "{:>12.5e} {}{}\n",
+            gp.gain,
+            row(&gp.point),
+            if s.best == Some(i) { "  ← best" } else { "" }
+        );
+    }
+    out
+}
+
+fn row(p: &Point) -> String {
+    format!(
+        "{} {:>12.4e} {:>10} {:>5} {:>10}",
+        p.noise_20hz
+            .iter()
+            .map(|v| format!("{v:>12.4e}"))
+            .collect::<Vec<_>>()
+            .join(" "),
+        p.noise_20hz_total,
+        p.settling_worst
+            .map_or("—".to_string(), |t| format!("{t:.2} s")),
+        if p.meets_requirement { "yes" } else { "no" },
+        p.unstable_fraction_5pc
+            .map_or("—".to_string(), |(f, _)| format!("{:.1} %", 100.0 * f)),
+    )
 }
 
 /// Run the sweep (points in parallel, results in grid order: R1 outer, R2 inner).
@@ -177,15 +354,7 @@ pub fn to_json(g: &Generated, s: &Sweep) -> Value {
         "sensors": g.design.sensors.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
         "requirement_s": REQUIREMENT_S,
         "montecarlo": {"spread": 0.05, "trials": s.trials, "seed": s.seed},
-        "points": s.points.iter().map(|p| json!({
-            "r1": p.r1, "r2": p.r2, "max_pole_radius": p.max_pole_radius,
-            "noise_20hz": p.noise_20hz,
-            "noise_20hz_total": if p.noise_20hz_total.is_finite() { json!(p.noise_20hz_total) } else { Value::Null },
-            "settling_s": {"modes": p.settling_modes, "target": p.settling_target, "worst": p.settling_worst},
-            "meets_requirement": p.meets_requirement,
-            "unstable_fraction_5pc": p.unstable_fraction_5pc.map(|(f, _)| f),
-            "wilson95_5pc": p.unstable_fraction_5pc.map(|(_, w)| [w.0, w.1]),
-        })).collect::<Vec<_>>(),
+        "points": s.points.iter().map(point_json).collect::<Vec<_>>(),
         "best": s.best,
     })
 }
@@ -208,20 +377,10 @@ pub fn to_text(g: &Generated, s: &Sweep) -> String {
     );
     for (i, p) in s.points.iter().enumerate() {
         out += &format!(
-            "{:>10.4e} {:>10.4e} {} {:>12.4e} {:>10} {:>5} {:>10}{}\n",
+            "{:>10.4e} {:>10.4e} {}{}\n",
             p.r1,
             p.r2,
-            p.noise_20hz
-                .iter()
-                .map(|v| format!("{v:>12.4e}"))
-                .collect::<Vec<_>>()
-                .join(" "),
-            p.noise_20hz_total,
-            p.settling_worst
-                .map_or("—".to_string(), |t| format!("{t:.2} s")),
-            if p.meets_requirement { "yes" } else { "no" },
-            p.unstable_fraction_5pc
-                .map_or("—".to_string(), |(f, _)| format!("{:.1} %", 100.0 * f)),
+            row(p),
             if s.best == Some(i) { "  ← best" } else { "" }
         );
     }

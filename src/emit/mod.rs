@@ -251,6 +251,47 @@ pub fn render_all(
     settling: Option<&Settling>,
     design_path: &str,
 ) -> Result<Vec<(String, String)>, Error> {
+    render_files(g, checks, settling, None, design_path)
+}
+
+/// [`render_all`] with the analysis of issue 5: report.md gains the headline figures
+/// (`analysis::report::headline_markdown`, its settling column from `headline`) and links to
+/// the plots, which follow as `plots/<file>` (`plots`: `(file name, SVG)`, from
+/// `analysis::plots::plots`).
+pub fn render_all_with_analysis(
+    g: &Generated,
+    checks: &Checks,
+    headline: &crate::analysis::report::Headline,
+    plots: &[(String, String)],
+    design_path: &str,
+) -> Result<Vec<(String, String)>, Error> {
+    let links: Vec<(String, String)> = plots
+        .iter()
+        .map(|(f, _)| (f.clone(), crate::analysis::plots::title(f).to_string()))
+        .collect();
+    let section = crate::analysis::report::headline_markdown(g, headline, &links);
+    let mut files = render_files(
+        g,
+        checks,
+        Some(&headline.modal_settling),
+        Some(&section),
+        design_path,
+    )?;
+    files.extend(
+        plots
+            .iter()
+            .map(|(f, svg)| (format!("plots/{f}"), svg.clone())),
+    );
+    Ok(files)
+}
+
+fn render_files(
+    g: &Generated,
+    checks: &Checks,
+    settling: Option<&Settling>,
+    headline: Option<&str>,
+    design_path: &str,
+) -> Result<Vec<(String, String)>, Error> {
     let fixed = c::FixedCell::new();
     let (header, source) = c::render_c_with(g, design_path, &fixed)?;
     let (header_name, source_name) = c::file_names(g);
@@ -261,7 +302,7 @@ pub fn render_all(
         ),
         (
             "report.md".to_string(),
-            report_markdown(g, checks, settling, design_path),
+            report_markdown_with(g, checks, settling, headline, design_path),
         ),
         (header_name, header),
         (source_name, source),
@@ -288,6 +329,17 @@ pub fn report_markdown(
     g: &Generated,
     checks: &Checks,
     settling: Option<&Settling>,
+    design_path: &str,
+) -> String {
+    report_markdown_with(g, checks, settling, None, design_path)
+}
+
+/// report.md with an optional headline section (Markdown) after the design summary.
+fn report_markdown_with(
+    g: &Generated,
+    checks: &Checks,
+    settling: Option<&Settling>,
+    headline: Option<&str>,
     design_path: &str,
 ) -> String {
     use std::fmt::Write;
@@ -324,6 +376,9 @@ pub fn report_markdown(
             .join(", "),
         d.coordinates[d.target]
     );
+    if let Some(h) = headline {
+        let _ = writeln!(r, "{h}");
+    }
     let _ = writeln!(r, "## Modes\n");
     let _ = writeln!(
         r,
