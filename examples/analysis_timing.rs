@@ -69,6 +69,44 @@ fn main() {
             modalgen::analysis::settling(&g);
         }))
     );
+    // One (R1, R2) sweep point, split: DARE, loop build + poles, 20 Hz response, settling.
+    {
+        use modalgen::analysis::sweep;
+        let one = sweep::Options {
+            r1: vec![d.estimator.measurement_weight],
+            r2: vec![
+                d.estimator
+                    .measurement_ratios
+                    .get(1)
+                    .copied()
+                    .unwrap_or(1.0),
+            ],
+            trials: 0,
+            seed: 1,
+        };
+        println!(
+            "sweep point (DARE + loop + poles + response + settling): {:.2} ms",
+            ms(median(7, || {
+                sweep::run(&g, &one).unwrap();
+            }))
+        );
+        let n = std::env::var("SWEEP_N")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(10usize);
+        let grid = sweep::Options {
+            r1: modalgen::analysis::noise::log_grid(0.01, 0.1, n),
+            r2: modalgen::analysis::noise::log_grid(100.0, 1000.0, n),
+            trials: 0,
+            seed: 1,
+        };
+        let t = Instant::now();
+        sweep::run(&g, &grid).unwrap();
+        println!(
+            "sweep {n} × {n} (R1 0.01–0.1, R2 100–1000, no Monte-Carlo): {:.3} s",
+            t.elapsed().as_secs_f64()
+        );
+    }
     if let modalgen::design::PlantSpec::Pendulum(p) = &g.design.plant {
         let cascades = g.controller_cascades();
         let f = montecarlo::draw_factors(1, 0, p.stages.len(), 0.05);

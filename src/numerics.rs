@@ -42,6 +42,24 @@ pub fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<Complex64>, NumericsError> {
         .map_err(|e| NumericsError(format!("eigenvalue solver did not converge: {e:?}")))
 }
 
+/// Eigenvalues and right eigenvectors (columns, complex) of a general real matrix, `A V = V Λ`.
+/// Not balanced (the vectors would need the scaling undone); callers that use the vectors
+/// check the decomposition against the matrix itself (`analysis::settling`).
+pub fn eigen(a: &DMatrix<f64>) -> Result<(Vec<Complex64>, DMatrix<Complex64>), NumericsError> {
+    if a.iter().any(|x| !x.is_finite()) {
+        return Err(NumericsError("matrix has non-finite entries".into()));
+    }
+    let evd = to_faer(a)
+        .eigen()
+        .map_err(|e| NumericsError(format!("eigen-decomposition did not converge: {e:?}")))?;
+    let s = evd.S().column_vector();
+    let u = evd.U();
+    let n = a.nrows();
+    let values = (0..n).map(|i| s[i]).collect();
+    let vectors = DMatrix::from_fn(n, n, |i, j| u[(i, j)]);
+    Ok((values, vectors))
+}
+
 /// Generalised eigenvalues of the pencil `A − λ B` by QZ, as `(α, β)` pairs with `λ = α/β`;
 /// `β ≈ 0` is an infinite eigenvalue (use [`finite_pencil_eigenvalues`]).
 pub fn pencil_eigenvalues(

@@ -863,3 +863,49 @@ fn noise_transmission_matches_a_welch_spectrum_of_a_long_noise_simulation() {
         );
     }
 }
+
+/// The eigen-coordinates settling (`settling::modal_settling_times`, used by `loop_settling`)
+/// against the exact-power method (`settling::settling_times`) on both loops of every shipped
+/// design: the decomposition passes its own check (no silent fall-back) and the times agree.
+#[test]
+fn eigen_settling_matches_exact_powers() {
+    for name in common::SHIPPED {
+        let g = generate(name);
+        let fs = g.design.sample_rate_hz;
+        let loops: Vec<_> = std::iter::once(closed_loop::nominal_modal(&g))
+            .chain(closed_loop::classic_loop(&g.estimator.model, &g))
+            .collect();
+        for sys in &loops {
+            let poles = sys.poles().unwrap();
+            let grid = settling::grid_step(&poles, fs);
+            let eig = settling::EigenLoop::new(&sys.a_minus_identity).expect("decomposition");
+            let n = sys.state_count();
+            let nm = g.modes.len();
+            let mut x0 = nalgebra::DVector::zeros(n);
+            for i in 0..nm {
+                x0[2 * i + 1] = g.modal.ground_input[i];
+            }
+            let mut rows = sys.c_modes.clone().insert_row(nm, 0.0);
+            rows.row_mut(nm).copy_from(&sys.c_target);
+            let t0 = std::time::Instant::now();
+            let exact = settling::settling_times(&sys.a_minus_identity, &x0, &rows, fs, grid);
+            let t_exact = t0.elapsed();
+            let t0 = std::time::Instant::now();
+            let modal =
+                settling::modal_settling_times(&eig, &sys.a_minus_identity, &x0, &rows, fs, grid)
+                    .expect("the decomposition passes its check");
+            let t_modal = t0.elapsed();
+            println!(
+                "{name} {}: exact powers {t_exact:?}, eigen {t_modal:?}: {modal:?}",
+                sys.kind.as_str()
+            );
+            for (a, b) in exact.iter().zip(&modal) {
+                match (a, b) {
+                    (Some(a), Some(b)) => assert!((a - b).abs() <= 1.5 / fs, "{name}: {a} vs {b}"),
+                    (None, None) => {}
+                    _ => panic!("{name}: {a:?} vs {b:?}"),
+                }
+            }
+        }
+    }
+}

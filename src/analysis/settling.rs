@@ -346,6 +346,13 @@ pub fn loop_settling(
         }
         x
     };
+    // The eigen-coordinates method when its decomposition checks out, else exact powers.
+    let eig = EigenLoop::new(&sys.a_minus_identity);
+    let times = |x0: &DVector<f64>, rows: &DMatrix<f64>| -> Vec<Option<f64>> {
+        eig.as_ref()
+            .and_then(|e| modal_settling_times(e, &sys.a_minus_identity, x0, rows, fs, grid))
+            .unwrap_or_else(|| settling_times(&sys.a_minus_identity, x0, rows, fs, grid))
+    };
     let mut modes = vec![None; nm];
     let mut actuators = mode_actuators.clone();
     actuators.sort_unstable();
@@ -354,17 +361,212 @@ pub fn loop_settling(
         let wanted: Vec<usize> = (0..nm).filter(|&i| mode_actuators[i] == l).collect();
         let rows = DMatrix::from_fn(wanted.len(), n, |r, j| sys.c_modes[(wanted[r], j)]);
         let x0 = initial(&bm.column(l).into_owned());
-        let t = settling_times(&sys.a_minus_identity, &x0, &rows, fs, grid);
+        let t = times(&x0, &rows);
         for (&i, t) in wanted.iter().zip(t) {
             modes[i] = t;
         }
     }
     let x0 = initial(&modal.ground_input);
     let rows = DMatrix::from_fn(1, n, |_, j| sys.c_target[j]);
-    let target = settling_times(&sys.a_minus_identity, &x0, &rows, fs, grid)[0];
+    let target = times(&x0, &rows)[0];
     super::Settling {
         modes,
         mode_actuators,
         target,
     }
+}
+
+/// The loop in its eigen-coordinates, `A = V Λ V⁻¹` (`numerics::eigen` of `A − I`), for
+/// [`modal_settling_times`]: a response is `r(k) = Re Σ_i a_i λ_i^k` with
+/// `a_i = (c V)_i (V⁻¹ x₀)_i`, so a step costs O(n) instead of the O(n²) of `A x`.
+pub struct EigenLoop {
+    /// λ_i − 1 (the offsets keep |λ| near 1 exact).
+    mu: Vec<Complex64>,
+    vectors: DMatrix<Complex64>,
+    lu: nalgebra::LU<Complex64, nalgebra::Dyn, nalgebra::Dyn>,
+}
+
+impl EigenLoop {
+    /// `None` if the eigen-solver fails or the eigenvectors are numerically singular.
+    pub fn new(a_minus_identity: &DMatrix<f64>) -> Option<EigenLoop> {
+        let (mu, vectors) = crate::numerics::eigen(a_minus_identity).ok()?;
+        let lu = vectors.clone().lu();
+        lu.is_invertible().then_some(EigenLoop { mu, vectors, lu })
+    }
+}
+
+/// `λ^p` for `λ = 1 + μ`, via `exp(p · ln(1 + μ))` with `ln|1 + μ| = ½ ln1p(2 Re μ + |μ|²)`
+/// (no cancellation near z = 1).
+fn power(mu: Complex64, p: f64) -> Complex64 {
+    let l = 0.5 * (2.0 * mu.re + mu.norm_sqr()).ln_1p();
+    let arg = Complex64::new(1.0 + mu.re, mu.im).arg();
+    Complex64::from_polar((p * l).exp(), p * arg)
+}
+
+/// [`settling_times`] by the eigen-decomposition, same definition and the same grid
+/// argument (grid step `grid` from [`grid_step`], full-rate scans of the grid intervals
+/// next to near-peak points and around the last 10 % crossing), with two differences:
+/// the grid and the scans step `y ← Λ y` (O(n)), and the grid stops as soon as the envelope
+/// `E(k) = Σ_i |a_i| |λ_i|^k ≥ |r(k')|` for all k' ≥ k (exact, and far tighter than the
+/// Lyapunov bound) is below 5 % of the peak so far. The decomposition is checked first:
+/// every output at the first 256 grid points against exact powers of `A − I`; `None`
+/// (callers fall back to [`settling_times`]) if they differ by more than 1e-8 of the
+/// output's largest value there (plus a rounding floor).
+pub fn modal_settling_times(
+    eig: &EigenLoop,
+    a_minus_identity: &DMatrix<f64>,
+    x0: &DVector<f64>,
+    outputs: &DMatrix<f64>,
+    sample_rate_hz: f64,
+    grid: usize,
+) -> Option<Vec<Option<f64>>> {
+    let n = a_minus_identity.nrows();
+    let samples = (SETTLING_WINDOW_S * sample_rate_hz).round() as usize + 1;
+    let last = samples - 1;
+    let y0 = eig.lu.solve(&x0.map(Complex64::from))?;
+    let mut em = a_minus_identity.clone();
+    let mut m = 1;
+    while m < grid {
+        em = &em * 2.0 + &em * &em;
+        m *= 2;
+    }
+    let lam: Vec<Complex64> = eig.mu.iter().map(|&u| u + 1.0).collect();
+    let lam_m: Vec<Complex64> = eig.mu.iter().map(|&u| power(u, m as f64)).collect();
+    let abs_m: Vec<f64> = lam_m.iter().map(|l| l.norm()).collect();
+    let bs: Vec<Vec<Complex64>> = (0..outputs.nrows())
+        .map(|o| {
+            (0..n)
+                .map(|i| (0..n).map(|j| eig.vectors[(j, i)] * outputs[(o, j)]).sum())
+                .collect()
+        })
+        .collect();
+    // Check: every output at the first 256 grid points (≥ 1 s) against exact powers. Allowed:
+    // 1e-8 of the output's largest value there, plus 1e-12 of |c|·|x| (1e4 × the rounding
+    // floor of the exact method's own dot products).
+    {
+        let checks = (last / m + 1).min(256);
+        let mut x = x0.clone();
+        let mut y = y0.clone();
+        let mut worst = vec![0.0f64; outputs.nrows()];
+        let mut scale = vec![0.0f64; outputs.nrows()];
+        let mut floor = vec![0.0f64; outputs.nrows()];
+        for _ in 0..checks {
+            let xn = x.norm();
+            for (o, b) in bs.iter().enumerate() {
+                let exact = outputs.row(o).transpose().dot(&x);
+                let modal: f64 = b.iter().zip(y.iter()).map(|(b, y)| (b * y).re).sum();
+                worst[o] = worst[o].max((exact - modal).abs());
+                scale[o] = scale[o].max(exact.abs());
+                floor[o] = floor[o].max(outputs.row(o).norm() * xn);
+            }
+            x += &em * &x;
+            for (v, l) in y.iter_mut().zip(&lam_m) {
+                *v *= l;
+            }
+        }
+        for o in 0..outputs.nrows() {
+            let tol = 1e-8 * scale[o] + 1e-12 * floor[o];
+            if worst[o].is_nan() || worst[o] > tol {
+                return None;
+            }
+        }
+    }
+    let mut out = Vec::with_capacity(outputs.nrows());
+    for b in &bs {
+        let a: Vec<Complex64> = b.iter().zip(y0.iter()).map(|(b, y)| b * y).collect();
+        // The grid, with the envelope stop.
+        let g_total = last / m + 1;
+        let mut grid_vals: Vec<f64> = Vec::new();
+        let mut grid_states: Vec<Vec<Complex64>> = Vec::new();
+        let mut y = a.clone();
+        let mut env: Vec<f64> = a.iter().map(|v| v.norm()).collect();
+        let mut peak = 0.0f64;
+        let mut stopped = false;
+        for k in 0..g_total {
+            let r: f64 = y.iter().map(|v| v.re).sum();
+            peak = peak.max(r.abs());
+            grid_vals.push(r.abs());
+            grid_states.push(y.clone());
+            if k > 0 && env.iter().sum::<f64>() < 0.05 * peak {
+                stopped = true;
+                break;
+            }
+            for ((v, l), (e, al)) in y.iter_mut().zip(&lam_m).zip(env.iter_mut().zip(&abs_m)) {
+                *v *= l;
+                *e *= al;
+            }
+        }
+        let g_count = grid_vals.len();
+        let end_of = |k: usize| {
+            if k + 1 == g_count && stopped {
+                k * m
+            } else {
+                ((k + 1) * m).min(last)
+            }
+        };
+        let mut seen: Vec<(usize, f64)> = Vec::new();
+        let mut done = vec![false; g_count];
+        let scan = |k: usize, done: &mut Vec<bool>, seen: &mut Vec<(usize, f64)>| {
+            if done[k] {
+                return;
+            }
+            done[k] = true;
+            let mut y = grid_states[k].clone();
+            let mut i = k * m;
+            let to = end_of(k);
+            loop {
+                let r: f64 = y.iter().map(|v| v.re).sum();
+                seen.push((i, r.abs()));
+                if i >= to {
+                    break;
+                }
+                for (v, l) in y.iter_mut().zip(&lam) {
+                    *v *= l;
+                }
+                i += 1;
+            }
+        };
+        let gmax = grid_vals.iter().fold(0.0f64, |x, &y| x.max(y));
+        let mut wanted = vec![false; g_count];
+        for w in wanted.iter_mut().take(2) {
+            *w = true;
+        }
+        wanted[g_count - 1] = true;
+        for k in 0..g_count {
+            if grid_vals[k] >= PEAK_RATIO * gmax {
+                wanted[k] = true;
+                if k > 0 {
+                    wanted[k - 1] = true;
+                }
+            }
+        }
+        for (k, _) in wanted.iter().enumerate().filter(|(_, w)| **w) {
+            scan(k, &mut done, &mut seen);
+        }
+        let pk = seen.iter().fold(gmax, |x, s| x.max(s.1));
+        if pk == 0.0 {
+            out.push(None);
+            continue;
+        }
+        let th = SETTLING_FRACTION * pk;
+        let low = CROSSING_RATIO * th;
+        let k1 = grid_vals.iter().rposition(|&v| v >= th).unwrap_or(0);
+        let kk = grid_vals
+            .iter()
+            .rposition(|&v| v >= low)
+            .unwrap_or(0)
+            .max(k1);
+        for j in k1..=kk {
+            if grid_vals[j] >= low || grid_vals.get(j + 1).is_some_and(|&v| v >= low) {
+                scan(j, &mut done, &mut seen);
+            }
+        }
+        let from_scan = seen.iter().filter(|s| s.1 >= th).map(|s| s.0).max();
+        let from_grid = grid_vals.iter().rposition(|&v| v >= th).map(|k| k * m);
+        out.push(match from_scan.max(from_grid) {
+            Some(i) if i < last => Some(i as f64 / sample_rate_hz),
+            _ => None,
+        });
+    }
+    Some(out)
 }
