@@ -292,7 +292,7 @@ fn print_value(v: &serde_json::Value) -> Result<(), modalgen::Error> {
 }
 
 /// A progress bar on stderr for long Monte-Carlo runs, drawn only when stderr is a terminal
-/// (`std::io::IsTerminal`); redrawn when the whole percentage changes.
+/// (`std::io::IsTerminal`); redrawn when the whole percentage grows.
 struct Progress {
     total: usize,
     shown: std::sync::Mutex<Option<usize>>,
@@ -320,7 +320,8 @@ impl Progress {
         let Ok(mut shown) = self.shown.lock() else {
             return;
         };
-        if *shown == Some(percent) {
+        // Workers report out of order: never redraw a smaller percentage.
+        if shown.is_some_and(|s| percent <= s) {
             return;
         }
         *shown = Some(percent);
