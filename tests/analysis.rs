@@ -290,6 +290,9 @@ fn wilson_interval_known_values() {
             "{k}/{n}: {a} {b}"
         );
     }
+    // The end points are exact at k = 0 and k = n, not merely close.
+    assert_eq!(modalgen::analysis::montecarlo::wilson(0, 2000).0, 0.0);
+    assert_eq!(modalgen::analysis::montecarlo::wilson(2000, 2000).1, 1.0);
 }
 
 #[test]
