@@ -33,6 +33,24 @@ fn plot_err<E: std::fmt::Debug>(e: E) -> Error {
     }
 }
 
+/// Bounding box `(x0, x1, y0, y1)` of the points with x > 0 and y > 0 (log axes); an error
+/// when no such points span a non-empty box.
+fn positive_bounds<'a>(
+    points: impl IntoIterator<Item = &'a (f64, f64)>,
+) -> Result<(f64, f64, f64, f64), Error> {
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for &(x, y) in points.into_iter().filter(|(x, y)| *x > 0.0 && *y > 0.0) {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if x0 >= x1 || y0 >= y1 {
+        return Err(plot_err("nothing to plot"));
+    }
+    Ok((x0, x1, y0, y1))
+}
+
 const COLOURS: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
@@ -50,22 +68,7 @@ fn loglog(
     y_label: &str,
     series: &[(String, Vec<(f64, f64)>)],
 ) -> Result<String, Error> {
-    let pts = || {
-        series
-            .iter()
-            .flat_map(|(_, p)| p.iter())
-            .filter(|(x, y)| *x > 0.0 && *y > 0.0)
-    };
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for &(x, y) in pts() {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
-    }
-    if x0 >= x1 || y0 >= y1 {
-        return Err(plot_err("nothing to plot"));
-    }
+    let (x0, x1, y0, y1) = positive_bounds(series.iter().flat_map(|(_, p)| p.iter()))?;
     let mut out = String::new();
     {
         let root = SVGBackend::with_string(&mut out, (900, 600)).into_drawing_area();
@@ -440,18 +443,7 @@ fn bode(title: &str, series: &[(String, Vec<(f64, Complex64)>)]) -> Result<Strin
         .iter()
         .map(|(n, p)| (n.clone(), p.iter().map(|(f, h)| (*f, h.norm())).collect()))
         .collect();
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for (_, p) in &mags {
-        for &(x, y) in p.iter().filter(|(x, y)| *x > 0.0 && *y > 0.0) {
-            x0 = x0.min(x);
-            x1 = x1.max(x);
-            y0 = y0.min(y);
-            y1 = y1.max(y);
-        }
-    }
-    if x0 >= x1 || y0 >= y1 {
-        return Err(plot_err("nothing to plot"));
-    }
+    let (x0, x1, y0, y1) = positive_bounds(mags.iter().flat_map(|(_, p)| p.iter()))?;
     let mut out = String::new();
     {
         let root = SVGBackend::with_string(&mut out, (900, 800)).into_drawing_area();
