@@ -605,11 +605,24 @@ fn tune(
         modalgen::output::write_all(dir, &[(file, content)])?;
         Ok(())
     };
+    // The Pareto chart is drawn before anything is written; if there is nothing to draw (no
+    // candidate got as far as screening), the design and the report that explains why are
+    // still written, and the chart is skipped with a warning.
+    let svg = match pareto_svg {
+        Some(p) => match modalgen::tune::report::pareto_svg(&outcome) {
+            Ok(svg) => Some((p, svg)),
+            Err(e) => {
+                eprintln!("tune: {} not written: {e}", p.display());
+                None
+            }
+        },
+        None => None,
+    };
     if let Some(p) = out {
         write(p, tuned_text)?;
     }
-    if let Some(p) = pareto_svg {
-        write(p, modalgen::tune::report::pareto_svg(&outcome)?)?;
+    if let Some((p, svg)) = svg {
+        write(p, svg)?;
     }
     let markdown = modalgen::tune::report::to_markdown(&report, &outcome);
     if let Some(p) = report_path {

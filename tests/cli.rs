@@ -482,3 +482,37 @@ fn install_writes_through_a_symbolic_link_and_keeps_permissions() {
         "the backup sits beside the real file"
     );
 }
+
+/// Gain 0 on every mode ("0 leaves the mode uncontrolled") and no classic baseline: every
+/// controller bank's response is identically 0. Generation must still succeed; the empty
+/// controller Bode chart is left out (and not linked), the other plots are written.
+#[test]
+fn a_design_with_every_gain_zero_generates_without_the_empty_plot() {
+    let dir = scratch("zero_gain");
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("designs/triple_x.json"),
+    )
+    .unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for m in v["control"]["modes"].as_array_mut().unwrap() {
+        m["gain"] = serde_json::json!(0.0);
+    }
+    v.as_object_mut().unwrap().remove("classic");
+    let design = dir.join("zero_gain.json");
+    std::fs::write(&design, serde_json::to_string(&v).unwrap()).unwrap();
+    let out_dir = dir.join("out");
+    let out = modalgen(&[design.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let name = v["name"].as_str().unwrap();
+    let plots = out_dir.join(name).join("plots");
+    assert!(!plots.join("bode_controllers.svg").exists());
+    assert!(plots.join("bode_estimator.svg").exists());
+    assert!(plots.join("noise_budget.svg").exists());
+    let report = std::fs::read_to_string(out_dir.join(name).join("report.md")).unwrap();
+    assert!(!report.contains("bode_controllers.svg"));
+    assert!(report.contains("plots/bode_estimator.svg"));
+}

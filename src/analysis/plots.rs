@@ -33,6 +33,21 @@ fn plot_err<E: std::fmt::Debug>(e: E) -> Error {
     }
 }
 
+const NOTHING_TO_PLOT: &str = "nothing to plot";
+
+/// A chart with no drawable point (e.g. every bank response identically 0 for a design whose
+/// gains are all 0, or no Monte-Carlo pole near z = 1): [`plots`] leaves such a file out.
+fn nothing_to_plot() -> Error {
+    Error::Stage {
+        stage: "plots",
+        message: NOTHING_TO_PLOT.into(),
+    }
+}
+
+fn is_nothing_to_plot(e: &Error) -> bool {
+    matches!(e, Error::Stage { stage: "plots", message } if message == NOTHING_TO_PLOT)
+}
+
 /// Bounding box `(x0, x1, y0, y1)` of the points with x > 0 and y > 0 (log axes); an error
 /// when no such points span a non-empty box.
 fn positive_bounds<'a>(
@@ -46,7 +61,7 @@ fn positive_bounds<'a>(
         y1 = y1.max(y);
     }
     if x0 >= x1 || y0 >= y1 {
-        return Err(plot_err("nothing to plot"));
+        return Err(nothing_to_plot());
     }
     Ok((x0, x1, y0, y1))
 }
@@ -246,6 +261,9 @@ pub fn montecarlo_poles(
         v.into_iter().filter(|(x, y)| x.hypot(*y) < 0.01).collect()
     };
     let (nominal, stable, unstable) = (keep(nominal), keep(stable), keep(unstable));
+    if nominal.is_empty() && stable.is_empty() && unstable.is_empty() {
+        return Err(nothing_to_plot());
+    }
     let all = || nominal.iter().chain(&stable).chain(&unstable);
     let xr = all().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
     let yr = all().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
@@ -551,7 +569,7 @@ fn semilogx(
         y1 = y1.max(m);
     }
     if x0 > x1 || y0 >= y1 {
-        return Err(plot_err("nothing to plot"));
+        return Err(nothing_to_plot());
     }
     if x0 == x1 {
         (x0, x1) = (x0 / 1.5, x1 * 1.5);
@@ -689,37 +707,41 @@ pub fn sweep_maps(g: &Generated, s: &super::sweep::Sweep) -> Result<Vec<(String,
 pub fn plots(g: &Generated) -> Result<Vec<(String, String)>, Error> {
     use crate::banks::Role;
     // An unstable loop (written with --allow-unstable) has no noise budget or impulse
-    // response worth drawing; its banks are still plotted.
+    // response worth drawing; its banks are still plotted. A chart with nothing to draw is
+    // left out rather than failing the generation.
     let stable = g.closed_loop_spectral_radius() < 1.0;
     let mut v = Vec::new();
+    let mut add = |name: &str, svg: Result<String, Error>| match svg {
+        Ok(svg) => {
+            v.push((name.to_string(), svg));
+            Ok(())
+        }
+        Err(e) if is_nothing_to_plot(&e) => Ok(()),
+        Err(e) => Err(e),
+    };
     if stable {
-        v.push(("noise_budget.svg".to_string(), noise_budget(g)?));
-        v.push(("mode_transmission.svg".to_string(), mode_transmission(g)?));
-        v.push(("impulse_responses.svg".to_string(), impulse_responses(g)?));
+        add("noise_budget.svg", noise_budget(g))?;
+        add("mode_transmission.svg", mode_transmission(g))?;
+        add("impulse_responses.svg", impulse_responses(g))?;
     }
-    v.extend([
-        (
-            "bode_controllers.svg".to_string(),
-            bank_bode(
-                g,
-                &[Role::ModalController, Role::Classic],
-                "modal-controller and classic banks",
-            )?,
+    add(
+        "bode_controllers.svg",
+        bank_bode(
+            g,
+            &[Role::ModalController, Role::Classic],
+            "modal-controller and classic banks",
         ),
-        (
-            "bode_estimator.svg".to_string(),
-            bank_bode(
-                g,
-                &[Role::EstimatorSensor, Role::EstimatorDrive],
-                "estimator banks",
-            )?,
+    )?;
+    add(
+        "bode_estimator.svg",
+        bank_bode(
+            g,
+            &[Role::EstimatorSensor, Role::EstimatorDrive],
+            "estimator banks",
         ),
-    ]);
+    )?;
     if stable && matches!(g.design.plant, crate::design::PlantSpec::Pendulum(_)) {
-        v.push((
-            "montecarlo_poles.svg".to_string(),
-            montecarlo_poles(g, 0.2, 100, 1)?,
-        ));
+        add("montecarlo_poles.svg", montecarlo_poles(g, 0.2, 100, 1))?;
     }
     Ok(v)
 }

@@ -97,7 +97,10 @@ pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Des
     let noise = raw.noise.map(|n| v.noise(n, &sensors)).transpose()?;
     let classic = v.classic(raw.classic.unwrap_or_default(), &sensors, &actuators)?;
     let output = v.output(raw.output, &raw.name, sensors.len(), actuators.len())?;
-    let tune = raw.tune.map(|t| v.tune(t, sensors.len())).transpose()?;
+    let tune = raw
+        .tune
+        .map(|t| v.tune(t, sensors.len(), sample_rate_hz))
+        .transpose()?;
 
     Ok(Design {
         name: raw.name,
@@ -967,7 +970,12 @@ const SETTLING_WINDOW_S: f64 = 100.0;
 
 impl Checker<'_> {
     /// `tune` (DESIGN.md §5 addendum, README "The tune block").
-    fn tune(&self, t: RawTune, sensors: usize) -> Result<TuneSpec, DesignError> {
+    fn tune(
+        &self,
+        t: RawTune,
+        sensors: usize,
+        sample_rate_hz: f64,
+    ) -> Result<TuneSpec, DesignError> {
         let d = TuneSpec::default();
         let open_unit = |path: &str, x: Option<f64>, default: f64| -> Result<f64, DesignError> {
             match x {
@@ -986,6 +994,18 @@ impl Checker<'_> {
             Some(f) => self.positive("tune.frequency_hz", f)?,
             None => d.frequency_hz,
         };
+        // The objective is evaluated at z = e^{j2πf/fs}: above fs/2 it would silently be the
+        // noise at an aliased frequency.
+        if frequency_hz >= 0.5 * sample_rate_hz {
+            return Err(self.err(
+                "tune.frequency_hz",
+                format!(
+                    "must be below half the sample rate ({} Hz), found {}",
+                    num(0.5 * sample_rate_hz),
+                    num(frequency_hz)
+                ),
+            ));
+        }
         let settling_s = match t.settling_s {
             Some(s) => {
                 self.positive("tune.settling_s", s)?;
