@@ -277,22 +277,13 @@ pub fn gain_to_json(g: &Generated, s: &GainSweep) -> Value {
 
 /// Text table of a gain sweep.
 pub fn gain_to_text(g: &Generated, s: &GainSweep) -> String {
-    let names: Vec<&str> = g.design.sensors.iter().map(|s| s.name.as_str()).collect();
     let mut out = format!(
-        "mode {} gain sweep (R1 {}, ratios {:?})\n{:>12} {} {:>12} {:>10} {:>5} {:>10}\n",
+        "mode {} gain sweep (R1 {}, ratios {:?})\n{:>12} {}\n",
         s.mode + 1,
         g.design.estimator.measurement_weight,
         g.design.estimator.measurement_ratios,
         "gain",
-        names
-            .iter()
-            .map(|n| format!("{:>12}", format!("noise {n}")))
-            .collect::<Vec<_>>()
-            .join(" "),
-        "total",
-        "settling",
-        "10 s",
-        "±5 % unst."
+        row_header(g)
     );
     for (i, gp) in s.points.iter().enumerate() {
         out += &format!(
@@ -303,6 +294,24 @@ pub fn gain_to_text(g: &Generated, s: &GainSweep) -> String {
         );
     }
     out
+}
+
+/// The column titles of [`row`].
+fn row_header(g: &Generated) -> String {
+    let noise: Vec<String> = g
+        .design
+        .sensors
+        .iter()
+        .map(|s| format!("{:>12}", format!("noise {}", s.name)))
+        .collect();
+    format!(
+        "{} {:>12} {:>10} {:>5} {:>10}",
+        noise.join(" "),
+        "total",
+        "settling",
+        "10 s",
+        "±5 % unst."
+    )
 }
 
 fn row(p: &Point) -> String {
@@ -360,21 +369,7 @@ pub fn to_json(g: &Generated, s: &Sweep) -> Value {
 }
 
 pub fn to_text(g: &Generated, s: &Sweep) -> String {
-    let names: Vec<&str> = g.design.sensors.iter().map(|s| s.name.as_str()).collect();
-    let mut out = format!(
-        "{:>10} {:>10} {} {:>12} {:>10} {:>5} {:>10}\n",
-        "R1",
-        "R2",
-        names
-            .iter()
-            .map(|n| format!("{:>12}", format!("noise {n}")))
-            .collect::<Vec<_>>()
-            .join(" "),
-        "total",
-        "settling",
-        "10 s",
-        "±5 % unst."
-    );
+    let mut out = format!("{:>10} {:>10} {}\n", "R1", "R2", row_header(g));
     for (i, p) in s.points.iter().enumerate() {
         out += &format!(
             "{:>10.4e} {:>10.4e} {}{}\n",
