@@ -1160,6 +1160,28 @@ pub fn assess(g: &Generated, cfg: &FixedConfig) -> Result<FixedPointReport, Erro
     })
 }
 
+/// The pass/fail part of [`assess`] alone: every bank in `cfg.form` and every sensor →
+/// actuator pair in closed loop against `cfg.step_tolerance`, without the direct-form
+/// comparison (which only explains the choice of form). `modalgen tune` runs it on the
+/// candidates it confirms, so that the design it writes passes generation's check.
+pub fn check(g: &Generated, cfg: &FixedConfig) -> Result<(), Error> {
+    finite_coefficients(g)?;
+    let layout = Layout::new(&g.controller);
+    let controller = FixedController::new(g, cfg);
+    let stable = g.closed_loop_spectral_radius() < 1.0;
+    let (banks, pairs) = rayon::join(
+        || step_report_of(&layout, &controller.banks, cfg),
+        || stable.then(|| controller_step_with(g, &controller, cfg)),
+    );
+    match failure_message(&banks, pairs.as_deref().unwrap_or(&[])) {
+        None => Ok(()),
+        Some(message) => Err(Error::Invalid {
+            path: "output.fixed_point",
+            message,
+        }),
+    }
+}
+
 /// The quantiser ([`Coef::quantise`]) needs finite coefficients: an error naming the first
 /// bank (or the drive matrix) with a non-finite one.
 fn finite_coefficients(g: &Generated) -> Result<(), Error> {

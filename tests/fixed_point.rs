@@ -508,3 +508,42 @@ fn main() {{
         }
     }
 }
+
+/// `fixed::check` (what `modalgen tune` runs on confirmed candidates) gives generation's
+/// verdict: triple_xp passes; triple_xp with the knobs of a ±20 %-robust candidate that an
+/// earlier `tune` returned fails in the closed-loop pairs, with the same message as
+/// `assess(..).check()`. That candidate's first mode has `pole_q` 0.5: its controller's ℓ1
+/// bound puts the modal force's full scale at 1.4e5 (triple_xp_robust: 552), so the
+/// force's 32-bit word resolves it ~250× more coarsely.
+#[test]
+fn check_agrees_with_generation_and_rejects_a_coarse_force_word() {
+    let (g, cfg) = config("triple_xp");
+    fixed::check(&g, &cfg).unwrap_or_else(|e| panic!("{e}"));
+
+    let text = std::fs::read_to_string(common::design_path("triple_xp")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    // (A JSON string: the knob values as `tune` wrote them.)
+    v["control"]["modes"] = serde_json::from_str(
+        r#"[{"gain": 2.442, "pole_q": 0.5},
+            {"gain": 0.006425, "pole_ratio": 1.414, "pole_q": 4.0},
+            {"gain": 3.142, "pole_q": 2.828},
+            {"gain": 2.498, "pole_q": 0.841},
+            {"gain": 0.003548, "pole_q": 4.0},
+            {"gain": 0.005271, "pole_ratio": 2.828, "pole_q": 4.0}]"#,
+    )
+    .unwrap();
+    v["estimator"] = serde_json::json!({
+        "state_weight": [1.253, 304.4, 0.3083, 11.53, 67.05, 210.8],
+        "measurement_weight": 0.04,
+        "measurement_ratios": [1.0, 707.1]
+    });
+    let d = common::parse(&v.to_string());
+    let g = modalgen::generate(&d, Default::default()).unwrap();
+    let cfg = FixedConfig::from_design(&g.design);
+    let fc = fixed::FixedController::new(&g, &cfg);
+    assert!(fc.force_full_scale[0] > 1e5, "{:?}", fc.force_full_scale);
+    let quick = fixed::check(&g, &cfg).expect_err("the coarse force word fails the pairs");
+    let full = fixed::assess(&g, &cfg).unwrap().check().unwrap_err();
+    assert_eq!(quick.to_string(), full.to_string());
+    assert!(quick.to_string().contains("M1_P → M1_X"), "{quick}");
+}

@@ -162,31 +162,39 @@ fn constraints_hold_on_independent_reevaluation_of_the_tuned_design() {
 
 #[test]
 fn shipped_robust_triple_meets_its_constraints_on_independent_trials() {
-    let path = common::design_path("triple_xp_robust");
-    let text = std::fs::read_to_string(&path).unwrap();
-    let spec = TuneSpec::default();
+    // triple_xp_robust is triple_xp tuned with triple_xp's own tune block (±20 % below 5 %).
+    let spec = common::parse(&std::fs::read_to_string(common::design_path("triple_xp")).unwrap())
+        .tune
+        .expect("triple_xp states its tune problem");
+    assert_eq!((spec.spread, spec.threshold), (0.2, 0.05));
+    let text = std::fs::read_to_string(common::design_path("triple_xp_robust")).unwrap();
     // 4000 trials (twice the confirmation set) from a seed the search never used.
     let (noise, worst, unstable, upper) = reevaluate(&text, &spec, 4000, 2026);
     assert!(
         upper < spec.threshold,
-        "±5 %: {unstable}/4000 unstable, Wilson upper {upper}"
+        "±20 %: {unstable}/4000 unstable, Wilson upper {upper}"
     );
     assert!(worst <= 10.0);
-    // The objective improved on the design it was tuned from (recomputed independently);
-    // the ratio to the classic baseline is printed, not asserted: it depends on the classic
-    // filters of triple_xp, which are tuned separately.
-    let original = independent_noise(&common::generate("triple_xp"), spec.frequency_hz);
+    // Issue 6's goal for triple_xp: also ±5 % with an upper bound below 1 %, and at least
+    // 100× less sensor noise than the classic baseline.
+    let five = TuneSpec {
+        spread: 0.05,
+        ..spec.clone()
+    };
+    let (_, _, unstable5, upper5) = reevaluate(&text, &five, 4000, 2026);
     assert!(
-        noise < original,
-        "tuned noise {noise:.4e} not below triple_xp's {original:.4e}"
+        upper5 < 0.01,
+        "±5 %: {unstable5}/4000 unstable, Wilson upper {upper5}"
     );
     let g = modalgen::generate(&common::parse(&text), Default::default()).unwrap();
     let a = analysis::report::analyze(&g, &Default::default()).unwrap();
     let ratio = a.sensor_noise_ratio_20hz.unwrap();
+    assert!(ratio >= 100.0, "classic/modal {ratio}");
+    let original = independent_noise(&common::generate("triple_xp"), spec.frequency_hz);
     eprintln!(
         "triple_xp_robust: noise {noise:.4e} (triple_xp {original:.4e}), classic/modal \
-         {ratio:.1}×, worst settling {worst:.2} s, ±5 %: {unstable}/4000 unstable (Wilson \
-         upper {upper:.4})"
+         {ratio:.1}×, worst settling {worst:.2} s, ±20 %: {unstable}/4000 unstable (Wilson \
+         upper {upper:.4}), ±5 %: {unstable5}/4000 (upper {upper5:.4})"
     );
 }
 
@@ -256,7 +264,8 @@ fn tune_block_defaults_and_subset_of_knobs() {
     assert_eq!(t.bounds.pole_q, (1.0, 2.0));
     assert_eq!(t.bounds.pole_ratio, (1.2, 8.0));
     // No tune block: None (the CLI then uses the defaults).
-    assert!(common::parse(&text).tune.is_none());
+    v.as_object_mut().unwrap().remove("tune");
+    assert!(common::parse(&v.to_string()).tune.is_none());
 }
 
 #[test]
@@ -302,4 +311,57 @@ fn cli_writes_a_loadable_tuned_design_a_pareto_svg_and_json() {
     // Progress went to stderr, one line per stage.
     assert!(String::from_utf8_lossy(&run.stderr).contains("tune: initial"));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn screening_allowance_follows_the_confirmation_threshold() {
+    use modalgen::tune::evaluate::{passing_count, screen_allowance};
+    // Wilson 95 % upper bounds on 2000 trials computed independently (python, the score
+    // interval with z = 1.959963984540054): 11 → 0.9822 %, 12 → 1.0458 %; 80 → 4.9507 %,
+    // 81 → 5.0057 %; 0 of 100 → 3.6993 %.
+    assert_eq!(passing_count(0.01, 2000), Some(11));
+    assert_eq!(passing_count(0.05, 2000), Some(80));
+    assert_eq!(passing_count(0.01, 100), None);
+    for (t, n) in [(0.01, 2000), (0.05, 2000), (0.2, 381), (0.05, 10_000)] {
+        let k = passing_count(t, n).unwrap();
+        assert!(montecarlo::wilson(k, n).1 < t && montecarlo::wilson(k + 1, n).1 >= t);
+    }
+    // Half the screening share of k_c: 0 for the defaults, 4 of 200 at 5 %.
+    assert_eq!(screen_allowance(&TuneSpec::default()), 0);
+    let five = TuneSpec {
+        spread: 0.2,
+        threshold: 0.05,
+        ..TuneSpec::default()
+    };
+    assert_eq!(screen_allowance(&five), 4);
+}
+
+#[test]
+fn growth_to_fix_sums_the_least_unstable_trials() {
+    // triple_xp at ±20 % is unstable in most trials (report.md headline: 90 %).
+    let g = common::generate("triple_xp");
+    let (trials, spread, seed) = (60, 0.2, 5);
+    let (_, t) =
+        montecarlo::run(&g, &montecarlo::Options::new(trials, spread, seed), None).unwrap();
+    // Growth rates fs·ln ρ of the unstable trials, recomputed from the trials.
+    let fs = g.design.sample_rate_hz;
+    let mut growth: Vec<f64> = t
+        .iter()
+        .filter(|t| t.max_pole_radius >= 1.0)
+        .map(|t| fs * t.max_pole_radius.ln())
+        .collect();
+    growth.sort_by(f64::total_cmp);
+    let n = growth.len();
+    assert!(n > 10, "{n} unstable");
+    let r = |allowance| {
+        tune::evaluate::robustness(&g, spread, trials, seed, allowance)
+            .unwrap()
+            .growth_to_fix
+    };
+    assert_eq!(r(n), 0.0);
+    assert_eq!(r(n + 5), 0.0);
+    assert!(common::rel(r(n - 1), growth[0]) < 1e-12);
+    assert!(common::rel(r(n - 3), growth[..3].iter().sum()) < 1e-12);
+    assert!(common::rel(r(0), growth.iter().sum()) < 1e-12);
+    assert!(growth[0] > 0.0);
 }

@@ -37,6 +37,10 @@ pub struct Robustness {
     pub wilson95: (f64, f64),
     /// Largest closed-loop pole radius over the trials (≥ 1: some trial unstable).
     pub worst_radius: f64,
+    /// How far the unstable trials beyond `allowance` are from stability: the sum of the
+    /// smallest `unstable − allowance` growth rates `fs·ln ρ_t` (1/s) among the unstable
+    /// trials, the least unstable being the cheapest to stabilise (0 within the allowance).
+    pub growth_to_fix: f64,
 }
 
 impl Robustness {
@@ -100,6 +104,9 @@ pub struct Candidate {
     pub screen: Option<Robustness>,
     /// On the confirmation trials.
     pub confirm: Option<Robustness>,
+    /// Full generation and the fixed-point step check (`fixed::check`, as `modalgen` runs
+    /// it), done on candidates that pass the confirmation trials: `Err` says what failed.
+    pub fixed_point: Option<Result<(), String>>,
 }
 
 impl Candidate {
@@ -115,31 +122,61 @@ impl Candidate {
     }
 
     /// Infeasibility on the screening trials: unstable trials beyond the allowance
-    /// [`screen_allowance`] plus the settling violation weighted as `screen_trials` unstable
-    /// trials per requirement exceeded; `f64::INFINITY` for a nominally unstable or
-    /// unbuildable candidate.
+    /// [`screen_allowance`], plus `g/(g + 1/s)` < 1 of their growth rates
+    /// ([`Robustness::growth_to_fix`]: a move that makes those trials less unstable counts as
+    /// progress before it changes the count), plus the settling violation weighted as
+    /// `screen_trials` unstable trials per requirement exceeded; `f64::INFINITY` for a
+    /// nominally unstable or unbuildable candidate.
     pub fn violation(&self, spec: &TuneSpec) -> f64 {
         match (&self.nominal, &self.screen) {
             (Err(_), _) => f64::INFINITY,
             (Ok(n), s) => {
                 let settle = n.settling_violation(spec.settling_s) * spec.screen_trials as f64;
-                let excess = s.map_or(0, |s| s.unstable.saturating_sub(screen_allowance(spec)));
-                settle + excess as f64
+                let excess = s.map_or(0.0, |s| {
+                    let g = s.growth_to_fix;
+                    s.unstable.saturating_sub(screen_allowance(spec)) as f64 + g / (g + 1.0)
+                });
+                settle + excess
             }
         }
     }
 
-    /// Meets every constraint on the confirmation trials.
-    pub fn confirmed(&self, spec: &TuneSpec) -> bool {
+    /// Meets the nominal and Monte-Carlo constraints on the confirmation trials.
+    pub fn robust(&self, spec: &TuneSpec) -> bool {
         self.nominal_ok(spec) && self.confirm.is_some_and(|c| c.wilson95.1 < spec.threshold)
+    }
+
+    /// Meets every constraint: [`Candidate::robust`], and its full generation passes the
+    /// fixed-point step check.
+    pub fn confirmed(&self, spec: &TuneSpec) -> bool {
+        self.robust(spec) && matches!(self.fixed_point, Some(Ok(())))
     }
 }
 
-/// Unstable screening trials a feasible candidate may have: ⌊threshold · screen_trials / 4⌋
-/// (a quarter of the threshold, leaving margin for the confirmation; 0 for the defaults,
-/// 1 % of 200).
+/// Unstable screening trials a feasible candidate may have: half the screening share of the
+/// most unstable confirmation trials that still pass, `⌊k_c · screen_trials /
+/// (2 · confirm_trials)⌋` with `k_c` = [`passing_count`] (the half is the margin for the
+/// screening trials being few and the search picking the lucky ones). The defaults (1 %,
+/// 2000 and 200 trials) give 0 (k_c = 11); a 5 % threshold gives 4 (k_c = 80).
 pub fn screen_allowance(spec: &TuneSpec) -> usize {
-    (0.25 * spec.threshold * spec.screen_trials as f64).floor() as usize
+    let n = spec.confirm_trials.max(1);
+    passing_count(spec.threshold, n).map_or(0, |k| (k * spec.screen_trials) / (2 * n))
+}
+
+/// The largest unstable count of `trials` whose 95 % Wilson upper bound is below
+/// `threshold` (`None`: not even 0 passes).
+pub fn passing_count(threshold: f64, trials: usize) -> Option<usize> {
+    let passes = |k: usize| montecarlo::wilson(k, trials).1 < threshold;
+    if !passes(0) {
+        return None;
+    }
+    // The upper bound grows with k: bisect for the last count that passes.
+    let (mut lo, mut hi) = (0, trials + 1);
+    while hi - lo > 1 {
+        let mid = (lo + hi) / 2;
+        if passes(mid) { lo = mid } else { hi = mid }
+    }
+    Some(lo)
 }
 
 /// The nominal generation with other knob values, for the analysis (module doc).
@@ -227,13 +264,33 @@ pub fn nominal(g: &Generated, spec: &TuneSpec) -> Result<Nominal, String> {
 
 /// Monte-Carlo count of a generation on `trials` trials at `spread` from `seed` (all
 /// parameters; the current rayon pool).
+/// `allowance` is the number of unstable trials a feasible candidate may have
+/// ([`Robustness::growth_to_fix`]).
 pub fn robustness(
     g: &Generated,
     spread: f64,
     trials: usize,
     seed: u64,
+    allowance: usize,
 ) -> Result<Robustness, Error> {
     let (s, t) = montecarlo::run(g, &montecarlo::Options::new(trials, spread, seed), None)?;
+    // Growth rate of each unstable trial; a radius that is not finite counts as 1e6 /s.
+    let fs = g.design.sample_rate_hz;
+    let mut growth: Vec<f64> = t
+        .iter()
+        .filter(|t| !t.stable)
+        .map(|t| {
+            let r = fs * t.max_pole_radius.ln();
+            if r.is_finite() {
+                r.clamp(0.0, 1e6)
+            } else {
+                1e6
+            }
+        })
+        .collect();
+    growth.sort_by(f64::total_cmp);
+    let excess = growth.len().saturating_sub(allowance);
+    let growth_to_fix = growth[..excess].iter().fold(0.0, |a, g| a + g);
     let worst_radius = t
         .iter()
         .map(|t| {
@@ -251,7 +308,17 @@ pub fn robustness(
         unstable: s.unstable,
         wilson95: s.wilson95,
         worst_radius,
+        growth_to_fix,
     })
+}
+
+/// Generate `design` in full (banks factored, generation's checks) and run the fixed-point
+/// step check on it: what `modalgen` would do with the tuned file.
+pub fn fixed_point(design: &Design) -> Result<(), String> {
+    let g = crate::generate(design, crate::Options::default())
+        .map_err(|e| format!("generation: {e}"))?;
+    crate::fixed::check(&g, &crate::fixed::FixedConfig::from_design(&g.design))
+        .map_err(|e| e.to_string())
 }
 
 /// Evaluate a candidate's nominal figures (no Monte-Carlo).
@@ -268,6 +335,7 @@ pub fn candidate(
                 nominal: Err(e),
                 screen: None,
                 confirm: None,
+                fixed_point: None,
             },
             None,
         ),
@@ -280,6 +348,7 @@ pub fn candidate(
                     nominal,
                     screen: None,
                     confirm: None,
+                    fixed_point: None,
                 },
                 ok.then_some(g),
             )

@@ -53,7 +53,7 @@ fn figures(g: &Generated, outcome: &Outcome) -> Result<Figures, Error> {
     let ratio_to_classic = classic_noise.map(|c| c / nominal.noise);
     let montecarlo = SPREADS
         .iter()
-        .map(|&p| evaluate::robustness(g, p, spec.confirm_trials, spec.seed))
+        .map(|&p| evaluate::robustness(g, p, spec.confirm_trials, spec.seed, usize::MAX))
         .collect::<Result<Vec<_>, _>>()?;
     Ok(Figures {
         nominal,
@@ -164,7 +164,8 @@ pub fn tuned_design_text(
         "Tuned by `modalgen tune` from design {} (sha256 {}): minimise the sensor noise at the \
          target at {} Hz subject to settling within {} s and a 95 % Wilson upper bound below \
          {} % of the Monte-Carlo unstable fraction at ±{} % ({} confirmation trials, {} \
-         screening, seed {}); {}; {} knob(s) changed{}.",
+         screening, seed {}) and generation's fixed-point step check; {}; {} knob(s) \
+         changed{}.",
         design.name,
         &design.sha256[..12],
         spec.frequency_hz,
@@ -206,6 +207,16 @@ pub fn tuned_design_text(
     Ok(out)
 }
 
+/// The fixed-point check of a candidate (`evaluate::fixed_point`), for the report; it runs
+/// only on candidates that pass the confirmation trials.
+fn fmt_fixed(r: &Option<Result<(), String>>) -> String {
+    match r {
+        Some(Ok(())) => "passed".into(),
+        Some(Err(e)) => format!("failed: {}", e.replace('|', "/")),
+        None => "not run (the Monte-Carlo or nominal constraints failed first)".into(),
+    }
+}
+
 fn fmt_t(t: Option<f64>) -> String {
     t.map_or("not settled".into(), |t| format!("{t:.2} s"))
 }
@@ -223,7 +234,8 @@ pub fn to_markdown(r: &Report, o: &Outcome) -> String {
          constraints: nominal loop stable, every mode and the target settle within {} s, \
          95 % Wilson upper bound of the unstable fraction at ±{} % below {} % ({} \
          confirmation trials, the first {} for screening, seed {}, paired across \
-         candidates).\n\nResult: **{}** — {}\n\n",
+         candidates); the returned design must also pass generation's fixed-point step \
+         check (`output.fixed_point`).\n\nResult: **{}** — {}\n\n",
         spec.frequency_hz,
         spec.settling_s,
         100.0 * spec.spread,
@@ -279,6 +291,11 @@ pub fn to_markdown(r: &Report, o: &Outcome) -> String {
             fmt_rob(&Some(*ma))
         );
     }
+    s += &format!(
+        "| fixed-point step check (generation's, `output.fixed_point`) | {} | {} |\n",
+        fmt_fixed(&o.initial.fixed_point),
+        fmt_fixed(&o.best.fixed_point)
+    );
     s += "\n## Knobs changed\n\n";
     let changes = o.best.knobs.changes(&o.initial.knobs);
     if changes.is_empty() {
@@ -333,6 +350,15 @@ pub fn to_markdown(r: &Report, o: &Outcome) -> String {
     s
 }
 
+/// `"passed"`, the failure message, or null when not run.
+fn fixed_json(r: &Option<Result<(), String>>) -> Value {
+    match r {
+        Some(Ok(())) => json!("passed"),
+        Some(Err(e)) => json!(e),
+        None => Value::Null,
+    }
+}
+
 fn rob_json(r: &Robustness) -> Value {
     json!({
         "spread": r.spread, "trials": r.trials, "seed": r.seed, "unstable": r.unstable,
@@ -368,6 +394,10 @@ pub fn to_json(r: &Report, o: &Outcome) -> Value {
         },
         "met": o.met,
         "message": o.message,
+        "fixed_point_check": {
+            "before": fixed_json(&o.initial.fixed_point),
+            "after": fixed_json(&o.best.fixed_point),
+        },
         "before": figures_json(&r.before),
         "after": figures_json(&r.after),
         "changes": o.best.knobs.changes(&o.initial.knobs).iter()

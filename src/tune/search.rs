@@ -17,15 +17,19 @@
 //! 3. **Repair** (while infeasible on the screening trials). Each round tries every single
 //!    knob ×f and ÷f (gains: only raised, only on modes that settle too slowly) and takes
 //!    the move that removes the most violation (`Candidate::violation`: unstable screening
-//!    trials plus the settling excess) per unit of added log-noise; moves that lower the noise
-//!    and the violation come first. f = 2, then 4 when no move helps.
+//!    trials beyond the allowance, plus a term below 1 that falls as those trials become
+//!    less unstable, plus the settling excess) per unit of added log-noise (at least 10⁻³
+//!    counted, so free moves rank by the violation removed). f = 2; when no move helps,
+//!    4, then √2, then 2^¼, back to 2 after each accepted move.
 //! 4. **Descent.** Each round tries every knob ×f and ÷f and takes the lowest-noise move
 //!    that keeps the candidate feasible on the screening trials (settles, unstable trials
 //!    within `evaluate::screen_allowance`: 0 for the defaults);
 //!    f = 2, √2, 2^¼, each until no move helps.
-//! 5. **Confirm.** The result is checked on the confirmation trials; if it fails, the
-//!    accepted steps of the descent are bisected for the last one that passes (the first,
-//!    the repaired or initial point, is confirmed too). If none passes, the screening set
+//! 5. **Confirm.** The result is checked on the confirmation trials and, if it passes them,
+//!    generated in full and put through generation's fixed-point step check
+//!    (`fixed::check`: a tuned design that `modalgen` would refuse is no result); if it
+//!    fails, the accepted steps of the descent are bisected for the last one that passes
+//!    (the first, the repaired or initial point, is confirmed too). If none passes, the screening set
 //!    grows ×4 (up to the confirmation set; it is always a prefix of it) and steps 3–5
 //!    run again from the end of the path. Nothing confirmed at the end: the last candidate
 //!    is returned with `met = false` and a message saying why.
@@ -147,6 +151,10 @@ impl Search<'_> {
         let spec = self.spec;
         let base = self.base;
         let screen_trials = self.screen_trials;
+        let allowance = evaluate::screen_allowance(&TuneSpec {
+            screen_trials,
+            ..spec.clone()
+        });
         let out: Vec<Result<Candidate, Error>> = batch
             .par_iter()
             .map(|(k, _)| {
@@ -159,6 +167,7 @@ impl Search<'_> {
                         spec.spread,
                         screen_trials,
                         spec.seed,
+                        allowance,
                     )?);
                 }
                 Ok(c)
@@ -176,6 +185,8 @@ impl Search<'_> {
         Ok(out)
     }
 
+    /// The confirmation trials, then (when they pass) full generation and the fixed-point
+    /// step check; the history's copy of the candidate is kept in step.
     fn confirm(&mut self, c: &mut Candidate) -> Result<(), Error> {
         if c.confirm.is_some() {
             return Ok(());
@@ -189,8 +200,14 @@ impl Search<'_> {
                 self.spec.spread,
                 self.spec.confirm_trials,
                 self.spec.seed,
+                evaluate::passing_count(self.spec.threshold, self.spec.confirm_trials).unwrap_or(0),
             )?);
-            // Keep the history's copy in step.
+            if c.robust(self.spec) {
+                c.fixed_point = Some(evaluate::fixed_point(&design));
+                if let Some(Err(e)) = &c.fixed_point {
+                    self.say(&format!("fixed-point check failed: {e}"));
+                }
+            }
             if let Some(h) = self
                 .history
                 .iter_mut()
@@ -198,6 +215,7 @@ impl Search<'_> {
                 .find(|h| h.candidate.knobs == c.knobs)
             {
                 h.candidate.confirm = c.confirm;
+                h.candidate.fixed_point = c.fixed_point.clone();
             }
         }
         Ok(())
@@ -294,6 +312,9 @@ impl Search<'_> {
         k
     }
 }
+
+/// Step factors of the repair stage, in the order tried when no move helps (module doc).
+const REPAIR_FACTORS: [f64; 4] = [2.0, 4.0, std::f64::consts::SQRT_2, 1.189_207_115_002_721];
 
 fn fmt_move(change: Option<Move>) -> String {
     match change {
@@ -399,7 +420,7 @@ fn run_in_pool(g: &Generated, spec: &TuneSpec, options: &Options) -> Result<Outc
                 .remove(0);
         }
         // 3. Repair.
-        let mut f = 2.0;
+        let mut f = REPAIR_FACTORS[0];
         while cur.violation(&st) > 0.0 && s.budget_left() {
             round += 1;
             let slow: Vec<bool> = match &cur.nominal {
@@ -422,13 +443,10 @@ fn run_in_pool(g: &Generated, spec: &TuneSpec, options: &Options) -> Result<Outc
                     continue;
                 }
                 let dn = (c.noise() / n0).ln();
-                // Efficiency: violation removed per unit of log-noise added; a move that also
-                // lowers the noise ranks above every move that raises it.
-                let score = if dn <= 0.0 {
-                    1e12 + (v0 - v) - dn
-                } else {
-                    (v0 - v) / dn.max(1e-3)
-                };
+                // Efficiency: violation removed per unit of log-noise added (a move that adds
+                // less than 1e-3, or lowers the noise, counts as adding 1e-3, so a free move
+                // still ranks by how much violation it removes).
+                let score = (v0 - v) / dn.max(1e-3);
                 if best.is_none_or(|(_, b)| score > b) {
                     best = Some((k, score));
                 }
@@ -446,10 +464,14 @@ fn run_in_pool(g: &Generated, spec: &TuneSpec, options: &Options) -> Result<Outc
                         cur.noise(),
                         s.evaluations
                     ));
-                    f = 2.0;
+                    f = REPAIR_FACTORS[0];
                 }
-                None if f < 3.0 => f = 4.0,
-                None => break,
+                // No move helps: a larger step (out of a shallow basin), then smaller ones
+                // (a narrow valley), before giving up.
+                None => match REPAIR_FACTORS.iter().position(|&x| x == f) {
+                    Some(i) if i + 1 < REPAIR_FACTORS.len() => f = REPAIR_FACTORS[i + 1],
+                    _ => break,
+                },
             }
         }
         if cur.violation(&st) > 0.0 {
@@ -532,6 +554,17 @@ fn run_in_pool(g: &Generated, spec: &TuneSpec, options: &Options) -> Result<Outc
                 format!(
                     "all constraints met on the confirmation trials (descent step {lo} of \
                      {last}; later steps failed the confirmation)"
+                ),
+            );
+        }
+        // Robust but not realisable: a stricter screen cannot help.
+        if let Some(Err(e)) = &path[0].fixed_point {
+            break (
+                path[0].clone(),
+                false,
+                format!(
+                    "the first feasible candidate meets the Monte-Carlo constraint but fails \
+                     generation's fixed-point step check ({e})"
                 ),
             );
         }
