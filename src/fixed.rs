@@ -1123,13 +1123,7 @@ impl FixedPointReport {
     /// The whole check against `config.step_tolerance`: Ok, or the error naming every
     /// failing bank and pair and what to change.
     pub fn check(&self) -> Result<(), Error> {
-        match failure_message(&self.banks, self.pairs.as_deref().unwrap_or(&[])) {
-            None => Ok(()),
-            Some(message) => Err(Error::Invalid {
-                path: "output.fixed_point",
-                message,
-            }),
-        }
+        verdict(&self.banks, self.pairs.as_deref())
     }
 }
 
@@ -1173,7 +1167,13 @@ pub fn check(g: &Generated, cfg: &FixedConfig) -> Result<(), Error> {
         || step_report_of(&layout, &controller.banks, cfg),
         || stable.then(|| controller_step_with(g, &controller, cfg)),
     );
-    match failure_message(&banks, pairs.as_deref().unwrap_or(&[])) {
+    verdict(&banks, pairs.as_deref())
+}
+
+/// The step check's verdict on measured banks and pairs (`None`: the loop is not stable, so
+/// no pairs): Ok, or the error naming every failure and what to change.
+fn verdict(banks: &StepReport, pairs: Option<&[PairStep]>) -> Result<(), Error> {
+    match failure_message(banks, pairs.unwrap_or(&[])) {
         None => Ok(()),
         Some(message) => Err(Error::Invalid {
             path: "output.fixed_point",
