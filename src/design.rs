@@ -506,6 +506,9 @@ pub struct ClassicSpec {
     pub design: String,
     /// The parsed continuous-time filter (`crate::zpk::parse_design`).
     pub filter: SZpk,
+    /// The design declares poles at s = 0 (z = 1) on purpose (`classic[i].integrator`,
+    /// default false). Without it every pole must have a negative real part.
+    pub integrator: bool,
 }
 
 /// `output`, defaults applied.

@@ -29,7 +29,7 @@ pub use check::{
     SectionOutcome, check, check_file, evaluate_design, parse_sos_design,
 };
 pub use error::{FotonError, LineProblem};
-pub use install::{ChangeKind, ModuleChange, install};
+pub use install::{ChangeKind, KeptSection, ModuleChange, install};
 pub use model::{
     DESIGN_CHUNK_CHARS, DesignLine, FilterFile, Item, ModuleBlock, ModulesList, RowLayout,
     SamplingRate, Section, SectionLayout, banner, continuation_line, declaration_line,

@@ -24,8 +24,9 @@ struct Command {
 #[derive(Subcommand, Debug)]
 enum Tool {
     /// Merge a design's filter modules into an existing foton filter file: replaces only the
-    /// modules the design owns, adds missing ones in sorted order, keeps every other byte,
-    /// keeps a backup (PATH.bak) and writes atomically.
+    /// sections modalgen wrote, keeps an operator's sections in other slots and every other
+    /// byte, adds missing modules in sorted order, keeps a timestamped backup
+    /// (PATH.YYYYMMDD-HHMMSS.bak, UTC) and writes atomically, keeping owner, group and mode.
     Install {
         /// The design file.
         design: PathBuf,
@@ -208,7 +209,7 @@ fn step_check(
 /// file's name in front.
 fn run_one(cli: &Cli, path: &Path) -> Result<String, modalgen::Error> {
     let design = modalgen::design::load(path)?;
-    let shown = path.to_string_lossy().into_owned();
+    let shown = provenance_path(path);
     let with_file = |e: modalgen::Error| match e {
         modalgen::Error::Design(_) | modalgen::Error::Io { .. } => e,
         other => modalgen::Error::Io {
@@ -232,6 +233,16 @@ fn run_one(cli: &Cli, path: &Path) -> Result<String, modalgen::Error> {
     let files: Vec<(&str, String)> = files.iter().map(|(n, c)| (n.as_str(), c.clone())).collect();
     let dir = cli.out.join(&design.name);
     if cli.check {
+        if let Some(debris) = modalgen::output::interrupted_write(&dir) {
+            return Err(modalgen::Error::Io {
+                path: dir.display().to_string(),
+                message: format!(
+                    "interrupted write (a run was killed while publishing; left: {debris}): \
+                     rerun `{}` to finish it",
+                    modalgen::emit::regenerate_command(&shown)
+                ),
+            });
+        }
         let stale = modalgen::output::stale_files(&dir, &files);
         if stale.is_empty() {
             return Ok(format!("{}: up to date", dir.display()));
@@ -245,7 +256,7 @@ fn run_one(cli: &Cli, path: &Path) -> Result<String, modalgen::Error> {
             ),
         });
     }
-    let written = modalgen::output::write_all(&dir, &files)?;
+    let written = modalgen::output::publish_dir(&dir, &files)?;
     Ok(format!(
         "{}: {} modes, {} banks, closed-loop spectral radius {:.12}; {} ({} file(s) changed)",
         design.name,
@@ -257,6 +268,33 @@ fn run_one(cli: &Cli, path: &Path) -> Result<String, modalgen::Error> {
     ))
 }
 
+/// How the outputs name the design file, whatever path was typed: relative to the root of
+/// the repository that holds it (the nearest directory above it with a `.git`), else its
+/// file name. Outputs then do not depend on the working directory or on where a checkout
+/// lives (`/abs/repo/designs/x.json`, `../designs/x.json` from `generated/`, and
+/// `designs/x.json` all give `designs/x.json`).
+fn provenance_path(path: &Path) -> String {
+    let real = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+    let file_name = || {
+        real.file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_else(|| path.to_string_lossy().into_owned())
+    };
+    for root in real.ancestors().skip(1) {
+        if root.join(".git").exists() {
+            return match real.strip_prefix(root) {
+                Ok(rel) => rel
+                    .components()
+                    .map(|c| c.as_os_str().to_string_lossy().into_owned())
+                    .collect::<Vec<_>>()
+                    .join("/"),
+                Err(_) => file_name(),
+            };
+        }
+    }
+    file_name()
+}
+
 fn io_error(path: &Path, e: std::io::Error) -> modalgen::Error {
     modalgen::Error::Io {
         path: path.display().to_string(),
@@ -264,67 +302,153 @@ fn io_error(path: &Path, e: std::io::Error) -> modalgen::Error {
     }
 }
 
+/// Largest filter file `install` reads (real site files are below 2 MB).
+const MAX_FILTER_FILE_BYTES: u64 = 64 << 20;
+
+/// A site's filter file, as bytes and as text.
+fn read_filter_file(path: &Path) -> Result<(Vec<u8>, String), modalgen::Error> {
+    use std::io::Read;
+    let meta = std::fs::metadata(path).map_err(|e| io_error(path, e))?;
+    if !meta.is_file() {
+        return Err(modalgen::Error::Io {
+            path: path.display().to_string(),
+            message: "not a regular file: --filter-file takes the site's foton filter file \
+                      (e.g. chans/L1SUSMC1.txt)"
+                .into(),
+        });
+    }
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_FILTER_FILE_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(|e| io_error(path, e))?;
+    if bytes.len() as u64 > MAX_FILTER_FILE_BYTES {
+        return Err(modalgen::Error::Io {
+            path: path.display().to_string(),
+            message: format!(
+                "larger than {} MiB: not a foton filter file",
+                MAX_FILTER_FILE_BYTES >> 20
+            ),
+        });
+    }
+    let text = String::from_utf8(bytes.clone()).map_err(|e| modalgen::Error::Io {
+        path: path.display().to_string(),
+        message: format!("not UTF-8 text: {e}"),
+    })?;
+    Ok((bytes, text))
+}
+
 /// `modalgen install`: generate, render our filter file, merge it into the site's file.
+/// The file is read twice: once before the slow step check so that a file install would
+/// refuse is refused at once, and again just before writing, so that an edit saved in the
+/// meantime is merged rather than lost; [`modalgen::output::replace_file`] then refuses to
+/// replace a file that changed since that read, and the merge is redone on the new content.
 fn install(
     design_path: &Path,
     filter_file: &Path,
     allow_unstable: bool,
     skip_step_check: bool,
 ) -> Result<(), modalgen::Error> {
+    /// Merges attempted before install gives up on a file that keeps changing.
+    const ATTEMPTS: usize = 3;
     let design = modalgen::design::load(design_path)?;
-    let shown = design_path.to_string_lossy().into_owned();
+    let shown = provenance_path(design_path);
     let with_file = |e: modalgen::Error| modalgen::Error::Io {
         path: shown.clone(),
+        message: e.to_string(),
+    };
+    let in_filter_file = |e: modalgen::foton::FotonError| modalgen::Error::Io {
+        path: filter_file.display().to_string(),
         message: e.to_string(),
     };
     let generated =
         modalgen::generate(&design, modalgen::Options { allow_unstable }).map_err(with_file)?;
     let ours = modalgen::foton::render(&generated, &shown)?;
-    let existing = std::fs::read_to_string(filter_file).map_err(|e| io_error(filter_file, e))?;
-    let (merged, changes) =
-        modalgen::foton::install(&existing, &ours).map_err(|e| modalgen::Error::Io {
-            path: filter_file.display().to_string(),
-            message: e.to_string(),
-        })?;
-    // After the cheap refusals (sample rate, file format), before anything is written.
+    // The cheap refusals (sample rate, file format, an operator's section in a slot the
+    // design writes) before the step check.
+    let (_, text) = read_filter_file(filter_file)?;
+    modalgen::foton::install(&text, &ours).map_err(in_filter_file)?;
     step_check(&generated, skip_step_check).map_err(with_file)?;
-    for c in &changes {
+    for attempt in 1..=ATTEMPTS {
+        let (bytes, text) = read_filter_file(filter_file)?;
+        let (merged, changes) = modalgen::foton::install(&text, &ours).map_err(in_filter_file)?;
+        if merged == text {
+            print_changes(&changes)?;
+            return say(&format!("{}: unchanged\n", filter_file.display()));
+        }
+        match modalgen::output::replace_file(
+            filter_file,
+            &bytes,
+            merged.as_bytes(),
+            std::time::SystemTime::now(),
+        )? {
+            modalgen::output::Replacement::Replaced { file, backup } => {
+                print_changes(&changes)?;
+                return say(&format!(
+                    "{}: installed {} module(s); previous version in {}\n",
+                    file.display(),
+                    changes.len(),
+                    backup.display()
+                ));
+            }
+            modalgen::output::Replacement::Changed => eprintln!(
+                "install: {} changed while install ran (attempt {attempt} of {ATTEMPTS}); \
+                 merging again into the new content",
+                filter_file.display()
+            ),
+        }
+    }
+    Err(modalgen::Error::Io {
+        path: filter_file.display().to_string(),
+        message: format!(
+            "the file changed during each of {ATTEMPTS} attempts to install into it; nothing \
+             was changed: save and close it in foton, then install again"
+        ),
+    })
+}
+
+/// One line per installed module: what changed, and which sections were kept or removed.
+fn print_changes(changes: &[modalgen::foton::ModuleChange]) -> Result<(), modalgen::Error> {
+    let fm = |s: &[modalgen::foton::KeptSection]| {
+        s.iter()
+            .map(|k| format!("FM{} `{}`", k.index + 1, k.name))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let mut text = String::new();
+    for c in changes {
         let delta = c
             .max_relative_change
             .map(|d| format!(", max relative coefficient change {d:.3e}"))
             .unwrap_or_default();
-        println!("{}: {:?}{delta}", c.module, c.kind);
+        let kept = if c.kept.is_empty() {
+            String::new()
+        } else {
+            format!("; kept sections modalgen did not write: {}", fm(&c.kept))
+        };
+        let removed = if c.removed.is_empty() {
+            String::new()
+        } else {
+            format!("; removed modalgen's earlier {}", fm(&c.removed))
+        };
+        text.push_str(&format!(
+            "{}: {:?}{delta}{kept}{removed}\n",
+            c.module, c.kind
+        ));
     }
-    if merged == existing {
-        println!("{}: unchanged", filter_file.display());
-        return Ok(());
+    say(&text)
+}
+
+/// Print to stdout; a closed pipe (`modalgen … | head -1`) ends the output quietly instead
+/// of panicking as `print!` does.
+fn say(text: &str) -> Result<(), modalgen::Error> {
+    use std::io::Write;
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(modalgen::Error::Io {
+            path: "standard output".into(),
+            message: e.to_string(),
+        }),
+        _ => Ok(()),
     }
-    // Write through a symbolic link (sites link chans/ files into place): replacing the
-    // link itself would leave the real file untouched and the link gone.
-    let resolved = std::fs::canonicalize(filter_file).map_err(|e| io_error(filter_file, e))?;
-    let filter_file = resolved.as_path();
-    let dir = filter_file
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = filter_file
-        .file_name()
-        .and_then(|n| n.to_str())
-        .ok_or_else(|| modalgen::Error::Io {
-            path: filter_file.display().to_string(),
-            message: "not a file name".into(),
-        })?;
-    let backup = format!("{name}.bak");
-    // The backup first, then the merged file; both by temporary file + rename.
-    modalgen::output::write_all(dir, &[(backup.as_str(), existing)])?;
-    modalgen::output::write_all(dir, &[(name, merged)])?;
-    println!(
-        "{}: installed {} module(s); previous version in {}",
-        filter_file.display(),
-        changes.len(),
-        dir.join(&backup).display()
-    );
-    Ok(())
 }
 
 fn load_generated(
@@ -345,8 +469,7 @@ fn print_value(v: &serde_json::Value) -> Result<(), modalgen::Error> {
         stage: "analysis",
         message: e.to_string(),
     })?;
-    println!("{text}");
-    Ok(())
+    say(&format!("{text}\n"))
 }
 
 /// A progress bar on stderr for long Monte-Carlo runs, drawn only when stderr is a terminal
@@ -426,8 +549,7 @@ fn analyze(
     if json {
         print_value(&report::to_json(&a, &mc))
     } else {
-        print!("{}", report::to_text(&a, &mc));
-        Ok(())
+        say(&report::to_text(&a, &mc))
     }
 }
 
@@ -464,7 +586,7 @@ fn montecarlo(
             "montecarlo": [montecarlo::to_json(&s)],
         }))
     } else {
-        print!("{}", montecarlo::to_text(&s));
+        say(&montecarlo::to_text(&s))?;
         eprintln!("{} trials in {:.3} s", trials, elapsed.as_secs_f64());
         Ok(())
     }
@@ -511,8 +633,7 @@ fn sweep(
             if json {
                 print_value(&sweep::to_json(&g, &result))
             } else {
-                print!("{}", sweep::to_text(&g, &result));
-                Ok(())
+                say(&sweep::to_text(&g, &result))
             }
         }
         SweepGrid::Gain { mode, gain } => {
@@ -535,8 +656,7 @@ fn sweep(
             if json {
                 print_value(&sweep::gain_to_json(&g, &result))
             } else {
-                print!("{}", sweep::gain_to_text(&g, &result));
-                Ok(())
+                say(&sweep::gain_to_text(&g, &result))
             }
         }
     }
@@ -631,7 +751,7 @@ fn tune(
     if json {
         print_value(&modalgen::tune::report::to_json(&report, &outcome))?;
     } else {
-        print!("{markdown}");
+        say(&markdown)?;
     }
     eprintln!(
         "tune: {} candidates evaluated in {elapsed:.1} s",
@@ -655,7 +775,7 @@ fn foton_check(
         path: path.display().to_string(),
         message: e.to_string(),
     })?;
-    print!("{}", report.summary());
+    say(&report.summary())?;
     let mismatched = report.sections.iter().any(|s| match &s.outcome {
         modalgen::foton::SectionOutcome::Compared(_, d) => !d.matches(tolerance),
         _ => false,
@@ -773,7 +893,11 @@ fn generate_all(cli: &Cli) -> ExitCode {
     let mut failed = false;
     for path in &cli.designs {
         match run_one(cli, path) {
-            Ok(line) => println!("{line}"),
+            Ok(line) => {
+                if say(&format!("{line}\n")).is_err() {
+                    failed = true;
+                }
+            }
             Err(e) => {
                 eprintln!("error: {e}");
                 failed = true;

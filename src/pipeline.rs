@@ -153,6 +153,14 @@ pub fn generate(design: &Design, options: Options) -> Result<Generated, Error> {
             design: Some(cl.design.clone()),
         });
     }
+    for b in &bank_list {
+        let integrator = b.role == Role::Classic
+            && design
+                .classic
+                .iter()
+                .any(|c| c.sensor == b.input_index && c.actuator == b.output_index && c.integrator);
+        check_bank_stable(b, integrator)?;
+    }
     let mut names: Vec<&str> = bank_list.iter().map(|b| b.name.as_str()).collect();
     names.sort_unstable();
     if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
@@ -205,6 +213,37 @@ pub fn generate(design: &Design, options: Options) -> Result<Generated, Error> {
         controller,
         closed_loop_poles,
     })
+}
+
+/// Every emitted bank must be stable on its stored coefficients
+/// ([`crate::sos::Sos::poles_inside_unit_circle`]):
+/// a bank with a pole on or outside the unit circle grows without bound in the front end.
+/// The one exception is a classic filter that declares an integrator
+/// (`classic[i].integrator`): poles at z = 1 (within 1e-9) are then allowed.
+fn check_bank_stable(bank: &Bank, integrator: bool) -> Result<(), Error> {
+    for (k, sos) in bank.cascade.sections.iter().enumerate() {
+        if sos.poles_inside_unit_circle() {
+            continue;
+        }
+        let outside: Vec<Complex64> = sos
+            .poles()
+            .into_iter()
+            .filter(|p| p.norm() >= 1.0 && !(integrator && (p - 1.0).norm() <= 1e-9))
+            .collect();
+        if let Some(p) = outside.first() {
+            return Err(stage("banks")(format!(
+                "bank {} would be unstable: second-order section {} has a pole at z = \
+                 {:.9}{:+.9}i (|z| = {:.9}); nothing was written. A classic filter with a pole \
+                 at s = 0 must declare \"integrator\": true; any other pole must be stable",
+                bank.name,
+                k + 1,
+                p.re,
+                p.im,
+                p.norm()
+            )));
+        }
+    }
+    Ok(())
 }
 
 fn check_capacity(name: &str, cascade: &Cascade, capacity: usize) -> Result<(), Error> {

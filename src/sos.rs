@@ -111,6 +111,30 @@ impl Sos {
         }
     }
 
+    /// Jury's test on the stored denominator `1 + a1 z⁻¹ + a2 z⁻²`, i.e. `z² + a1 z + a2`:
+    /// both poles lie strictly inside the unit circle iff `|a2| < 1` and `|a1| < 1 + a2`.
+    /// Exact on the coefficients the real-time code runs (no root finding).
+    pub fn poles_inside_unit_circle(&self) -> bool {
+        self.a2.abs() < 1.0 && self.a1.abs() < 1.0 + self.a2
+    }
+
+    /// The poles: the roots of `z² + a1 z + a2` (a first-order section has a pole at 0).
+    pub fn poles(&self) -> [Complex64; 2] {
+        let disc = Complex64::new(self.a1 * self.a1 - 4.0 * self.a2, 0.0).sqrt();
+        // The larger root without cancellation, the other from the product a2.
+        let big = if self.a1 >= 0.0 {
+            (-self.a1 - disc) / 2.0
+        } else {
+            (-self.a1 + disc) / 2.0
+        };
+        let small = if big == Complex64::new(0.0, 0.0) {
+            big
+        } else {
+            self.a2 / big
+        };
+        [big, small]
+    }
+
     /// True for the pass-through section.
     pub fn is_identity(&self) -> bool {
         *self == Sos::IDENTITY

@@ -18,6 +18,20 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
+/// The one timestamped backup `NAME.YYYYMMDD-HHMMSS.bak` in `dir`, if there is one.
+fn backup(dir: &Path, name: &str) -> Option<PathBuf> {
+    let found: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            let n = p.file_name().unwrap().to_string_lossy();
+            n.starts_with(&format!("{name}.")) && n.ends_with(".bak")
+        })
+        .collect();
+    assert!(found.len() <= 1, "{found:?}");
+    found.into_iter().next()
+}
+
 fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
@@ -217,7 +231,7 @@ fn install_merges_backs_up_is_idempotent_and_refuses_a_rate_mismatch() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert_eq!(std::fs::read_to_string(&at_4096).unwrap(), original);
-    assert!(!dir.join("L1ISIHAM4.txt.bak").exists());
+    assert!(backup(&dir, "L1ISIHAM4.txt").is_none());
     // The same file at 16384 Hz: modules are added, a backup is kept, a second run is a no-op.
     let at_16384 = original.replace("# SAMPLING RATE 4096", "# SAMPLING RATE 16384");
     let site = dir.join("L1SUS.txt");
@@ -236,7 +250,7 @@ fn install_merges_backs_up_is_idempotent_and_refuses_a_rate_mismatch() {
     );
     assert!(stdout.contains("SUS_TRIPLE_CTRL_MODE1: Added"), "{stdout}");
     assert_eq!(
-        std::fs::read_to_string(dir.join("L1SUS.txt.bak")).unwrap(),
+        std::fs::read_to_string(backup(&dir, "L1SUS.txt").unwrap()).unwrap(),
         at_16384
     );
     let installed = std::fs::read_to_string(&site).unwrap();
@@ -339,7 +353,7 @@ fn install_runs_the_step_check_before_writing() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("SUS_TRIPLEX_EST_MODE1_M1_X"), "{err}");
     assert_eq!(std::fs::read_to_string(&site).unwrap(), original);
-    assert!(!dir.join("L1SUS.txt.bak").exists());
+    assert!(backup(&dir, "L1SUS.txt").is_none());
     let out = modalgen(&[&args[..], &["--skip-step-check"]].concat());
     assert!(
         out.status.success(),
@@ -477,7 +491,7 @@ fn install_writes_through_a_symbolic_link_and_keeps_permissions() {
         0o664
     );
     assert_eq!(
-        std::fs::read_to_string(real_dir.join("L1SUS.txt.bak")).unwrap(),
+        std::fs::read_to_string(backup(&real_dir, "L1SUS.txt").unwrap()).unwrap(),
         original,
         "the backup sits beside the real file"
     );

@@ -142,6 +142,7 @@ pub(super) struct RawClassic {
     pub sensor: String,
     pub actuator: String,
     pub design: String,
+    pub integrator: Option<bool>,
 }
 
 /// `output`.

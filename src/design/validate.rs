@@ -127,6 +127,37 @@ fn parse_classic(design: &str) -> Result<SZpk, String> {
     crate::zpk::parse_design(design).map_err(|e| e.to_string())
 }
 
+/// Why a classic filter may not be emitted, if it may not: a pole with a positive real
+/// part (unstable), on the imaginary axis away from 0 (an undamped oscillator), or at s = 0
+/// without `integrator: true`. In foton's "n" and "f" planes a root written as a positive
+/// number of Hz is a stable pole (s = −2π f), so `[-10]` there is the unstable s = +2π·10.
+fn unstable_classic_pole(filter: &SZpk, integrator: bool) -> Option<String> {
+    let hz = |p: &num_complex::Complex64| p.norm() / std::f64::consts::TAU;
+    let worst = filter.poles.iter().max_by(|a, b| a.re.total_cmp(&b.re))?;
+    let at = format!(
+        "s = {:.6}{:+.6}i rad/s (|s|/2π = {:.6} Hz)",
+        worst.re,
+        worst.im,
+        hz(worst)
+    );
+    if worst.re > 0.0 {
+        Some(format!(
+            "has a pole in the right half-plane at {at}: an emitted filter must be stable              (every pole with a negative real part; in the \"n\" and \"f\" planes a              stable pole is written as a positive frequency)"
+        ))
+    } else if worst.re == 0.0 && worst.im != 0.0 {
+        Some(format!(
+            "has an undamped pole pair on the imaginary axis at {at}: an emitted filter must              be stable (give the poles a damping, a negative real part)"
+        ))
+    } else if worst.re == 0.0 && !integrator {
+        Some(
+            "has a pole at s = 0 (an integrator, z = 1 after discretisation): declare it with              \"integrator\": true in this classic entry if it is intended"
+                .to_string(),
+        )
+    } else {
+        None
+    }
+}
+
 struct Checker<'a> {
     file: &'a str,
 }
@@ -787,11 +818,19 @@ impl Checker<'_> {
                     ),
                 )
             })?;
+            let integrator = c.integrator.unwrap_or(false);
+            if let Some(message) = unstable_classic_pole(&filter, integrator) {
+                return Err(self.err(
+                    format!("{base}.design"),
+                    format!("{message}; found {}", quote(&c.design)),
+                ));
+            }
             out.push(ClassicSpec {
                 sensor,
                 actuator,
                 design: c.design,
                 filter,
+                integrator,
             });
         }
         Ok(out)

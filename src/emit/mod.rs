@@ -43,7 +43,32 @@ pub fn regenerate_command(design_path: &str) -> String {
         }
         parts.join("/")
     };
-    format!("modalgen {shown}")
+    format!("modalgen {}", shell_word(&shown))
+}
+
+/// `text` as one word a shell reads back, safe on every line modalgen writes it to (a foton
+/// comment, a C block comment, a Rust line comment, Markdown): characters outside printable
+/// ASCII are written as Rust escapes (`\n`, `\u{e9}`), so nothing can start a new line;
+/// `*/` and `/*` are broken up (`*\/`, `/\*`), so nothing can close or open a C comment;
+/// a word with any character outside `[A-Za-z0-9_./+,=@%-]` is single-quoted.
+pub fn shell_word(text: &str) -> String {
+    let visible: String = text
+        .chars()
+        .map(|c| {
+            if c == ' ' || c.is_ascii_graphic() {
+                c.to_string()
+            } else {
+                c.escape_default().to_string()
+            }
+        })
+        .collect();
+    let visible = visible.replace("*/", "*\\/").replace("/*", "/\\*");
+    let plain = |c: char| c.is_ascii_alphanumeric() || "_./+,=@%-".contains(c);
+    if !visible.is_empty() && visible.chars().all(plain) {
+        visible
+    } else {
+        format!("'{}'", visible.replace('\'', "'\\''"))
+    }
 }
 
 #[derive(Serialize)]
@@ -572,5 +597,21 @@ mod tests {
         }
         assert_eq!(regenerate_command("/abs/where/x.json"), "modalgen x.json");
         assert_eq!(regenerate_command("../x.json"), "modalgen ../x.json");
+    }
+
+    #[test]
+    fn hostile_paths_cannot_start_a_line_or_close_a_comment() {
+        for (path, shown) in [
+            ("a\nb.json", "modalgen 'a\\nb.json'"),
+            ("x*/y.json", "modalgen 'x*\\/y.json'"),
+            ("x/*y.json", "modalgen 'x/\\*y.json'"),
+            ("it's.json", "modalgen 'it'\\''s.json'"),
+            ("d\u{e9}.json", "modalgen 'd\\u{e9}.json'"),
+            ("my design.json", "modalgen 'my design.json'"),
+        ] {
+            let command = regenerate_command(path);
+            assert_eq!(command, shown, "{path:?}");
+            assert!(!command.contains(['\n', '\r']) && !command.contains("*/"));
+        }
     }
 }

@@ -63,6 +63,19 @@ pub enum FotonError {
         line: usize,
         place: String,
     },
+
+    #[error(
+        "module {module}: section FM{fm} `{name}` (line {line}) was not written by modalgen, \
+         but the design now needs that slot (it writes {slots}); move the section to a free \
+         slot or delete it, then install again; nothing was changed"
+    )]
+    ForeignSectionInSlot {
+        module: String,
+        fm: u8,
+        name: String,
+        line: usize,
+        slots: String,
+    },
 }
 
 /// The rule a line breaks. RCG messages (`fmReadCoeff.c`) are quoted where there is one.
