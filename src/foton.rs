@@ -2,6 +2,12 @@
 //! renderer of modalgen's banks, the installer that merges them into a site's file, and
 //! a checker. The format is documented in `reference/foton-format.md` (cited as §n).
 //!
+//! * [`decode()`] / [`encode()`]: bytes ↔ text. Every reader of a filter file decodes its
+//!   bytes with [`decode()`], and a writer that writes a file it read back encodes the new
+//!   text with [`encode()`] and the [`Encoding`] `decode` found: a file that is UTF-8 stays
+//!   UTF-8; a file with non-UTF-8 bytes in comments (a Latin-1 `é` an operator typed) is
+//!   read as Latin-1 and keeps those bytes exactly. Invalid UTF-8 outside comments is an
+//!   error naming the line and byte.
 //! * [`parse()`] / [`write()`]: text ↔ [`FilterFile`]. The reader applies the RCG's parsing
 //!   rules (§1.2) and recognises foton's layout (§1.3–1.5); the writer prints foton's
 //!   layout with C printf formats ([`mod@format`]). parse → write is the identity (verified on
@@ -25,15 +31,19 @@ mod parse;
 pub mod render;
 
 pub use check::{
-    CheckOptions, CheckReport, DesignKind, DesignProblem, Deviation, Finding, SectionCheck,
-    SectionOutcome, check, check_file, evaluate_design, parse_sos_design,
+    CheckOptions, CheckReport, DesignKind, DesignProblem, Deviation, Finding, MAX_SAMPLE_RATE_HZ,
+    SectionCheck, SectionOutcome, Severity, check, check_file, evaluate_design, parse_sos_design,
+    sample_rate_arg, tolerance_arg,
 };
-pub use error::{FotonError, LineProblem};
+pub use error::{EXCERPT_CHARS, FotonError, LineProblem};
 pub use install::{ChangeKind, ModuleChange, install};
 pub use model::{
     DESIGN_CHUNK_CHARS, DesignLine, FilterFile, Item, ModuleBlock, ModulesList, RowLayout,
     SamplingRate, Section, SectionLayout, banner, continuation_line, declaration_line,
     design_lines, modules_lines, sampling_rate_line, separator, write, write_block,
 };
-pub use parse::{MAX_LINE_CHARS, MAX_MODULE_NAME_CHARS, MAX_SECTION_NAME_CHARS, MAX_SOS, parse};
+pub use parse::{
+    Decoded, Encoding, MAX_FILE_BYTES, MAX_LINE_CHARS, MAX_MODULE_NAME_CHARS,
+    MAX_SECTION_NAME_CHARS, MAX_SOS, decode, encode, parse, parse_filter_file,
+};
 pub use render::{discrete_design, filter_file, render};

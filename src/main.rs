@@ -154,16 +154,24 @@ enum Tool {
 
 #[derive(Subcommand, Debug)]
 enum FotonTool {
-    /// Parse a filter file, check it against the RCG limits and recompute every zpk/gain
-    /// DESIGN with modalgen's discretisation; exit 1 on a parse error or a section that does
-    /// not match its DESIGN.
+    /// Check a filter file: the RCG's parsing rules (fields, name lengths, SOS counts, line
+    /// length), its consistency (sample rate, `# MODULES` list against module blocks,
+    /// duplicated sections and DESIGN lines, truncation), and every zpk/gain/sos DESIGN
+    /// recomputed with modalgen's discretisation and compared with the coefficients.
+    #[command(after_help = "Exit status:
+  0  the file passed (warnings, e.g. a section with gain 0, are printed but do not fail it)
+  1  the file failed: a line the RCG would reject, invalid UTF-8 outside a comment, not a
+     filter file, an error finding (named by line), or a section that does not match its
+     DESIGN
+  2  the check could not run: invalid arguments, or the file cannot be read")]
     Check {
         path: PathBuf,
-        /// The model's sample rate, if the file's `# SAMPLING RATE` is to be checked.
-        #[arg(long)]
+        /// The model's sample rate (a whole number of Hz, 1 to 1000000): the file's
+        /// `# SAMPLING RATE` must be this.
+        #[arg(long, value_parser = modalgen::foton::sample_rate_arg)]
         sample_rate_hz: Option<f64>,
-        /// Relative tolerance of a match.
-        #[arg(long, default_value_t = 1e-12)]
+        /// Relative tolerance of a match (a finite number > 0).
+        #[arg(long, default_value = "1e-12", value_parser = modalgen::foton::tolerance_arg)]
         tolerance: f64,
     },
 }
@@ -640,27 +648,46 @@ fn tune(
     Ok(())
 }
 
-/// `modalgen foton check`.
-fn foton_check(
-    path: &Path,
-    sample_rate_hz: Option<f64>,
-    tolerance: f64,
-) -> Result<bool, modalgen::Error> {
-    let text = std::fs::read_to_string(path).map_err(|e| io_error(path, e))?;
+/// `modalgen foton check`: exit 0 when the file passes, 1 when it fails, 2 when it cannot be
+/// read (clap exits 2 on invalid arguments).
+fn foton_check(path: &Path, sample_rate_hz: Option<f64>, tolerance: f64) -> ExitCode {
+    use std::io::{Read, Write};
+    let limit = modalgen::foton::MAX_FILE_BYTES as u64 + 1;
+    let mut bytes = Vec::new();
+    if let Err(e) = std::fs::File::open(path).and_then(|f| f.take(limit).read_to_end(&mut bytes)) {
+        eprintln!("error: {}: {e}", path.display());
+        return ExitCode::from(2);
+    }
     let options = modalgen::foton::CheckOptions {
         expected_sample_rate_hz: sample_rate_hz,
         tolerance,
     };
-    let report = modalgen::foton::check(&text, &options).map_err(|e| modalgen::Error::Io {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    })?;
-    print!("{}", report.summary());
-    let mismatched = report.sections.iter().any(|s| match &s.outcome {
-        modalgen::foton::SectionOutcome::Compared(_, d) => !d.matches(tolerance),
-        _ => false,
-    });
-    Ok(!mismatched)
+    let report = match modalgen::foton::decode(&bytes)
+        .and_then(|decoded| modalgen::foton::check(&decoded.text, &options))
+    {
+        Ok(report) => report,
+        Err(e) => {
+            eprintln!("error: {}: {e}", path.display());
+            return ExitCode::FAILURE;
+        }
+    };
+    let mut stdout = std::io::stdout().lock();
+    match stdout
+        .write_all(report.summary().as_bytes())
+        .and_then(|()| stdout.flush())
+    {
+        // A reader that stopped early (`| head`) does not change the verdict.
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            eprintln!("error: cannot write the report: {e}");
+            return ExitCode::from(2);
+        }
+        _ => {}
+    }
+    if report.passed() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
 }
 
 fn main() -> ExitCode {
@@ -679,7 +706,7 @@ fn main() -> ExitCode {
                     sample_rate_hz,
                     tolerance,
                 },
-        }) => foton_check(path, *sample_rate_hz, *tolerance),
+        }) => return foton_check(path, *sample_rate_hz, *tolerance),
         Some(Tool::Analyze {
             design,
             json,

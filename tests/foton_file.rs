@@ -95,6 +95,85 @@ fn l1isiham4_round_trips_byte_for_byte_from_the_rules() {
     );
 }
 
+/// Bytes that are not UTF-8 in an operator's comment: the file decodes as Latin-1, checks
+/// clean, and decode → parse → write → encode gives it back byte for byte.
+#[test]
+fn l1isiham4_with_latin1_comments_round_trips_byte_for_byte() {
+    let text = reference();
+    assert_eq!(
+        foton::decode(text.as_bytes()).expect("decode").encoding,
+        foton::Encoding::Utf8
+    );
+    let mut bytes = text.into_bytes();
+    // "# Computer generated file: DO NOT EDIT" → "…EDIT (modifi\xE9 \xA9 op\xE9rateur)", and
+    // a comment with every byte 0x80–0xFF before the first coefficient line of HAM4_CPSINF_H1.
+    let insert = |bytes: &mut Vec<u8>, after: &[u8], what: &[u8]| {
+        let at = bytes
+            .windows(after.len())
+            .position(|w| w == after)
+            .expect("anchor")
+            + after.len();
+        bytes.splice(at..at, what.iter().copied());
+    };
+    insert(
+        &mut bytes,
+        b"DO NOT EDIT",
+        b" (modifi\xE9 \xA9 op\xE9rateur)",
+    );
+    let high: Vec<u8> = [b"\n# ".as_slice(), &(0x80..=0xFFu8).collect::<Vec<u8>>()].concat();
+    insert(
+        &mut bytes,
+        b"# DESIGN   HAM4_CPSINF_H1 0 zpk([1.5916], [0.1447], 30.5176, \"n\")",
+        &high,
+    );
+    let decoded = foton::decode(&bytes).expect("decode");
+    assert_eq!(decoded.encoding, foton::Encoding::Latin1);
+    let file = foton::parse(&decoded.text).expect("parse");
+    let written = foton::write(&file);
+    assert_eq!(
+        foton::encode(&written, decoded.encoding).expect("encode"),
+        bytes
+    );
+    let report = foton::check(&decoded.text, &CheckOptions::default()).expect("check");
+    assert!(report.passed(), "{}", report.summary());
+    assert_eq!(report.matching(DesignKind::Zpk), 243);
+
+    // The same byte in a coefficient line is an error naming the line and the byte.
+    let mut bad = reference().into_bytes();
+    insert(&mut bad, b"Crs_Cal_V2", b"\xE9");
+    match foton::decode(&bad) {
+        Err(FotonError::Line {
+            line: 1805,
+            problem:
+                LineProblem::InvalidUtf8 {
+                    column: 47,
+                    byte: 0xE9,
+                },
+        }) => {}
+        other => panic!("{other:?}"),
+    }
+}
+
+/// The filter files modalgen renders are ASCII, so merging them into a Latin-1 file and
+/// encoding the result as Latin-1 writes exactly the rendered bytes.
+#[test]
+fn committed_rendered_filter_files_are_ascii() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("generated");
+    let mut seen = 0;
+    for dir in std::fs::read_dir(&root).expect("generated/") {
+        let dir = dir.expect("entry").path();
+        for f in std::fs::read_dir(&dir).expect("design folder") {
+            let f = f.expect("entry").path();
+            if f.extension().is_some_and(|e| e == "txt") {
+                let bytes = std::fs::read(&f).expect("read");
+                assert!(bytes.is_ascii(), "{} is not ASCII", f.display());
+                seen += 1;
+            }
+        }
+    }
+    assert!(seen >= 4, "{seen} filter files");
+}
+
 #[test]
 fn l1isiham4_known_values() {
     let file = foton::parse(&reference()).expect("parse");

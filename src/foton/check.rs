@@ -2,23 +2,58 @@
 //!
 //! 1. The reader enforces the RCG's limits (foton-format.md §1.2): a file that passes loads
 //!    into a front end.
-//! 2. Findings: things the RCG accepts but that are probably wrong (§1.2–1.7, §4): a missing
-//!    or unexpected `# SAMPLING RATE`, `# MODULES` list and blocks that disagree, sections
-//!    outside their module's block or declared twice, DESIGN lines without a section and
-//!    sections without a DESIGN line (foton regenerates every section from its DESIGN when
-//!    it saves, §5), zero gains, poles on or outside the unit circle.
+//! 2. Findings: things the RCG accepts but that are probably wrong (§1.2–1.7, §4).
+//!    [`Severity::Error`] (the file fails the check): a `# SAMPLING RATE` that differs from
+//!    the expected rate or from another `# SAMPLING RATE` line, none when a rate is expected,
+//!    no `# MODULES` list, a listed module without a block (a truncated file), a block not
+//!    listed or given twice, a section declared twice or outside its module's block, a
+//!    DESIGN line given twice, a pole outside the unit circle, a file that ends in a
+//!    coefficient line without a newline (cut short?). [`Severity::Warning`]: no
+//!    `# SAMPLING RATE` (none expected), an unsorted `# MODULES` list, no final newline,
+//!    DESIGN lines without a section and sections without a DESIGN line (foton regenerates
+//!    every section from its DESIGN when it saves, §5), zero gains, poles on the unit circle.
 //! 3. Every section whose DESIGN is a product of `zpk(...)`, `gain(...)` and numbers is
 //!    recomputed with modalgen's model of foton's discretisation
 //!    ([`crate::zpk::parse_design_factors`], [`crate::discrete::foton_cascade_factors`],
 //!    §3.3), and every `sos(...)` DESIGN is read as it stands; each is compared with the
-//!    file's coefficients ([`Deviation`]).
+//!    file's coefficients ([`Deviation`]); a section that does not match is an error.
+//!
+//! Every finding names its line; text quoted from the file is escaped and shortened.
 
 use std::collections::BTreeMap;
 
-use super::error::FotonError;
-use super::model::FilterFile;
-use super::parse::{MAX_MODULE_NAME_CHARS, parse};
+use super::error::{FotonError, escape, excerpt};
+use super::model::{FilterFile, Item, SamplingRate, modules_lines};
+use super::parse::{MAX_MODULE_NAME_CHARS, parse_filter_file};
 use crate::sos::{Cascade, Sos};
+
+/// The largest `--sample-rate-hz` [`sample_rate_arg`] accepts: 1 MHz.
+pub const MAX_SAMPLE_RATE_HZ: f64 = 1e6;
+
+/// `foton check --sample-rate-hz`: a whole number of Hz from 1 to [`MAX_SAMPLE_RATE_HZ`]
+/// (foton files state integer rates; `16384` and `16384.0` are the same). For clap's
+/// `value_parser`: the error says what is allowed.
+pub fn sample_rate_arg(text: &str) -> Result<f64, String> {
+    let allowed = "must be a whole number of Hz from 1 to 1000000 (foton files state integer \
+                   rates, e.g. 16384)";
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v.fract() == 0.0 && (1.0..=MAX_SAMPLE_RATE_HZ).contains(&v) => {
+            Ok(v)
+        }
+        _ => Err(format!("{allowed}, found `{}`", excerpt(text))),
+    }
+}
+
+/// `foton check --tolerance`: a finite number > 0. For clap's `value_parser`.
+pub fn tolerance_arg(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!(
+            "must be a finite number > 0 (a relative deviation, e.g. 1e-12), found `{}`",
+            excerpt(text)
+        )),
+    }
+}
 
 /// Options of [`check`].
 #[derive(Clone, Copy, Debug)]
@@ -343,9 +378,21 @@ pub struct SectionCheck {
     pub outcome: SectionOutcome,
 }
 
-/// Something the RCG accepts but that is probably wrong.
+/// How much a [`Finding`] matters to `foton check`'s verdict.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Severity {
+    /// The file is probably wrong or cannot be trusted (a truncated file, a duplicated
+    /// section, the wrong rate): [`CheckReport::passed`] is false.
+    Error,
+    /// Worth knowing, common in real files (a section with gain 0, no DESIGN line).
+    Warning,
+}
+
+/// Something the RCG accepts but that is probably wrong ([`Severity::Error`]) or worth a
+/// look ([`Severity::Warning`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Finding {
+    pub severity: Severity,
     pub line: Option<usize>,
     pub message: String,
 }
@@ -376,7 +423,32 @@ impl CheckReport {
             .count()
     }
 
-    /// A readable summary: counts, then every section that does not match, then findings.
+    /// Recomputed sections that do not match their DESIGN to the tolerance.
+    pub fn mismatched(&self) -> impl Iterator<Item = &SectionCheck> {
+        self.sections.iter().filter(|s| match &s.outcome {
+            SectionOutcome::Compared(_, d) => !d.matches(self.tolerance),
+            _ => false,
+        })
+    }
+
+    /// Findings of `severity`.
+    pub fn findings_of(&self, severity: Severity) -> impl Iterator<Item = &Finding> {
+        self.findings.iter().filter(move |f| f.severity == severity)
+    }
+
+    /// Errors: [`Severity::Error`] findings plus sections that do not match their DESIGN.
+    pub fn error_count(&self) -> usize {
+        self.findings_of(Severity::Error).count() + self.mismatched().count()
+    }
+
+    /// No errors (warnings allowed): `foton check` exits 0.
+    pub fn passed(&self) -> bool {
+        self.error_count() == 0
+    }
+
+    /// A readable summary: counts, then every section that does not match, then findings
+    /// (`error:` or `warning:`, with the line), then the verdict. Text from the file is
+    /// escaped and shortened.
     pub fn summary(&self) -> String {
         let mut out = String::new();
         let rate = self
@@ -414,8 +486,8 @@ impl CheckReport {
         for s in &self.sections {
             let what = match &s.outcome {
                 SectionOutcome::Compared(k, d) if !d.matches(self.tolerance) => format!(
-                    "{k:?} design deviates: gain {:.1e}, polynomials {:.1e}, factors {}, rows {}, \
-                     response {:.1e}",
+                    "error: {k:?} design deviates: gain {:.1e}, polynomials {:.1e}, factors {}, \
+                     rows {}, response {:.1e}",
                     d.gain,
                     d.polynomials,
                     d.factors
@@ -425,66 +497,159 @@ impl CheckReport {
                     d.response
                 ),
                 SectionOutcome::NotRecomputed(k, why) => {
-                    format!("{k:?} design not recomputed: {why}")
+                    format!("{k:?} design not recomputed: {}", excerpt(why))
                 }
                 _ => continue,
             };
             out.push_str(&format!(
                 "  line {}: {} section {}: {what}\n",
-                s.line, s.module, s.index
+                s.line,
+                excerpt(&s.module),
+                s.index
             ));
         }
         for f in &self.findings {
+            let severity = match f.severity {
+                Severity::Error => "error",
+                Severity::Warning => "warning",
+            };
+            let message = escape(&f.message);
             match f.line {
-                Some(l) => out.push_str(&format!("  line {l}: {}\n", f.message)),
-                None => out.push_str(&format!("  {}\n", f.message)),
+                Some(l) => out.push_str(&format!("  {severity}: line {l}: {message}\n")),
+                None => out.push_str(&format!("  {severity}: {message}\n")),
             }
         }
+        let errors = self.error_count();
+        let warnings = self.findings_of(Severity::Warning).count();
+        out.push_str(&if errors == 0 {
+            format!("passed: 0 errors, {warnings} warnings\n")
+        } else {
+            format!("FAILED: {errors} errors, {warnings} warnings\n")
+        });
         out
     }
 }
 
-/// Parse `text` (RCG limits: a violation is the error), list findings, and recompute every
-/// section from its DESIGN line.
+/// Parse `text` (RCG limits: a violation is the error; a text with no mark of a filter file
+/// is [`FotonError::NotAFilterFile`]), list findings, and recompute every section from its
+/// DESIGN line. Bytes from disk go through [`super::decode`] first.
 pub fn check(text: &str, options: &CheckOptions) -> Result<CheckReport, FotonError> {
-    Ok(check_file(&parse(text)?, options))
+    Ok(check_file(&parse_filter_file(text)?, options))
+}
+
+/// The line of the `# MODULES` line that names each listed module (the first one).
+fn modules_list_lines(file: &FilterFile) -> BTreeMap<&str, usize> {
+    let mut at = BTreeMap::new();
+    for (_, item) in file.items() {
+        let Item::Modules(m) = item else { continue };
+        let mut k = 0;
+        // The names in order, each on the line it was read from (or foton's wrap of them).
+        let per_line: Vec<usize> = match &m.verbatim {
+            Some(v) => v
+                .iter()
+                .map(|l| {
+                    l.split([' ', '\t'])
+                        .filter(|t| !t.is_empty())
+                        .count()
+                        .saturating_sub(2)
+                })
+                .collect(),
+            None => modules_lines(&m.names)
+                .iter()
+                .map(|l| l.split(' ').count().saturating_sub(2))
+                .collect(),
+        };
+        for (line, n) in (m.line..).zip(per_line) {
+            for name in m.names.iter().skip(k).take(n) {
+                at.entry(name.as_str()).or_insert(line);
+            }
+            k += n;
+        }
+    }
+    at
 }
 
 /// [`check`] on a parsed file.
 pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
     let mut findings = Vec::new();
-    let mut find = |line: Option<usize>, message: String| findings.push(Finding { line, message });
+    let mut error = |line: Option<usize>, message: String| {
+        findings.push(Finding {
+            severity: Severity::Error,
+            line,
+            message,
+        })
+    };
+    let mut notes = Vec::new();
+    let mut warn = |line: Option<usize>, message: String| {
+        notes.push(Finding {
+            severity: Severity::Warning,
+            line,
+            message,
+        })
+    };
 
-    let rate = file.sample_rate_hz();
-    match (rate, options.expected_sample_rate_hz) {
-        (None, _) => find(
+    let rates: Vec<&SamplingRate> = file.sampling_rates().collect();
+    let rate = rates.first().map(|r| r.rate_hz);
+    match (rates.first(), options.expected_sample_rate_hz) {
+        (None, None) => warn(
             None,
             "no `# SAMPLING RATE` line: foton needs it, and the RCG cannot detect a file \
              designed for the wrong rate"
                 .to_string(),
         ),
-        (Some(r), Some(e)) if r != e => find(
+        (None, Some(e)) => error(
             None,
-            format!("the file is for {r} Hz, the model runs at {e} Hz"),
+            format!(
+                "no `# SAMPLING RATE` line, so the file cannot be checked against the model's \
+                 {e} Hz (--sample-rate-hz): add `# SAMPLING RATE {e}` after the `# MODULES` \
+                 lines if it is right"
+            ),
+        ),
+        (Some(r), Some(e)) if r.rate_hz != e => error(
+            Some(r.line),
+            format!(
+                "`# SAMPLING RATE {}`: the file is for {} Hz, the model runs at {e} Hz \
+                 (--sample-rate-hz); its filters were designed for another rate",
+                r.rate_hz, r.rate_hz
+            ),
         ),
         _ => {}
+    }
+    if let Some(first) = rates.first() {
+        for r in &rates[1..] {
+            if r.rate_hz != first.rate_hz {
+                error(
+                    Some(r.line),
+                    format!(
+                        "a second `# SAMPLING RATE` says {} Hz, line {} says {} Hz",
+                        r.rate_hz, first.line, first.rate_hz
+                    ),
+                );
+            }
+        }
     }
     let fs = rate.or(options.expected_sample_rate_hz);
 
     // Module list against blocks.
     let listed = file.listed_modules();
+    let listed_at = modules_list_lines(file);
     let modules_line = file.items().find_map(|(_, i)| match i {
-        super::model::Item::Modules(m) => Some(m.line),
+        Item::Modules(m) => Some(m.line),
         _ => None,
     });
     if listed.is_empty() {
-        find(None, "no `# MODULES` list".to_string());
+        error(
+            None,
+            "no `# MODULES` list: foton and install need it (open and save the file with foton \
+             once)"
+                .to_string(),
+        );
     }
     if listed
         .windows(2)
         .any(|w| w[0].as_bytes() >= w[1].as_bytes())
     {
-        find(
+        warn(
             modules_line,
             "the `# MODULES` list is not sorted or has duplicates (foton writes it sorted)"
                 .to_string(),
@@ -494,11 +659,11 @@ pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
     for m in &file.modules {
         blocks.entry(m.name.as_str()).or_default().push(m.line);
         if m.name.len() > MAX_MODULE_NAME_CHARS {
-            find(
+            error(
                 Some(m.line),
                 format!(
                     "module {} has {} characters; RCG module names have at most 39",
-                    m.name,
+                    excerpt(&m.name),
                     m.name.len()
                 ),
             );
@@ -506,23 +671,54 @@ pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
     }
     for (name, lines) in &blocks {
         if lines.len() > 1 {
-            find(
+            error(
                 Some(lines[1]),
-                format!("module {name} has {} blocks (lines {lines:?})", lines.len()),
+                format!(
+                    "module {} has {} blocks (banners at lines {lines:?}): the RCG's partial \
+                     load copies only the first, and install refuses the file",
+                    excerpt(name),
+                    lines.len()
+                ),
             );
         }
-        if !listed.contains(name) {
-            find(
+        if !listed.is_empty() && !listed.contains(name) {
+            error(
                 lines.first().copied(),
-                format!("module {name} has a block but is not in the `# MODULES` list"),
+                format!(
+                    "module {} has a block but is not in the `# MODULES` list",
+                    excerpt(name)
+                ),
             );
         }
     }
     for name in &listed {
         if !blocks.contains_key(name) {
-            find(
-                modules_line,
-                format!("module {name} is listed in `# MODULES` but has no block"),
+            error(
+                listed_at.get(name).copied().or(modules_line),
+                format!(
+                    "module {} is listed in `# MODULES` but has no block (a truncated file?)",
+                    excerpt(name)
+                ),
+            );
+        }
+    }
+    if !file.final_newline {
+        let last = file
+            .items()
+            .last()
+            .map(|(_, item)| matches!(item, Item::Section(_)));
+        if last == Some(true) {
+            error(
+                None,
+                "the file ends in a coefficient line without a final newline: a truncated \
+                 copy looks like this, with its last number cut short (foton ends every file \
+                 with a newline)"
+                    .to_string(),
+            );
+        } else {
+            warn(
+                None,
+                "the file does not end with a newline (foton's files do)".to_string(),
             );
         }
     }
@@ -531,9 +727,15 @@ pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
     let mut designs: BTreeMap<(&str, u8), (usize, String)> = BTreeMap::new();
     for (_, d) in file.designs() {
         match designs.entry((d.module.as_str(), d.index)) {
-            std::collections::btree_map::Entry::Occupied(_) => find(
+            std::collections::btree_map::Entry::Occupied(first) => error(
                 Some(d.line),
-                format!("second DESIGN line for {} section {}", d.module, d.index),
+                format!(
+                    "a second DESIGN line for {} section {} (the first is on line {}): only one \
+                     can be its design, delete the other",
+                    excerpt(&d.module),
+                    d.index,
+                    first.get().0
+                ),
             ),
             std::collections::btree_map::Entry::Vacant(v) => {
                 v.insert((d.line, d.text()));
@@ -545,54 +747,58 @@ pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
     let mut sections = Vec::new();
     for (block, s) in file.sections() {
         let key = (s.module.as_str(), s.index);
-        if let Some(first) = seen.insert(key, s.line) {
-            find(
+        let module = excerpt(&s.module);
+        if let Some(first) = seen.get(&key) {
+            error(
                 Some(s.line),
                 format!(
-                    "{} section {} is declared again (first on line {first})",
-                    s.module, s.index
+                    "{module} section {} is declared again (first on line {first}): only one \
+                     can take effect, delete the other",
+                    s.index
                 ),
             );
+        } else {
+            seen.insert(key, s.line);
         }
         match block {
             Some(b) if b == s.module => {}
-            Some(b) => find(
-                Some(s.line),
-                format!("section of module {} inside the block of {b}", s.module),
-            ),
-            None => find(
+            Some(b) => error(
                 Some(s.line),
                 format!(
-                    "section of module {} before the first module block",
-                    s.module
+                    "section of module {module} inside the block of {}",
+                    excerpt(b)
                 ),
+            ),
+            None => error(
+                Some(s.line),
+                format!("section of module {module} before the first module block"),
             ),
         }
         if s.gain == 0.0 {
-            find(
+            warn(
                 Some(s.line),
                 format!(
-                    "{} section {} has gain 0: it outputs nothing",
-                    s.module, s.index
+                    "{module} section {} has gain 0: it outputs nothing",
+                    s.index
                 ),
             );
         }
         let radius = s.rows.iter().map(pole_radius).fold(0.0, f64::max);
         if radius > 1.0 + 1e-12 {
-            find(
+            error(
                 Some(s.line),
                 format!(
-                    "{} section {} is unstable: a pole at |z| = {radius}",
-                    s.module, s.index
+                    "{module} section {} is unstable: a pole at |z| = {radius}",
+                    s.index
                 ),
             );
         } else if radius >= 1.0 - 1e-12 {
-            find(
+            warn(
                 Some(s.line),
                 format!(
-                    "{} section {} has a pole on the unit circle (integrator or undamped \
+                    "{module} section {} has a pole on the unit circle (integrator or undamped \
                      resonance)",
-                    s.module, s.index
+                    s.index
                 ),
             );
         }
@@ -629,24 +835,29 @@ pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
     }
     for ((module, index), (line, _)) in &designs {
         if !seen.contains_key(&(*module, *index)) {
-            find(
+            warn(
                 Some(*line),
-                format!("DESIGN for {module} section {index} but no coefficient line"),
+                format!(
+                    "DESIGN for {} section {index} but no coefficient line",
+                    excerpt(module)
+                ),
             );
         }
     }
     for s in &sections {
         if s.outcome == SectionOutcome::NoDesign {
-            find(
+            warn(
                 Some(s.line),
                 format!(
                     "{} section {} has no DESIGN line (foton warns, and autoquack notes it)",
-                    s.module, s.index
+                    excerpt(&s.module),
+                    s.index
                 ),
             );
         }
     }
-    findings.sort_by_key(|f| f.line.unwrap_or(0));
+    findings.append(&mut notes);
+    findings.sort_by_key(|f| (f.line.unwrap_or(0), f.severity));
     CheckReport {
         sample_rate_hz: rate,
         module_count: file.modules.len(),
@@ -666,5 +877,244 @@ fn pole_radius(s: &Sos) -> f64 {
             .max(((-s.a1 - root) / 2.0).abs())
     } else {
         s.a2.abs().sqrt()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::foton::{banner, separator};
+
+    /// A small clean file: modules A and B at 16384 Hz, one section each, no DESIGN lines.
+    /// Line numbers: 3 `# MODULES`, 5 `# SAMPLING RATE`, 7–9 A's banner, 11 `A 0`,
+    /// 13–15 B's banner, 17 `B 0`.
+    fn file_with(modules: &str, a: &str, b_block: &str) -> String {
+        let block = |name: &str, body: &str| {
+            format!("{}\n{}\n{body}\n\n", banner(name).join("\n"), separator())
+        };
+        format!(
+            "# FILTERS FOR ONLINE SYSTEM\n#\n# MODULES {modules}\n#\n# SAMPLING RATE 16384\n#\n{}{b_block}",
+            block("A", a),
+            b_block = if b_block.is_empty() {
+                block("B", "B 0 21 1 0 0 T 1.0 0.5 0 0 0")
+            } else {
+                b_block.to_string()
+            }
+        )
+    }
+
+    fn clean() -> String {
+        file_with("A B", "A 0 21 1 0 0 S 1.0 0.5 0 0 0", "")
+    }
+
+    fn errors(text: &str, expected_hz: Option<f64>) -> Vec<(Option<usize>, String)> {
+        let options = CheckOptions {
+            expected_sample_rate_hz: expected_hz,
+            ..Default::default()
+        };
+        let report = check(text, &options).expect("check");
+        assert_eq!(
+            report.passed(),
+            report.findings_of(Severity::Error).count() == 0
+        );
+        report
+            .findings_of(Severity::Error)
+            .map(|f| (f.line, f.message.clone()))
+            .collect()
+    }
+
+    #[test]
+    fn a_clean_file_passes_with_warnings_only() {
+        let text = clean();
+        assert_eq!(
+            crate::foton::parse(&text)
+                .expect("parse")
+                .section("B", 0)
+                .map(|s| s.line),
+            Some(17)
+        );
+        let report = check(&text, &CheckOptions::default()).expect("check");
+        assert!(report.passed(), "{}", report.summary());
+        assert_eq!(
+            report.findings_of(Severity::Warning).count(),
+            2,
+            "no DESIGN lines"
+        );
+        assert!(report.summary().ends_with("passed: 0 errors, 2 warnings\n"));
+        assert!(errors(&text, Some(16384.0)).is_empty());
+    }
+
+    #[test]
+    fn a_rate_other_than_the_expected_one_fails_naming_the_line() {
+        let e = errors(&clean(), Some(4096.0));
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert_eq!(e[0].0, Some(5));
+        assert!(e[0].1.contains("4096") && e[0].1.contains("16384"), "{e:?}");
+        // No rate line while one is expected: the check asked for cannot be made.
+        let text = clean().replace("# SAMPLING RATE 16384\n", "");
+        assert_eq!(errors(&text, Some(16384.0)).len(), 1);
+        assert!(errors(&text, None).is_empty());
+        // Two rate lines that disagree.
+        let text = clean().replace(
+            "# SAMPLING RATE 16384\n#\n",
+            "# SAMPLING RATE 16384\n# SAMPLING RATE 4096\n",
+        );
+        let e = errors(&text, None);
+        assert_eq!(
+            e,
+            [(
+                Some(6),
+                "a second `# SAMPLING RATE` says 4096 Hz, line 5 says 16384 Hz".to_string()
+            )]
+        );
+    }
+
+    #[test]
+    fn a_listed_module_without_a_block_fails_naming_its_modules_line() {
+        // A truncated file: B's block is gone.
+        let text = clean();
+        let cut = &text[..text.find("### B ").expect("B's banner") - 81];
+        assert!(cut.ends_with("\n\n") && !cut.contains("### B"), "{cut}");
+        let e = errors(cut, None);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert_eq!(e[0].0, Some(3));
+        assert!(
+            e[0].1.contains("module B is listed") && e[0].1.contains("truncated"),
+            "{e:?}"
+        );
+        // The line of the `# MODULES` line that names it.
+        let text = clean().replace("# MODULES A B\n", "# MODULES A B\n# MODULES C\n");
+        let e = errors(&text, None);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert_eq!(e[0].0, Some(4));
+        assert!(e[0].1.contains("module C"), "{e:?}");
+    }
+
+    #[test]
+    fn blocks_not_listed_or_twice_fail() {
+        let text = clean().replace("# MODULES A B\n", "# MODULES A\n");
+        let e = errors(&text, None);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert_eq!(e[0].0, Some(13));
+        assert!(
+            e[0].1.contains("module B has a block but is not in"),
+            "{e:?}"
+        );
+        let b = format!(
+            "{}\n{}\nB 1 21 1 0 0 T 1.0 0.5 0 0 0\n\n",
+            banner("B").join("\n"),
+            separator()
+        );
+        let text = format!("{}{b}", clean());
+        let e = errors(&text, None);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert!(
+            e[0].1
+                .contains("module B has 2 blocks (banners at lines [13, 19])"),
+            "{e:?}"
+        );
+    }
+
+    #[test]
+    fn a_duplicated_section_or_design_fails_naming_both_lines() {
+        let text = clean().replace(
+            "A 0 21 1 0 0 S 1.0 0.5 0 0 0\n",
+            "A 0 21 1 0 0 S 1.0 0.5 0 0 0\nA 0 21 1 0 0 S 2.0 0.5 0 0 0\n",
+        );
+        let e = errors(&text, None);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert_eq!(e[0].0, Some(12));
+        assert!(
+            e[0].1
+                .contains("A section 0 is declared again (first on line 11)"),
+            "{e:?}"
+        );
+        let design = "# DESIGN   A 0 zpk([],[],1,\"n\")\n";
+        let text = clean().replacen(
+            &format!("{}\n", separator()),
+            &format!("{design}{design}{}\n", separator()),
+            1,
+        );
+        let e = errors(&text, None);
+        assert!(
+            e.iter().any(|(l, m)| *l == Some(11)
+                && m.contains("second DESIGN line for A section 0 (the first is on line 10)")),
+            "{e:?}"
+        );
+    }
+
+    #[test]
+    fn a_file_cut_in_a_coefficient_line_fails() {
+        let text = clean();
+        let cut = &text[..text.rfind(" 0 0 0").expect("B's line")];
+        assert!(cut.ends_with("T 1.0 0.5"));
+        // B's line now ends in `0.5`: 9 fields, a line error.
+        assert!(check(cut, &CheckOptions::default()).is_err());
+        let cut = &text[..text.len() - 2];
+        assert!(cut.ends_with("0 0 0"));
+        let e = errors(cut, None);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert!(e[0].1.contains("without a final newline"), "{e:?}");
+        // Without a final newline after a comment: a warning only.
+        let text = format!("{text}# end");
+        assert!(errors(&text, None).is_empty());
+        let report = check(&text, &CheckOptions::default()).expect("check");
+        assert!(
+            report
+                .findings
+                .iter()
+                .any(|f| f.message.contains("does not end with a newline"))
+        );
+    }
+
+    #[test]
+    fn file_text_in_findings_is_escaped() {
+        let text = clean().replace("# MODULES A B\n", "# MODULES A B X\u{1b}[2J\n");
+        let report = check(&text, &CheckOptions::default()).expect("check");
+        let summary = report.summary();
+        assert!(!summary.contains('\u{1b}'), "{summary}");
+        assert!(summary.contains("X\\u{1b}[2J"), "{summary}");
+        assert!(
+            summary.ends_with("FAILED: 1 errors, 2 warnings\n"),
+            "{summary}"
+        );
+    }
+
+    #[test]
+    fn a_text_that_is_not_a_filter_file_is_an_error() {
+        for text in ["", "# notes\n", "{\"name\": \"x\"}\n"] {
+            assert!(matches!(
+                check(text, &CheckOptions::default()),
+                Err(FotonError::NotAFilterFile { .. })
+            ));
+        }
+    }
+
+    #[test]
+    fn command_line_values_are_checked() {
+        for ok in ["1", "16384", "16384.0", " 4096 ", "1e6", "1000000"] {
+            assert!(sample_rate_arg(ok).is_ok(), "{ok}");
+        }
+        assert_eq!(sample_rate_arg("16384"), Ok(16384.0));
+        for bad in [
+            "0", "-16384", "16384.5", "nan", "NaN", "inf", "-inf", "1000001", "1e300", "x", "",
+            "0x4000",
+        ] {
+            let e = sample_rate_arg(bad).expect_err(bad);
+            assert!(
+                e.starts_with("must be a whole number of Hz from 1 to 1000000"),
+                "{e}"
+            );
+        }
+        for ok in ["1e-12", "0.5", "1e-300"] {
+            assert!(tolerance_arg(ok).is_ok(), "{ok}");
+        }
+        for bad in ["0", "-1e-12", "nan", "inf", "x"] {
+            assert!(
+                tolerance_arg(bad)
+                    .expect_err(bad)
+                    .contains("finite number > 0")
+            );
+        }
     }
 }

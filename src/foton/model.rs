@@ -180,6 +180,14 @@ impl FilterFile {
         })
     }
 
+    /// Every `# SAMPLING RATE` line, in file order.
+    pub fn sampling_rates(&self) -> impl Iterator<Item = &SamplingRate> {
+        self.items().filter_map(|(_, item)| match item {
+            Item::SamplingRate(s) => Some(s),
+            _ => None,
+        })
+    }
+
     /// All items with the name of the block they are in (`None`: the header).
     pub fn items(&self) -> impl Iterator<Item = (Option<&str>, &Item)> {
         self.header.iter().map(|i| (None, i)).chain(

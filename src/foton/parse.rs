@@ -12,8 +12,19 @@
 //! * Decision: a module banner between a section's declaration and its last continuation
 //!   line is an error (the RCG would read the next module's coefficient line as a
 //!   continuation line and load wrong coefficients without a message).
+//! * Decision: a NUL byte in a line that is not a comment is an error (the RCG's C strings
+//!   end there, so it would parse a shorter line than the one shown).
+//! * When the text fails to parse and has none of a filter file's marks (`# MODULES`,
+//!   `# FILTERS FOR ONLINE SYSTEM`, `# SAMPLING RATE`, `# DESIGN`, a module banner, a line
+//!   that starts like a coefficient line), the error is [`FotonError::NotAFilterFile`]
+//!   instead of the first line's problem.
+//!
+//! Bytes → text: [`decode`] and its inverse [`encode`]. Every reader of a filter file
+//! decodes with [`decode`] and every writer of a file it read encodes with [`encode`] and
+//! the [`Encoding`] found, so that bytes the reader does not interpret (a Latin-1 `é` in an
+//! operator's comment) survive byte for byte.
 
-use super::error::{FotonError, LineProblem};
+use super::error::{FotonError, LineProblem, excerpt};
 use super::model::{
     DesignLine, FilterFile, Item, ModuleBlock, ModulesList, RowLayout, SamplingRate, Section,
     SectionLayout, banner, continuation_line, declaration_line, design_lines, modules_lines,
@@ -31,9 +42,221 @@ pub const MAX_SECTION_NAME_CHARS: usize = 31;
 /// `MAX_SO_SECTIONS 10` (foton-format.md §1.2).
 pub const MAX_SOS: usize = 10;
 
+/// The largest filter file [`decode`] accepts (64 MiB; foton's files are at most a few MB:
+/// L1ISIHAM4.txt, 230 modules, has 402 kB).
+pub const MAX_FILE_BYTES: usize = 64 << 20;
+
+/// How a filter file's bytes map to text (see [`decode`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Encoding {
+    /// The bytes are UTF-8 (every file foton writes: it writes ASCII).
+    Utf8,
+    /// The bytes are not UTF-8, but every byte that is not ASCII is in a comment line: each
+    /// byte is the character U+0000–U+00FF of the same value (ISO 8859-1).
+    Latin1,
+}
+
+/// A filter file's text and the encoding to write it back with ([`encode`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Decoded {
+    pub text: String,
+    pub encoding: Encoding,
+}
+
+/// Bytes of a filter file → text for [`parse()`].
+///
+/// * UTF-8 is read as it is ([`Encoding::Utf8`]).
+/// * A file that is not UTF-8 only inside comment lines (blank, or first non-blank byte `#`:
+///   the lines the RCG skips) is read as Latin-1 ([`Encoding::Latin1`]): every byte becomes
+///   one character, so `encode(&decode(b)?.text, Latin1) == b` for every such file, and the
+///   coefficient lines, which must then be ASCII, read the same in both encodings.
+/// * Errors, naming the line and the byte: a byte that is not UTF-8 in any other line
+///   ([`LineProblem::InvalidUtf8`]), a non-ASCII character in a non-comment line of a file
+///   that needs Latin-1 ([`LineProblem::NonAsciiInLatin1`]), a UTF-8 byte-order mark (the RCG
+///   would read it as part of line 1, [`LineProblem::ByteOrderMark`]); a file larger than
+///   [`MAX_FILE_BYTES`] or one that is not text and has no mark of a filter file is
+///   [`FotonError::NotAFilterFile`].
+pub fn decode(bytes: &[u8]) -> Result<Decoded, FotonError> {
+    if bytes.len() > MAX_FILE_BYTES {
+        return Err(FotonError::NotAFilterFile {
+            reason: format!(
+                "it has more than {MAX_FILE_BYTES} bytes, and foton's files have a few MB at most"
+            ),
+        });
+    }
+    if bytes.starts_with(b"\xEF\xBB\xBF") {
+        return Err(line_error(0, LineProblem::ByteOrderMark));
+    }
+    if let Ok(text) = std::str::from_utf8(bytes) {
+        return Ok(Decoded {
+            text: text.to_string(),
+            encoding: Encoding::Utf8,
+        });
+    }
+    let mut bad_comment: Option<usize> = None;
+    let mut non_ascii: Option<(usize, usize, u8)> = None;
+    for (i, line) in bytes.split(|&b| b == b'\n').enumerate() {
+        let comment = is_comment_bytes(line);
+        match std::str::from_utf8(line) {
+            Err(e) if !comment => {
+                let column = e.valid_up_to();
+                if !looks_like_filter_file(&String::from_utf8_lossy(bytes)) {
+                    return Err(FotonError::NotAFilterFile {
+                        reason: format!(
+                            "it is not text (line {}, byte {}: 0x{:02X} is not UTF-8) and has \
+                             no `# MODULES` line, module banner or coefficient line",
+                            i + 1,
+                            column + 1,
+                            line[column]
+                        ),
+                    });
+                }
+                return Err(line_error(
+                    i,
+                    LineProblem::InvalidUtf8 {
+                        column: column + 1,
+                        byte: line[column],
+                    },
+                ));
+            }
+            Err(_) => {
+                bad_comment.get_or_insert(i);
+            }
+            Ok(_) if !comment => {
+                if let Some(c) = line.iter().position(|b| !b.is_ascii()) {
+                    non_ascii.get_or_insert((i, c, line[c]));
+                }
+            }
+            Ok(_) => {}
+        }
+    }
+    if let (Some((i, c, byte)), Some(comment)) = (non_ascii, bad_comment) {
+        return Err(line_error(
+            i,
+            LineProblem::NonAsciiInLatin1 {
+                column: c + 1,
+                byte,
+                comment_line: comment + 1,
+            },
+        ));
+    }
+    Ok(Decoded {
+        text: bytes.iter().map(|&b| char::from(b)).collect(),
+        encoding: Encoding::Latin1,
+    })
+}
+
+/// Text → bytes in `encoding`, the inverse of [`decode`]: UTF-8 as it is; Latin-1 one byte
+/// per character, an error naming the line and column for a character above U+00FF (which
+/// can only come from text added to a decoded file, never from the file itself).
+pub fn encode(text: &str, encoding: Encoding) -> Result<Vec<u8>, FotonError> {
+    match encoding {
+        Encoding::Utf8 => Ok(text.as_bytes().to_vec()),
+        Encoding::Latin1 => {
+            let mut out = Vec::with_capacity(text.len());
+            let (mut line, mut column) = (0, 0);
+            for ch in text.chars() {
+                column += 1;
+                match u8::try_from(u32::from(ch)) {
+                    Ok(b) => out.push(b),
+                    Err(_) => return Err(line_error(line, LineProblem::NotLatin1 { column, ch })),
+                }
+                if ch == '\n' {
+                    line += 1;
+                    column = 0;
+                }
+            }
+            Ok(out)
+        }
+    }
+}
+
+/// [`is_comment`] on bytes, for ASCII: blank, or the first byte after spaces and tabs is
+/// `#` or other ASCII white space. A line starting with a non-ASCII byte is not a comment.
+fn is_comment_bytes(line: &[u8]) -> bool {
+    match line.iter().find(|b| !matches!(b, b' ' | b'\t')) {
+        None => true,
+        Some(&b) => b == b'#' || b.is_ascii_whitespace() || b == 0x0b,
+    }
+}
+
+/// Whether `text` has any mark of a foton filter file: a `# MODULES`, `# FILTERS FOR ONLINE
+/// SYSTEM`, `# SAMPLING RATE` or `# DESIGN` line, a module banner, or a line that is not a
+/// comment and starts like a coefficient line (at least 4 fields, the 2nd to 4th integers).
+/// A text whose first non-blank character is `{` or `[` (JSON) has none.
+fn looks_like_filter_file(text: &str) -> bool {
+    if matches!(text.trim_start().chars().next(), Some('{' | '[')) {
+        return false;
+    }
+    let lines: Vec<&str> = text.split('\n').collect();
+    let integer = |f: &str| f.parse::<i64>().is_ok();
+    lines.iter().enumerate().any(|(i, line)| {
+        let f = fields(line);
+        let marked = match f.as_slice() {
+            ["#", "MODULES", ..] | ["#", "SAMPLING", "RATE", ..] | ["#", "DESIGN", ..] => true,
+            ["#", "FILTERS", "FOR", "ONLINE", "SYSTEM", ..] => true,
+            [_, b, c, d, ..] if !is_comment(line) => integer(b) && integer(c) && integer(d),
+            _ => false,
+        };
+        marked
+            || (Reader {
+                lines: &lines,
+                i: 0,
+            })
+            .banner_at(i)
+            .is_some()
+    })
+}
+
+/// Why `text` is not a filter file, for [`FotonError::NotAFilterFile`].
+fn not_a_filter_file(text: &str) -> FotonError {
+    // The first line the RCG would parse, else the first that is not blank.
+    let lines = || text.split('\n').enumerate();
+    let first = lines()
+        .find(|(_, l)| !is_comment(l))
+        .or_else(|| lines().find(|(_, l)| !l.trim().is_empty()));
+    let reason = match first {
+        None => "the file is empty".to_string(),
+        Some((_, l)) if l.trim_start().starts_with(['{', '[']) => {
+            "it starts with `{` or `[`: a JSON file (a design? `modalgen DESIGN.json` reads \
+             designs)"
+                .to_string()
+        }
+        Some((i, l)) => format!(
+            "it has no `# MODULES` line, module banner or coefficient line (line {}: `{}`)",
+            i + 1,
+            excerpt(l)
+        ),
+    };
+    FotonError::NotAFilterFile { reason }
+}
+
 /// Parse a foton filter file. Every element is kept so that [`super::write()`] gives the text
-/// back byte for byte.
+/// back byte for byte. Bytes read from disk go through [`decode`] first.
 pub fn parse(text: &str) -> Result<FilterFile, FotonError> {
+    parse_lines(text).map_err(|e| {
+        if looks_like_filter_file(text) {
+            e
+        } else {
+            not_a_filter_file(text)
+        }
+    })
+}
+
+/// The text is a filter file: it parses and has a `# MODULES` line, a module block or a
+/// coefficient line. [`FotonError::NotAFilterFile`] otherwise.
+pub fn parse_filter_file(text: &str) -> Result<FilterFile, FotonError> {
+    let file = parse(text)?;
+    if file.listed_modules().is_empty()
+        && file.modules.is_empty()
+        && file.sections().next().is_none()
+    {
+        return Err(not_a_filter_file(text));
+    }
+    Ok(file)
+}
+
+fn parse_lines(text: &str) -> Result<FilterFile, FotonError> {
     let final_newline = text.ends_with('\n');
     let body = text.strip_suffix('\n').unwrap_or(text);
     let lines: Vec<&str> = if text.is_empty() {
@@ -44,6 +267,9 @@ pub fn parse(text: &str) -> Result<FilterFile, FotonError> {
     for (i, l) in lines.iter().enumerate() {
         if l.len() >= MAX_LINE_CHARS {
             return Err(line_error(i, LineProblem::TooLong { length: l.len() }));
+        }
+        if let Some(column) = l.find('\0').filter(|_| !is_comment(l)) {
+            return Err(line_error(i, LineProblem::Nul { column: column + 1 }));
         }
     }
     let mut reader = Reader {
@@ -504,6 +730,186 @@ mod tests {
         assert_eq!(parse_index("0x1"), None);
         assert_eq!(parse_number("inf"), None);
         assert_eq!(parse_number("1e-3"), Some(1e-3));
+    }
+
+    const HEADER: &[u8] = b"# FILTERS FOR ONLINE SYSTEM\n# MODULES M\n";
+    const DECL: &[u8] = b"M 0 21 1 0 0 S 1.0 0.5 0 0 0\n";
+
+    fn bytes(parts: &[&[u8]]) -> Vec<u8> {
+        parts.concat()
+    }
+
+    #[test]
+    fn valid_utf8_is_decoded_unchanged() {
+        let b = bytes(&[HEADER, "# caf\u{e9} \u{2192} \u{1F600}\n".as_bytes(), DECL]);
+        let d = decode(&b).expect("decode");
+        assert_eq!(d.encoding, Encoding::Utf8);
+        assert_eq!(d.text.as_bytes(), b.as_slice());
+        assert_eq!(encode(&d.text, d.encoding).expect("encode"), b);
+        assert_eq!(decode(b"").expect("empty").encoding, Encoding::Utf8);
+    }
+
+    #[test]
+    fn latin1_bytes_in_comments_round_trip_byte_for_byte() {
+        // A Latin-1 é in a comment, a stray 0xFF in a DESIGN line, 0x80 on a blank-looking
+        // indented comment, and valid UTF-8 (é as C3 A9) in another comment.
+        let b = bytes(&[
+            HEADER,
+            b"# op\xE9rateur: notch\n",
+            b"# DESIGN   M 0 zpk([],[],1,\"n\")\xFF\n",
+            b"  \t# \x80\n",
+            "# d\u{e9}j\u{e0}\n".as_bytes(),
+            DECL,
+            b"\n",
+        ]);
+        let d = decode(&b).expect("decode");
+        assert_eq!(d.encoding, Encoding::Latin1);
+        assert!(d.text.contains("op\u{e9}rateur"));
+        let file = parse(&d.text).expect("parse");
+        assert_eq!(file.section("M", 0).expect("M 0").gain, 1.0);
+        let written = crate::foton::write(&file);
+        assert_eq!(encode(&written, d.encoding).expect("encode"), b);
+        // Every byte value survives.
+        let all: Vec<u8> = (0..=255u8).filter(|&c| c != b'\n').collect();
+        let b = bytes(&[HEADER, b"#", &all, b"\n", DECL]);
+        let d = decode(&b).expect("decode");
+        assert_eq!(d.encoding, Encoding::Latin1);
+        assert_eq!(encode(&d.text, d.encoding).expect("encode"), b);
+    }
+
+    #[test]
+    fn invalid_utf8_outside_comments_names_the_line_and_byte() {
+        let b = bytes(&[HEADER, b"# ok\n", b"M 0 21 1 0 0 S\xE9 1.0 0.5 0 0 0\n"]);
+        assert_eq!(
+            decode(&b),
+            Err(FotonError::Line {
+                line: 4,
+                problem: LineProblem::InvalidUtf8 {
+                    column: 15,
+                    byte: 0xE9
+                }
+            })
+        );
+        let message = decode(&b).expect_err("error").to_string();
+        assert!(message.starts_with("line 4: byte 15 "), "{message}");
+        assert!(message.contains("0xE9"), "{message}");
+        // A continuation line is not a comment either.
+        let b = bytes(&[HEADER, b"M 0 21 2 0 0 S 1.0 0.5 0 0 0\n", b"  0 0 0 \xC3\n"]);
+        assert!(matches!(
+            decode(&b),
+            Err(FotonError::Line {
+                line: 4,
+                problem: LineProblem::InvalidUtf8 { column: 9, .. }
+            })
+        ));
+        // Latin-1 is only exact when the other lines are ASCII.
+        let b = bytes(&[
+            HEADER,
+            b"# \xE9\n",
+            "M 0 21 1 0 0 \u{e9} 1 0 0 0 0\n".as_bytes(),
+        ]);
+        assert_eq!(
+            decode(&b),
+            Err(FotonError::Line {
+                line: 4,
+                problem: LineProblem::NonAsciiInLatin1 {
+                    column: 14,
+                    byte: 0xC3,
+                    comment_line: 3
+                }
+            })
+        );
+        // A byte-order mark makes line 1 a coefficient line to the RCG.
+        let b = bytes(&[b"\xEF\xBB\xBF", HEADER, DECL]);
+        assert_eq!(
+            decode(&b),
+            Err(FotonError::Line {
+                line: 1,
+                problem: LineProblem::ByteOrderMark
+            })
+        );
+        // Binary data is not a filter file.
+        let b: Vec<u8> = (0..2000u32).map(|i| (i * 7919 % 251) as u8).collect();
+        assert!(matches!(decode(&b), Err(FotonError::NotAFilterFile { .. })));
+        let big = vec![b'#'; MAX_FILE_BYTES + 1];
+        assert!(matches!(
+            decode(&big),
+            Err(FotonError::NotAFilterFile { .. })
+        ));
+    }
+
+    #[test]
+    fn latin1_encoding_refuses_characters_above_u_ff() {
+        assert_eq!(
+            encode("# ok\n# \u{e9}\u{2192}\n", Encoding::Latin1),
+            Err(FotonError::Line {
+                line: 2,
+                problem: LineProblem::NotLatin1 {
+                    column: 4,
+                    ch: '\u{2192}'
+                }
+            })
+        );
+        assert_eq!(
+            encode("# \u{e9}\n", Encoding::Latin1).expect("latin-1"),
+            b"# \xE9\n"
+        );
+    }
+
+    #[test]
+    fn nul_bytes_outside_comments_are_errors_and_never_printed_raw() {
+        let text = "# FILTERS FOR ONLINE SYSTEM\n# a \0 comment\nM 0 21 1 0 0 S\0x 1.0 0.5 0 0 0\n";
+        let e = parse(text).expect_err("NUL");
+        assert_eq!(
+            e,
+            FotonError::Line {
+                line: 3,
+                problem: LineProblem::Nul { column: 15 }
+            }
+        );
+        assert!(!e.to_string().contains('\0'));
+        assert!(parse("# a \0 comment\n").is_ok());
+    }
+
+    #[test]
+    fn texts_that_are_not_filter_files_say_so() {
+        for (text, says) in [
+            (
+                "{\n  \"schema\": \"modalgen/design/v1\",\n  \"name\": \"x\"\n}\n",
+                "JSON",
+            ),
+            (
+                "# Title\n\nSome prose here, with words.\n",
+                "line 3: `Some prose here, with words.`",
+            ),
+        ] {
+            match parse(text) {
+                Err(e @ FotonError::NotAFilterFile { .. }) => {
+                    let m = e.to_string();
+                    assert!(m.starts_with("not a foton filter file: "), "{m}");
+                    assert!(m.contains(says), "{m}");
+                }
+                other => panic!("{other:?}"),
+            }
+        }
+        // A minified design: one line longer than the RCG's limit, still not a filter file.
+        let long = format!("{{\"name\": \"{}\"}}", "x".repeat(2000));
+        let m = parse(&long).expect_err("long").to_string();
+        assert!(m.starts_with("not a foton filter file"), "{m}");
+        assert!(m.len() < 400, "{m}");
+        // Texts that parse but hold nothing of a filter file.
+        for text in ["", "\n\n", "# just a comment\n"] {
+            assert!(parse(text).is_ok());
+            assert!(matches!(
+                parse_filter_file(text),
+                Err(FotonError::NotAFilterFile { .. })
+            ));
+        }
+        // A broken filter file keeps its line error.
+        let text = "# MODULES M\nM 0 21 1 0 0 S 1.0 0.5 0 0\n";
+        assert!(matches!(parse(text), Err(FotonError::Line { line: 2, .. })));
+        let text = "M 0 21 1 0 0 S 1.0 0.5 0 0\n";
+        assert!(matches!(parse(text), Err(FotonError::Line { line: 1, .. })));
     }
 
     #[test]
