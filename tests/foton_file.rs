@@ -106,7 +106,7 @@ fn l1isiham4_with_latin1_comments_round_trips_byte_for_byte() {
     );
     let mut bytes = text.into_bytes();
     // "# Computer generated file: DO NOT EDIT" → "…EDIT (modifi\xE9 \xA9 op\xE9rateur)", and
-    // a comment with every byte 0x80–0xFF before the first coefficient line of HAM4_CPSINF_H1.
+    // a comment with every byte 0x80–0xFF after the first DESIGN line of HAM4_CPSINF_H1.
     let insert = |bytes: &mut Vec<u8>, after: &[u8], what: &[u8]| {
         let at = bytes
             .windows(after.len())
