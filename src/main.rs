@@ -155,16 +155,24 @@ enum Tool {
 
 #[derive(Subcommand, Debug)]
 enum FotonTool {
-    /// Parse a filter file, check it against the RCG limits and recompute every zpk/gain
-    /// DESIGN with modalgen's discretisation; exit 1 on a parse error or a section that does
-    /// not match its DESIGN.
+    /// Check a filter file: the RCG's parsing rules (fields, name lengths, SOS counts, line
+    /// length), its consistency (sample rate, `# MODULES` list against module blocks,
+    /// duplicated sections and DESIGN lines, truncation), and every zpk/gain/sos DESIGN
+    /// recomputed with modalgen's discretisation and compared with the coefficients.
+    #[command(after_help = "Exit status:
+  0  the file passed (warnings, e.g. a section with gain 0, are printed but do not fail it)
+  1  the file failed: a line the RCG would reject, invalid UTF-8 outside a comment, not a
+     filter file, an error finding (named by line), or a section that does not match its
+     DESIGN
+  2  the check could not run: invalid arguments, or the file cannot be read")]
     Check {
         path: PathBuf,
-        /// The model's sample rate, if the file's `# SAMPLING RATE` is to be checked.
-        #[arg(long)]
+        /// The model's sample rate (a whole number of Hz, 1 to 1000000): the file's
+        /// `# SAMPLING RATE` must be this.
+        #[arg(long, value_parser = modalgen::foton::sample_rate_arg)]
         sample_rate_hz: Option<f64>,
-        /// Relative tolerance of a match.
-        #[arg(long, default_value_t = 1e-12)]
+        /// Relative tolerance of a match (a finite number > 0).
+        #[arg(long, default_value = "1e-12", value_parser = modalgen::foton::tolerance_arg)]
         tolerance: f64,
     },
 }
@@ -302,12 +310,12 @@ fn io_error(path: &Path, e: std::io::Error) -> modalgen::Error {
     }
 }
 
-/// Largest filter file `install` reads (real site files are below 2 MB).
-const MAX_FILTER_FILE_BYTES: u64 = 64 << 20;
-
-/// A site's filter file, as bytes and as text.
-fn read_filter_file(path: &Path) -> Result<(Vec<u8>, String), modalgen::Error> {
+/// A site's filter file, as bytes and decoded ([`modalgen::foton::decode`]: UTF-8, or
+/// Latin-1 when only comment lines hold other bytes, so that they are written back as they
+/// were).
+fn read_filter_file(path: &Path) -> Result<(Vec<u8>, modalgen::foton::Decoded), modalgen::Error> {
     use std::io::Read;
+    let limit = modalgen::foton::MAX_FILE_BYTES as u64;
     let meta = std::fs::metadata(path).map_err(|e| io_error(path, e))?;
     if !meta.is_file() {
         return Err(modalgen::Error::Io {
@@ -319,22 +327,13 @@ fn read_filter_file(path: &Path) -> Result<(Vec<u8>, String), modalgen::Error> {
     }
     let mut bytes = Vec::new();
     std::fs::File::open(path)
-        .and_then(|f| f.take(MAX_FILTER_FILE_BYTES + 1).read_to_end(&mut bytes))
+        .and_then(|f| f.take(limit + 1).read_to_end(&mut bytes))
         .map_err(|e| io_error(path, e))?;
-    if bytes.len() as u64 > MAX_FILTER_FILE_BYTES {
-        return Err(modalgen::Error::Io {
-            path: path.display().to_string(),
-            message: format!(
-                "larger than {} MiB: not a foton filter file",
-                MAX_FILTER_FILE_BYTES >> 20
-            ),
-        });
-    }
-    let text = String::from_utf8(bytes.clone()).map_err(|e| modalgen::Error::Io {
+    let decoded = modalgen::foton::decode(&bytes).map_err(|e| modalgen::Error::Io {
         path: path.display().to_string(),
-        message: format!("not UTF-8 text: {e}"),
+        message: e.to_string(),
     })?;
-    Ok((bytes, text))
+    Ok((bytes, decoded))
 }
 
 /// `modalgen install`: generate, render our filter file, merge it into the site's file.
@@ -365,20 +364,21 @@ fn install(
     let ours = modalgen::foton::render(&generated, &shown)?;
     // The cheap refusals (sample rate, file format, an operator's section in a slot the
     // design writes) before the step check.
-    let (_, text) = read_filter_file(filter_file)?;
-    modalgen::foton::install(&text, &ours).map_err(in_filter_file)?;
+    let (_, first) = read_filter_file(filter_file)?;
+    modalgen::foton::install(&first.text, &ours).map_err(in_filter_file)?;
     step_check(&generated, skip_step_check).map_err(with_file)?;
     for attempt in 1..=ATTEMPTS {
-        let (bytes, text) = read_filter_file(filter_file)?;
-        let (merged, changes) = modalgen::foton::install(&text, &ours).map_err(in_filter_file)?;
-        if merged == text {
+        let (bytes, decoded) = read_filter_file(filter_file)?;
+        let (merged, changes) =
+            modalgen::foton::install(&decoded.text, &ours).map_err(in_filter_file)?;
+        if merged == decoded.text {
             print_changes(&changes)?;
             return say(&format!("{}: unchanged\n", filter_file.display()));
         }
         match modalgen::output::replace_file(
             filter_file,
             &bytes,
-            merged.as_bytes(),
+            &modalgen::foton::encode(&merged, decoded.encoding).map_err(in_filter_file)?,
             std::time::SystemTime::now(),
         )? {
             modalgen::output::Replacement::Replaced { file, backup } => {
@@ -760,27 +760,46 @@ fn tune(
     Ok(())
 }
 
-/// `modalgen foton check`.
-fn foton_check(
-    path: &Path,
-    sample_rate_hz: Option<f64>,
-    tolerance: f64,
-) -> Result<bool, modalgen::Error> {
-    let text = std::fs::read_to_string(path).map_err(|e| io_error(path, e))?;
+/// `modalgen foton check`: exit 0 when the file passes, 1 when it fails, 2 when it cannot be
+/// read (clap exits 2 on invalid arguments).
+fn foton_check(path: &Path, sample_rate_hz: Option<f64>, tolerance: f64) -> ExitCode {
+    use std::io::{Read, Write};
+    let limit = modalgen::foton::MAX_FILE_BYTES as u64 + 1;
+    let mut bytes = Vec::new();
+    if let Err(e) = std::fs::File::open(path).and_then(|f| f.take(limit).read_to_end(&mut bytes)) {
+        eprintln!("error: {}: {e}", path.display());
+        return ExitCode::from(2);
+    }
     let options = modalgen::foton::CheckOptions {
         expected_sample_rate_hz: sample_rate_hz,
         tolerance,
     };
-    let report = modalgen::foton::check(&text, &options).map_err(|e| modalgen::Error::Io {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    })?;
-    say(&report.summary())?;
-    let mismatched = report.sections.iter().any(|s| match &s.outcome {
-        modalgen::foton::SectionOutcome::Compared(_, d) => !d.matches(tolerance),
-        _ => false,
-    });
-    Ok(!mismatched)
+    let report = match modalgen::foton::decode(&bytes)
+        .and_then(|decoded| modalgen::foton::check(&decoded.text, &options))
+    {
+        Ok(report) => report,
+        Err(e) => {
+            eprintln!("error: {}: {e}", path.display());
+            return ExitCode::FAILURE;
+        }
+    };
+    let mut stdout = std::io::stdout().lock();
+    match stdout
+        .write_all(report.summary().as_bytes())
+        .and_then(|()| stdout.flush())
+    {
+        // A reader that stopped early (`| head`) does not change the verdict.
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            eprintln!("error: cannot write the report: {e}");
+            return ExitCode::from(2);
+        }
+        _ => {}
+    }
+    if report.passed() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
 }
 
 fn main() -> ExitCode {
@@ -799,7 +818,7 @@ fn main() -> ExitCode {
                     sample_rate_hz,
                     tolerance,
                 },
-        }) => foton_check(path, *sample_rate_hz, *tolerance),
+        }) => return foton_check(path, *sample_rate_hz, *tolerance),
         Some(Tool::Analyze {
             design,
             json,

@@ -720,3 +720,35 @@ fn a_closed_pipe_ends_the_output_quietly() {
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert!(status.success(), "{status:?}: {stderr}");
 }
+
+/// A site file whose comments hold a Latin-1 byte (an operator's note typed on an old
+/// terminal) installs, and the byte is written back as it was.
+#[test]
+fn install_keeps_non_utf8_bytes_in_comments() {
+    let dir = scratch("latin1");
+    let site = dir.join("L1SUS.txt");
+    let mut older = foton::parse(&triple_x_filter()).unwrap();
+    for m in &mut older.modules {
+        for i in &mut m.items {
+            if let foton::Item::Section(s) = i {
+                s.gain *= 2.0;
+            }
+        }
+    }
+    let mut bytes = b"# r\xe9glage du 3 mai (not UTF-8)\n".to_vec();
+    bytes.extend_from_slice(foton::write(&older).as_bytes());
+    std::fs::write(&site, &bytes).unwrap();
+    let stdout = ok(&modalgen(&[
+        "install",
+        "designs/triple_x.json",
+        "--filter-file",
+        site.to_str().unwrap(),
+        "--skip-step-check",
+    ]));
+    assert!(stdout.contains("Replaced"), "{stdout}");
+    let after = std::fs::read(&site).unwrap();
+    assert!(after.starts_with(b"# r\xe9glage du 3 mai (not UTF-8)\n"));
+    let mut expected = b"# r\xe9glage du 3 mai (not UTF-8)\n".to_vec();
+    expected.extend_from_slice(triple_x_filter().as_bytes());
+    assert_eq!(after, expected);
+}
