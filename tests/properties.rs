@@ -300,8 +300,17 @@ proptest! {
 /// change nothing; the modules [`GENERATED`] does not own keep their bytes.
 fn check_install(file: &FilterFile) -> Result<(), TestCaseError> {
     let existing = foton::write(file);
-    let (once, _) = foton::install(&existing, GENERATED)
-        .map_err(|e| TestCaseError::fail(format!("install refused: {e}\n{existing}")))?;
+    let (once, _) = match foton::install(&existing, GENERATED) {
+        Ok(result) => result,
+        // A random section in a slot the design writes, under a name modalgen does not
+        // give: install must refuse it (it never removes what it did not write).
+        Err(foton::FotonError::ForeignSectionInSlot { .. }) => return Ok(()),
+        Err(e) => {
+            return Err(TestCaseError::fail(format!(
+                "install refused: {e}\n{existing}"
+            )));
+        }
+    };
     let (twice, changes) = foton::install(&once, GENERATED)
         .map_err(|e| TestCaseError::fail(format!("second install refused: {e}")))?;
     prop_assert_eq!(&twice, &once, "the second install changed the file");
@@ -312,7 +321,10 @@ fn check_install(file: &FilterFile) -> Result<(), TestCaseError> {
     );
     let ours = generated_module_names();
     let merged = foton::parse(&once).map_err(|e| TestCaseError::fail(e.to_string()))?;
-    for m in file.modules.iter().filter(|m| !ours.contains(&m.name)) {
+    // Compared as read back from the file: a block built in memory may end in a blank line
+    // that, at the end of a file without a final newline, reads back as the final newline.
+    let before = foton::parse(&existing).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    for m in before.modules.iter().filter(|m| !ours.contains(&m.name)) {
         let kept = merged.module(&m.name).map(foton::write_block);
         prop_assert_eq!(
             kept,
@@ -345,10 +357,9 @@ proptest! {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
-    /// The same for files without a final newline: fails on this branch (issue 11 item 5,
-    /// fixed elsewhere; `fuzz/pending/install_merge/` holds the fuzzer's input for it).
+    /// The same for files without a final newline (issue 11 item 5; the fuzzer's input for
+    /// it is in `fuzz/regressions/install_merge/`).
     #[test]
-    #[ignore = "issue 11 item 5: install is not idempotent on a file without a final newline"]
     fn install_is_idempotent_without_final_newline(file in filter_file(Just(GENERATED_RATE_HZ).boxed(), Just(false).boxed())) {
         check_install(&file)?;
     }

@@ -100,7 +100,7 @@ pub fn evaluate_design(
     sample_rate_hz: f64,
 ) -> Result<(DesignKind, Cascade), DesignProblem> {
     let head = design.trim_start();
-    if head.len() >= 3 && head[..3].eq_ignore_ascii_case("sos") {
+    if head.get(..3).is_some_and(|h| h.eq_ignore_ascii_case("sos")) {
         return parse_sos_design(design)
             .map(|c| (DesignKind::Sos, c))
             .map_err(DesignProblem::Unsupported);

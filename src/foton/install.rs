@@ -186,8 +186,8 @@ fn written_by_modalgen(name: &str, ours: &[&Section]) -> bool {
 
 /// Merge the generated block `ours` into the installed block `old` of the same module:
 /// modalgen's sections (and their DESIGN lines) are replaced by the design's, an operator's
-/// sections in other slots are kept with their DESIGN lines, the block's free comments are
-/// kept after the generated notice. The result has foton's block layout: comments, DESIGN
+/// sections in other slots are kept with their DESIGN lines, the block's free comments (and
+/// any `# MODULES` or `# SAMPLING RATE` line in it) are kept after the generated notice. The result has foton's block layout: comments, DESIGN
 /// lines by section index, the separator, sections by index, a blank line.
 fn merge_block(old: &ModuleBlock, ours: &ModuleBlock) -> Result<Merged, FotonError> {
     let our_sections: Vec<&Section> = ours
@@ -248,8 +248,11 @@ fn merge_block(old: &ModuleBlock, ours: &ModuleBlock) -> Result<Merged, FotonErr
         .take_while(|i| matches!(i, Item::Comment(_)))
         .cloned()
         .collect();
+    // Free comments, and a `# MODULES` list or `# SAMPLING RATE` line found inside the block
+    // (foton keeps them in the header, a hand-edited file may not): kept, in order.
     items.extend(old.items.iter().filter_map(|i| match i {
         Item::Comment(c) if !is_notice(c) && !is_layout(c) => Some(i.clone()),
+        Item::Modules(_) | Item::SamplingRate(_) => Some(i.clone()),
         _ => None,
     }));
     let mut designs: Vec<&Item> = ours
