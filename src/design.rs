@@ -30,32 +30,80 @@ mod tests;
 mod validate;
 
 /// Parse and validate a design given as text. `source` names the text in error messages
-/// (normally the file path); `Design::sha256` is the hash of `text`'s UTF-8 bytes.
+/// (normally the file path). A UTF-8 byte-order mark (U+FEFF) at the start is accepted and
+/// ignored, as editors on some systems write one; `Design::sha256` is the hash of the UTF-8
+/// bytes of `text` without it, so a design saved with and without a BOM has the same hash
+/// and generates the same outputs.
 pub fn parse(text: &str, source: &str) -> Result<Design, DesignError> {
+    let text = strip_bom(text);
     let raw = deserialize(text, source)?;
     validate::validate(raw, source, sha256_hex(text.as_bytes()))
 }
 
+/// `text` without a leading UTF-8 byte-order mark.
+fn strip_bom(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
+}
+
 /// Read, parse and validate a design file. `Design::sha256` is the hash of the file's bytes
-/// exactly as read; errors name the file as `path.display()` shows it.
+/// exactly as read (less a leading byte-order mark, see [`parse`]); errors name the file as
+/// `path.display()` shows it. At most [`crate::limits::MAX_DESIGN_BYTES`] + 1 bytes are read:
+/// a larger file is refused before parsing. Any readable file is accepted, not only regular
+/// files (`modalgen <(…)` and `/dev/stdin` work): the size cap bounds what a device or a pipe
+/// can make modalgen read.
 pub fn load(path: &Path) -> Result<Design, DesignError> {
     load_with_text(path).map(|(design, _)| design)
 }
 
-/// [`load`], also returning the file's text (for tools that rewrite the file, such as
-/// `modalgen tune`, which changes only some fields and keeps the rest as written).
+/// [`load`], also returning the file's text without a leading byte-order mark (for tools that
+/// rewrite the file, such as `modalgen tune`, which changes only some fields and keeps the
+/// rest as written).
 pub fn load_with_text(path: &Path) -> Result<(Design, String), DesignError> {
     let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| DesignError {
+    let bytes = read_capped(path).map_err(|message| DesignError {
         file: file.clone(),
         kind: DesignErrorKind::Io,
         path: String::new(),
-        message: format!("cannot read the design file: {e}"),
+        message,
         line: None,
         column: None,
     })?;
     let text = std::str::from_utf8(&bytes).map_err(|e| encoding_error(&file, &bytes, &e))?;
+    let text = strip_bom(text);
     Ok((parse(text, &file)?, text.to_string()))
+}
+
+/// The file's bytes, at most [`crate::limits::MAX_DESIGN_BYTES`]; the error message for a file
+/// that cannot be read or is larger.
+fn read_capped(path: &Path) -> Result<Vec<u8>, String> {
+    use crate::limits::MAX_DESIGN_BYTES;
+    use std::io::Read;
+    let too_large = |found: String| {
+        format!(
+            "a design file must be at most {MAX_DESIGN_BYTES} bytes (4 MiB; the largest shipped \
+             design is 6 KB), found {found}: is this the right file?"
+        )
+    };
+    let cannot = |e: std::io::Error| format!("cannot read the design file: {e}");
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    // A regular file's size is known without reading it.
+    if let Ok(meta) = file.metadata()
+        && meta.is_file()
+        && meta.len() > MAX_DESIGN_BYTES
+    {
+        return Err(too_large(format!("{} bytes", meta.len())));
+    }
+    let mut bytes = Vec::new();
+    file.take(MAX_DESIGN_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(cannot)?;
+    if bytes.len() as u64 > MAX_DESIGN_BYTES {
+        return Err(too_large(format!(
+            "more (reading stopped after {} bytes)",
+            bytes.len()
+        )));
+    }
+    Ok(bytes)
 }
 
 /// What kind of problem a [`DesignError`] reports.
@@ -170,7 +218,8 @@ fn path_string(path: &serde_path_to_error::Path) -> String {
                 if !out.is_empty() {
                     out.push('.');
                 }
-                out.push_str(key);
+                // A key is the user's text (an unknown field, a noise table's sensor).
+                out.push_str(&crate::limits::echo(key));
             }
             Segment::Unknown => {
                 if !out.is_empty() {
@@ -273,7 +322,7 @@ fn schema_message(path: String, bare: &str) -> (String, String) {
     if let Some(f) = field("duplicate field `") {
         return (join(&path, &f), "field is given more than once".to_string());
     }
-    let mut message = bare.to_string();
+    let mut message = echo_serde_text(bare);
     for (from, to) in [
         ("expected f64", "expected a number"),
         ("expected u64", "expected a non-negative integer"),
@@ -285,6 +334,34 @@ fn schema_message(path: String, bare: &str) -> (String, String) {
         message = message.replace(from, to);
     }
     (path, message)
+}
+
+/// serde's data-error text with the user's text in it (an unknown field or variant, a string
+/// where a number belongs) as `limits::echo` shows it: capped and with control characters
+/// escaped. The rest of the message (what the schema expects) is kept whole.
+fn echo_serde_text(bare: &str) -> String {
+    use crate::limits::{echo, escape};
+    for prefix in ["unknown field `", "unknown variant `"] {
+        if let Some(rest) = bare.strip_prefix(prefix) {
+            // The schema's part never contains these separators; the user's text may.
+            let split = ["`, expected ", "`, there are no "]
+                .iter()
+                .filter_map(|sep| rest.rfind(sep))
+                .max();
+            if let Some(i) = split {
+                return format!("{prefix}{}{}", echo(&rest[..i]), escape(&rest[i..]));
+            }
+        }
+    }
+    // serde shows a string value Debug-quoted: `invalid type: string "…", expected …`.
+    for prefix in ["invalid type: string \"", "invalid value: string \""] {
+        if let Some(rest) = bare.strip_prefix(prefix)
+            && let Some(i) = rest.rfind("\", expected ")
+        {
+            return format!("{prefix}{}{}", echo(&rest[..i]), escape(&rest[i..]));
+        }
+    }
+    escape(bare)
 }
 
 /// A UTF-8 decoding failure, located by line and 1-based byte column.

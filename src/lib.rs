@@ -15,6 +15,7 @@ pub mod emit;
 pub mod estimator;
 pub mod fixed;
 pub mod foton;
+pub mod limits;
 pub mod modes;
 pub mod numerics;
 pub mod output;

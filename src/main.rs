@@ -53,8 +53,8 @@ enum Tool {
         /// Monte-Carlo spreads to add to the report, comma-separated (e.g. 0.05,0.1,0.2).
         #[arg(long, value_delimiter = ',')]
         montecarlo_spreads: Vec<f64>,
-        /// Trials per Monte-Carlo spread.
-        #[arg(long, default_value_t = 1000)]
+        /// Trials per Monte-Carlo spread (at most 1000000).
+        #[arg(long, default_value_t = 1000, value_parser = trials_arg)]
         trials: usize,
         /// Monte-Carlo seed.
         #[arg(long, default_value_t = 1)]
@@ -67,7 +67,8 @@ enum Tool {
     /// controller and estimator nominal; unstable fraction with a 95 % Wilson interval.
     Montecarlo {
         design: PathBuf,
-        #[arg(long, default_value_t = 1000)]
+        /// Trials (at most 1000000).
+        #[arg(long, default_value_t = 1000, value_parser = trials_arg)]
         trials: usize,
         /// p: each factor is drawn from U[1 − p, 1 + p].
         #[arg(long, default_value_t = 0.2)]
@@ -82,8 +83,9 @@ enum Tool {
         /// Also compute the settling times of the stable trials (slower).
         #[arg(long)]
         settling: bool,
-        /// Worker threads (default: rayon's, one per core); results do not depend on it.
-        #[arg(long)]
+        /// Worker threads, 1 to 256 (default: rayon's, one per core); results do not depend
+        /// on it.
+        #[arg(long, value_parser = threads_arg)]
         threads: Option<usize>,
         #[arg(long)]
         json: bool,
@@ -93,24 +95,25 @@ enum Tool {
     /// 10 s mark, ±5 % Monte-Carlo unstable fraction, best point.
     Sweep {
         design: PathBuf,
-        /// R1 grid A:B:N (log-spaced, inclusive).
-        #[arg(long, requires = "r2", conflicts_with_all = ["mode", "gain"])]
+        /// R1 grid A:B:N (log-spaced, inclusive; N ≤ 1000, R1 × R2 points ≤ 10000).
+        #[arg(long, requires = "r2", conflicts_with_all = ["mode", "gain"], value_parser = grid_arg)]
         r1: Option<String>,
-        /// R2 grid A:B:N (log-spaced, inclusive); sets measurement_ratios = [1, R2, R2, …].
-        #[arg(long, requires = "r1")]
+        /// R2 grid A:B:N (log-spaced, inclusive; N ≤ 1000); sets measurement_ratios =
+        /// [1, R2, R2, …].
+        #[arg(long, requires = "r1", value_parser = grid_arg)]
         r2: Option<String>,
         /// The mode (1-based) whose controller gain is swept (with --gain).
         #[arg(long, requires = "gain")]
         mode: Option<usize>,
-        /// Gain grid A:B:N (log-spaced, inclusive) for --mode.
-        #[arg(long, requires = "mode")]
+        /// Gain grid A:B:N (log-spaced, inclusive; N ≤ 1000) for --mode.
+        #[arg(long, requires = "mode", value_parser = grid_arg)]
         gain: Option<String>,
         /// Write the sweep maps (paper Fig. 19–20: sweep_noise.svg, sweep_settling.svg) of an
         /// (R1, R2) sweep into this directory.
         #[arg(long)]
         plots: Option<PathBuf>,
-        /// Monte-Carlo trials per point at ±5 % (0 = none).
-        #[arg(long, default_value_t = 50)]
+        /// Monte-Carlo trials per point at ±5 % (0 = none; points × trials ≤ 1000000).
+        #[arg(long, default_value_t = 50, value_parser = trials_arg)]
         trials: usize,
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -135,8 +138,8 @@ enum Tool {
         /// Write the report as markdown.
         #[arg(long)]
         report: Option<PathBuf>,
-        /// Worker threads (default: one per core); the result does not depend on it.
-        #[arg(long)]
+        /// Worker threads, 1 to 256 (default: one per core); the result does not depend on it.
+        #[arg(long, value_parser = threads_arg)]
         threads: Option<usize>,
         /// Stop the search after this many candidate evaluations.
         #[arg(long)]
@@ -150,6 +153,47 @@ enum Tool {
         #[command(subcommand)]
         tool: FotonTool,
     },
+}
+
+/// `--trials`: a whole number within `modalgen::limits::MAX_TRIALS`.
+fn trials_arg(text: &str) -> Result<usize, modalgen::Error> {
+    let n = text.parse().map_err(|_| modalgen::Error::Invalid {
+        path: "--trials",
+        message: format!(
+            "must be a whole number from 0 to {}, found {}",
+            modalgen::limits::MAX_TRIALS,
+            modalgen::limits::quote(text)
+        ),
+    })?;
+    modalgen::analysis::montecarlo::check_trials(n)?;
+    Ok(n)
+}
+
+/// `--threads`: a whole number within `modalgen::limits::THREADS`.
+fn threads_arg(text: &str) -> Result<usize, modalgen::Error> {
+    let range = modalgen::limits::THREADS;
+    let n = text.parse().map_err(|_| modalgen::Error::Invalid {
+        path: "--threads",
+        message: format!(
+            "must be a whole number from {} to {}, found {}",
+            range.start(),
+            range.end(),
+            modalgen::limits::quote(text)
+        ),
+    })?;
+    modalgen::analysis::montecarlo::check_threads(n)?;
+    Ok(n)
+}
+
+/// A sweep grid `A:B:N`, checked by `sweep::parse_grid` (N ≤ `limits::MAX_GRID_POINTS`) and
+/// kept as text.
+fn grid_arg(text: &str) -> Result<String, modalgen::Error> {
+    modalgen::analysis::sweep::parse_grid(text)
+        .map(|_| text.to_string())
+        .map_err(|message| modalgen::Error::Invalid {
+            path: "grid",
+            message,
+        })
 }
 
 #[derive(Subcommand, Debug)]
@@ -486,18 +530,29 @@ fn sweep(
     json: bool,
 ) -> Result<(), modalgen::Error> {
     use modalgen::analysis::sweep;
-    let g = load_generated(path, true)?;
     let parse = |text: &str, name: &'static str| {
         sweep::parse_grid(text).map_err(|message| modalgen::Error::Invalid {
             path: name,
             message,
         })
     };
+    // The grid's size is checked before the design is generated.
+    let (r1, r2, gains) = match &grid {
+        SweepGrid::Weights { r1, r2 } => (parse(r1, "--r1")?, parse(r2, "--r2")?, Vec::new()),
+        SweepGrid::Gain { gain, .. } => (Vec::new(), Vec::new(), parse(gain, "--gain")?),
+    };
+    let points = if gains.is_empty() {
+        r1.len() * r2.len()
+    } else {
+        gains.len()
+    };
+    sweep::check_size(points, trials)?;
+    let g = load_generated(path, true)?;
     match grid {
-        SweepGrid::Weights { r1, r2 } => {
+        SweepGrid::Weights { .. } => {
             let options = sweep::Options {
-                r1: parse(r1, "--r1")?,
-                r2: parse(r2, "--r2")?,
+                r1,
+                r2,
                 trials,
                 seed,
             };
@@ -515,7 +570,7 @@ fn sweep(
                 Ok(())
             }
         }
-        SweepGrid::Gain { mode, gain } => {
+        SweepGrid::Gain { mode, .. } => {
             if plots.is_some() {
                 return Err(modalgen::Error::Invalid {
                     path: "--plots",
@@ -527,7 +582,7 @@ fn sweep(
                     path: "--mode",
                     message: "modes are numbered from 1, found 0".into(),
                 })?,
-                gains: parse(gain, "--gain")?,
+                gains,
                 trials,
                 seed,
             };

@@ -233,11 +233,11 @@ fn hostile_values_never_panic() {
             "accepted {to}"
         );
     }
-    // Extreme but valid values are accepted here (the numerics downstream judge them).
+    // Extreme magnitudes are outside the documented ranges (`modalgen::limits`).
     let subnormal = VALID.replacen("\"mass_kg\": 3.0", "\"mass_kg\": 1e-320", 1);
-    assert!(parse_without_panic(&subnormal, "a subnormal mass"));
+    assert!(!parse_without_panic(&subnormal, "a subnormal mass"));
     let huge = VALID.replacen("\"mass_kg\": 3.0", "\"mass_kg\": 1.7976931348623157e308", 1);
-    assert!(parse_without_panic(&huge, "the largest finite mass"));
+    assert!(!parse_without_panic(&huge, "the largest finite mass"));
     let deep = format!("{}{}", "[".repeat(100_000), "]".repeat(100_000));
     for text in [
         "",

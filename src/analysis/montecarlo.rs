@@ -366,6 +366,10 @@ pub fn run_with_progress(
     threads: Option<usize>,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<(Summary, Vec<Trial>), Error> {
+    check_trials(options.trials)?;
+    if let Some(t) = threads {
+        check_threads(t)?;
+    }
     let done = std::sync::atomic::AtomicUsize::new(0);
     let nominal = pendulum(g)?;
     if !(0.0..1.0).contains(&options.spread) {
@@ -397,6 +401,37 @@ pub fn run_with_progress(
         None => work(),
     };
     Ok((summarise(g, nominal, options, &trials), trials))
+}
+
+/// A trial count within `limits::MAX_TRIALS` (checked before any work).
+pub fn check_trials(trials: usize) -> Result<(), Error> {
+    use crate::limits::MAX_TRIALS;
+    if trials > MAX_TRIALS {
+        return Err(Error::Invalid {
+            path: "--trials",
+            message: format!(
+                "must be at most {MAX_TRIALS} Monte-Carlo trials (~1 ms each; 10^6 resolve an \
+                 unstable fraction of 1e-5), found {trials}"
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// A worker-thread count within `limits::THREADS` (checked before any work).
+pub fn check_threads(threads: usize) -> Result<(), Error> {
+    use crate::limits::THREADS;
+    if !THREADS.contains(&threads) {
+        return Err(Error::Invalid {
+            path: "--threads",
+            message: format!(
+                "must be {} to {} worker threads (results do not depend on it), found {threads}",
+                THREADS.start(),
+                THREADS.end()
+            ),
+        });
+    }
+    Ok(())
 }
 
 fn summarise(

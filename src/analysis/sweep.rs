@@ -20,17 +20,25 @@ use crate::pipeline::Generated;
 /// The settling requirement (paper §5.1): 10 s.
 pub const REQUIREMENT_S: f64 = 10.0;
 
-/// Parse `A:B:N` into N log-spaced values from A to B (A, B > 0, N ≥ 1).
+/// Parse `A:B:N` into N log-spaced values from A to B (A, B > 0, 1 ≤ N ≤
+/// `limits::MAX_GRID_POINTS`).
 pub fn parse_grid(text: &str) -> Result<Vec<f64>, String> {
+    use crate::limits::MAX_GRID_POINTS;
     let parts: Vec<&str> = text.split(':').collect();
-    let bad = || format!("expected A:B:N with 0 < A, 0 < B and N ≥ 1, found {text:?}");
+    let bad = || {
+        format!(
+            "expected A:B:N with 0 < A, 0 < B and 1 ≤ N ≤ {MAX_GRID_POINTS}, found {}",
+            crate::limits::quote(text)
+        )
+    };
     if parts.len() != 3 {
         return Err(bad());
     }
     let a: f64 = parts[0].trim().parse().map_err(|_| bad())?;
     let b: f64 = parts[1].trim().parse().map_err(|_| bad())?;
     let n: usize = parts[2].trim().parse().map_err(|_| bad())?;
-    if !(a > 0.0 && b > 0.0 && a.is_finite() && b.is_finite() && n >= 1) {
+    if !(a > 0.0 && b > 0.0 && a.is_finite() && b.is_finite() && (1..=MAX_GRID_POINTS).contains(&n))
+    {
         return Err(bad());
     }
     Ok(noise::log_grid(a, b, n))
@@ -189,6 +197,7 @@ pub struct GainSweep {
 
 /// Run a gain sweep (gains in parallel, results in grid order).
 pub fn run_gain(g: &Generated, options: &GainOptions) -> Result<GainSweep, Error> {
+    check_size(options.gains.len(), options.trials)?;
     let nm = g.modes.len();
     if options.mode >= nm {
         return Err(Error::Invalid {
@@ -331,8 +340,38 @@ fn row(p: &Point) -> String {
     )
 }
 
+/// A sweep of `points` grid points with `trials` Monte-Carlo trials each within
+/// `limits::MAX_SWEEP_POINTS` and `limits::MAX_SWEEP_TRIALS` (checked before any work).
+pub fn check_size(points: usize, trials: usize) -> Result<(), Error> {
+    use crate::limits::{MAX_SWEEP_POINTS, MAX_SWEEP_TRIALS};
+    if points == 0 || points > MAX_SWEEP_POINTS {
+        return Err(Error::Invalid {
+            path: "sweep",
+            message: format!(
+                "a sweep must have 1 to {MAX_SWEEP_POINTS} grid points (0.1–1 s each), found \
+                 {points}"
+            ),
+        });
+    }
+    if points.saturating_mul(trials) > MAX_SWEEP_TRIALS {
+        return Err(Error::Invalid {
+            path: "--trials",
+            message: format!(
+                "a sweep may run at most {MAX_SWEEP_TRIALS} Monte-Carlo trials in all (~1 ms \
+                 each): {points} points × {trials} trials is {}; lower --trials or the grid",
+                points.saturating_mul(trials)
+            ),
+        });
+    }
+    Ok(())
+}
+
 /// Run the sweep (points in parallel, results in grid order: R1 outer, R2 inner).
 pub fn run(g: &Generated, options: &Options) -> Result<Sweep, Error> {
+    check_size(
+        options.r1.len().saturating_mul(options.r2.len()),
+        options.trials,
+    )?;
     let grid: Vec<(f64, f64)> = options
         .r1
         .iter()

@@ -108,7 +108,7 @@ const MATRICES: &str = r#"{
   "estimator": { "measurement_weight": 0.1, "measurement_ratios": [1, 10] },
   "noise": { "sensors": { "S2": { "frequency_hz": [1], "asd": [0] } } },
   "classic": [],
-  "output": { "module_prefix": "TWO", "sections_per_bank": 1 }
+  "output": { "module_prefix": "TWO", "sections_per_bank": 2 }
 }"#;
 
 fn ok(text: &str) -> Design {
@@ -347,7 +347,7 @@ fn matrices_design() {
     assert_eq!(d.estimator.measurement_ratios, [1.0, 10.0]);
     assert_eq!(d.noise.as_ref().map(|n| n.sensors.len()), Some(1));
     assert_eq!(d.output.module_prefix, "TWO");
-    assert_eq!(d.output.sections_per_bank, 1);
+    assert_eq!(d.output.sections_per_bank, 2);
 }
 
 #[test]
@@ -444,7 +444,10 @@ fn design_name_keywords_and_long_default_prefix() {
     ok(&MINIMAL_X_PITCH.replace(r#""double_xp""#, r#""typed""#));
     let e = err(&MINIMAL_X_PITCH.replace(r#""double_xp""#, r#""a_rather_long_design_name""#));
     assert_eq!(e.path, "name");
-    assert!(e.message.contains("output.module_prefix"), "{e}");
+    assert!(
+        e.message.starts_with("must be at most 20 characters"),
+        "{e}"
+    );
 }
 
 #[test]

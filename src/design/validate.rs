@@ -16,11 +16,12 @@ use super::{
 };
 use crate::zpk::SZpk;
 
-/// Longest `output.module_prefix`: foton/RCG module names are limited to 39 characters and
-/// modalgen appends suffixes such as `_EST_MODE10_` plus a sensor name.
-pub(super) const MAX_MODULE_PREFIX_LEN: usize = 20;
-/// Foton's limit of second-order sections per filter module.
-pub(super) const MAX_SECTIONS_PER_BANK: u64 = 10;
+use crate::limits::{
+    self, MAX_COORDINATES, MAX_MODULE_PREFIX_LEN, MAX_NAME_LEN, MAX_SECTIONS_PER_BANK, Range,
+};
+
+// The default module prefix is the upper-cased name: it always fits.
+const _: () = assert!(MAX_NAME_LEN <= MAX_MODULE_PREFIX_LEN);
 /// `output.fixed_point.coefficient_bits` range.
 pub(super) const COEFFICIENT_BITS: std::ops::RangeInclusive<u64> = 16..=32;
 /// Relative tolerance of the symmetry check on `plant.matrices` (to the largest |entry|).
@@ -52,6 +53,18 @@ pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Des
                 "must not be a Rust or C keyword (the name is the Rust module name and the C \
                  prefix), found {}",
                 quote(&raw.name)
+            ),
+        ));
+    }
+    let name_len = raw.name.chars().count();
+    if name_len > MAX_NAME_LEN {
+        return Err(v.err(
+            "name",
+            format!(
+                "must be at most {MAX_NAME_LEN} characters (it prefixes the generated C \
+                 identifiers such as <name>_step_fixed, of which C99 keeps 31 characters \
+                 significant), found {}",
+                quote_with_length(&raw.name)
             ),
         ));
     }
@@ -96,7 +109,7 @@ pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Des
     let estimator = v.estimator(raw.estimator, modes, sensors.len())?;
     let noise = raw.noise.map(|n| v.noise(n, &sensors)).transpose()?;
     let classic = v.classic(raw.classic.unwrap_or_default(), &sensors, &actuators)?;
-    let output = v.output(raw.output, &raw.name, sensors.len(), actuators.len())?;
+    let output = v.output(raw.output, &raw.name, modes, sensors.len(), actuators.len())?;
     let tune = raw
         .tune
         .map(|t| v.tune(t, sensors.len(), sample_rate_hz))
@@ -151,6 +164,53 @@ impl Checker<'_> {
         } else {
             Err(self.err(path, format!("must be > 0, found {}", num(x))))
         }
+    }
+
+    /// A number in `range` (`crate::limits`); a non-positive value where the range is
+    /// positive gets the plain "must be > 0" (a sign error, not a magnitude).
+    fn in_range(&self, path: &str, x: f64, range: &Range) -> Result<f64, DesignError> {
+        self.finite(path, x)?;
+        if range.min > 0.0 && x <= 0.0 {
+            return self.positive(path, x);
+        }
+        if range.min == 0.0 && x < 0.0 {
+            return self.non_negative(path, x);
+        }
+        if range.contains(x) {
+            Ok(x)
+        } else {
+            Err(self.err(
+                path,
+                format!(
+                    "must be in [{}, {}]{} ({}), found {}",
+                    num(range.min),
+                    num(range.max),
+                    range.unit,
+                    range.why,
+                    num(x)
+                ),
+            ))
+        }
+    }
+
+    fn inertia(&self, path: &str, x: f64) -> Result<f64, DesignError> {
+        self.in_range(path, x, &limits::PITCH_INERTIA_KG_M2)
+    }
+
+    fn offset(&self, path: &str, x: f64) -> Result<f64, DesignError> {
+        self.in_range(path, x, &limits::OFFSET_M)
+    }
+
+    fn separation(&self, path: &str, x: f64) -> Result<f64, DesignError> {
+        self.in_range(path, x, &limits::HALF_SEPARATION_M)
+    }
+
+    fn radius(&self, path: &str, x: f64) -> Result<f64, DesignError> {
+        self.in_range(path, x, &limits::WIRE_RADIUS_M)
+    }
+
+    fn modulus(&self, path: &str, x: f64) -> Result<f64, DesignError> {
+        self.in_range(path, x, &limits::YOUNGS_MODULUS_PA)
     }
 
     fn non_negative(&self, path: &str, x: f64) -> Result<f64, DesignError> {
@@ -233,7 +293,7 @@ impl Checker<'_> {
                 format!(
                     "unknown coordinate {}; the plant's coordinates are {}",
                     quote(name),
-                    coordinates.join(", ")
+                    echo_list(coordinates.iter().map(String::as_str))
                 ),
             )
         })
@@ -248,13 +308,12 @@ impl Checker<'_> {
         what: &str,
     ) -> Result<usize, DesignError> {
         channels.iter().position(|c| c.name == name).ok_or_else(|| {
-            let names: Vec<&str> = channels.iter().map(|c| c.name.as_str()).collect();
             self.err(
                 path,
                 format!(
                     "unknown {what} {}; the declared {what}s are {}",
                     quote(name),
-                    names.join(", ")
+                    echo_list(channels.iter().map(|c| c.name.as_str()))
                 ),
             )
         })
@@ -273,10 +332,14 @@ impl Checker<'_> {
             }
         };
         let pitch = dofs == Dofs::XPitch;
-        let gravity_m_s2 = self.positive(&format!("{base}.gravity_m_s2"), p.gravity_m_s2)?;
+        let gravity_m_s2 = self.in_range(
+            &format!("{base}.gravity_m_s2"),
+            p.gravity_m_s2,
+            &limits::GRAVITY_M_S2,
+        )?;
         let ds_path = format!("{base}.suspension_break_off_m");
         let suspension_break_off_m = match p.suspension_break_off_m {
-            Some(d) => self.finite(&ds_path, d)?,
+            Some(d) => self.offset(&ds_path, d)?,
             None if pitch => return Err(self.err(ds_path, REQUIRED_FOR_X_PITCH)),
             None => 0.0,
         };
@@ -287,6 +350,17 @@ impl Checker<'_> {
             ));
         }
         let count = p.stages.len();
+        let per_stage = if pitch { 2 } else { 1 };
+        if count * per_stage > MAX_COORDINATES {
+            return Err(self.err(
+                format!("{base}.stages"),
+                format!(
+                    "must give at most {MAX_COORDINATES} coordinates ({WHY_MAX_COORDINATES}), \
+                     found {count} stages of {per_stage} coordinate(s) each ({} coordinates)",
+                    count * per_stage
+                ),
+            ));
+        }
         let mut stages = Vec::with_capacity(count);
         let list = format!("{base}.stages");
         for (i, s) in p.stages.into_iter().enumerate() {
@@ -322,7 +396,7 @@ impl Checker<'_> {
         last: bool,
     ) -> Result<StageSpec, DesignError> {
         self.identifier(&format!("{base}.name"), &s.name)?;
-        let mass_kg = self.positive(&format!("{base}.mass_kg"), s.mass_kg)?;
+        let mass_kg = self.in_range(&format!("{base}.mass_kg"), s.mass_kg, &limits::MASS_KG)?;
 
         // An optional-for-x field: required for x_pitch (unless `optional_last`), checked
         // with `check` when present, `default` when absent.
@@ -350,29 +424,33 @@ impl Checker<'_> {
         let pitch_inertia_kg_m2 = field(
             "pitch_inertia_kg_m2",
             s.pitch_inertia_kg_m2,
-            Self::positive,
+            Self::inertia,
             false,
             0.0,
         )?;
-        let wire_length_m = self.positive(&format!("{base}.wire_length_m"), s.wire_length_m)?;
+        let wire_length_m = self.in_range(
+            &format!("{base}.wire_length_m"),
+            s.wire_length_m,
+            &limits::WIRE_LENGTH_M,
+        )?;
         let break_off_above_m = field(
             "break_off_above_m",
             s.break_off_above_m,
-            Self::finite,
+            Self::offset,
             false,
             0.0,
         )?;
         let break_off_below_m = field(
             "break_off_below_m",
             s.break_off_below_m,
-            Self::finite,
+            Self::offset,
             true,
             0.0,
         )?;
         let wire_half_separation_m = field(
             "wire_half_separation_m",
             s.wire_half_separation_m,
-            Self::non_negative,
+            Self::separation,
             false,
             0.0,
         )?;
@@ -390,11 +468,11 @@ impl Checker<'_> {
             None if pitch => return Err(self.err(count_path, REQUIRED_FOR_X_PITCH)),
             None => 0,
         };
-        let wire_radius_m = field("wire_radius_m", s.wire_radius_m, Self::positive, false, 0.0)?;
+        let wire_radius_m = field("wire_radius_m", s.wire_radius_m, Self::radius, false, 0.0)?;
         let wire_youngs_modulus_pa = field(
             "wire_youngs_modulus_pa",
             s.wire_youngs_modulus_pa,
-            Self::positive,
+            Self::modulus,
             false,
             0.0,
         )?;
@@ -445,6 +523,16 @@ impl Checker<'_> {
                 "must list at least one coordinate, found none",
             ));
         }
+        let n = m.coordinates.len();
+        if n > MAX_COORDINATES {
+            return Err(self.err(
+                format!("{base}.coordinates"),
+                format!(
+                    "must list at most {MAX_COORDINATES} coordinates ({WHY_MAX_COORDINATES}), \
+                     found {n} (mass and stiffness {n}×{n})"
+                ),
+            ));
+        }
         for (i, c) in m.coordinates.iter().enumerate() {
             if !is_coordinate_name(c) {
                 return Err(self.err(
@@ -466,7 +554,6 @@ impl Checker<'_> {
                 ));
             }
         }
-        let n = m.coordinates.len();
         let mass = self.symmetric(&m.mass, &format!("{base}.mass"), "mass", n)?;
         let stiffness =
             self.symmetric(&m.stiffness, &format!("{base}.stiffness"), "stiffness", n)?;
@@ -622,11 +709,11 @@ impl Checker<'_> {
                 ));
             }
             let pole_ratio = match m.pole_ratio {
-                Some(r) => self.positive(&format!("{base}.pole_ratio"), r)?,
+                Some(r) => self.in_range(&format!("{base}.pole_ratio"), r, &limits::POLE_RATIO)?,
                 None => 2.0,
             };
             let pole_q = match m.pole_q {
-                Some(q) => self.positive(&format!("{base}.pole_q"), q)?,
+                Some(q) => self.in_range(&format!("{base}.pole_q"), q, &limits::POLE_Q)?,
                 None => std::f64::consts::FRAC_1_SQRT_2,
             };
             out.push(ModeControl {
@@ -649,7 +736,9 @@ impl Checker<'_> {
     ) -> Result<EstimatorSpec, DesignError> {
         let state_weights = match e.state_weight {
             None => vec![1.0; modes],
-            Some(StateWeight::One(w)) => vec![self.positive("estimator.state_weight", w)?; modes],
+            Some(StateWeight::One(w)) => {
+                vec![self.in_range("estimator.state_weight", w, &limits::STATE_WEIGHT)?; modes]
+            }
             Some(StateWeight::PerMode(ws)) => {
                 if ws.len() != modes {
                     return Err(self.err(
@@ -662,13 +751,20 @@ impl Checker<'_> {
                     ));
                 }
                 for (i, &w) in ws.iter().enumerate() {
-                    self.positive(&format!("estimator.state_weight[{i}]"), w)?;
+                    self.in_range(
+                        &format!("estimator.state_weight[{i}]"),
+                        w,
+                        &limits::STATE_WEIGHT,
+                    )?;
                 }
                 ws
             }
         };
-        let measurement_weight =
-            self.positive("estimator.measurement_weight", e.measurement_weight)?;
+        let measurement_weight = self.in_range(
+            "estimator.measurement_weight",
+            e.measurement_weight,
+            &limits::MEASUREMENT_WEIGHT,
+        )?;
         let measurement_ratios = match e.measurement_ratios {
             None => vec![1.0; sensors],
             Some(rs) => {
@@ -682,7 +778,11 @@ impl Checker<'_> {
                     ));
                 }
                 for (i, &r) in rs.iter().enumerate() {
-                    self.positive(&format!("estimator.measurement_ratios[{i}]"), r)?;
+                    self.in_range(
+                        &format!("estimator.measurement_ratios[{i}]"),
+                        r,
+                        &limits::MEASUREMENT_RATIO,
+                    )?;
                 }
                 rs
             }
@@ -697,7 +797,7 @@ impl Checker<'_> {
     fn noise(&self, n: RawNoise, sensors: &[Channel]) -> Result<NoiseSpec, DesignError> {
         let mut tables = std::collections::BTreeMap::new();
         for (key, table) in n.sensors.0 {
-            let path = format!("noise.sensors.{key}");
+            let path = format!("noise.sensors.{}", crate::limits::echo(&key));
             self.channel(&path, &key, sensors, "sensor")?;
             if tables.contains_key(&key) {
                 return Err(self.err(
@@ -801,6 +901,7 @@ impl Checker<'_> {
         &self,
         o: Option<RawOutput>,
         name: &str,
+        modes: usize,
         sensors: usize,
         actuators: usize,
     ) -> Result<OutputSpec, DesignError> {
@@ -816,41 +917,35 @@ impl Checker<'_> {
                         "output.module_prefix",
                         format!(
                             "must be at most {MAX_MODULE_PREFIX_LEN} characters (RCG module names \
-                             are limited to 39 and modalgen appends suffixes), found {} ({} \
-                             characters)",
-                            quote(&p),
-                            p.len()
+                             are limited to 39 and modalgen appends suffixes), found {}",
+                            quote_with_length(&p)
                         ),
                     ));
                 }
                 p
             }
-            None => {
-                let p = name.to_ascii_uppercase();
-                if p.len() > MAX_MODULE_PREFIX_LEN {
-                    return Err(self.err(
-                        "name",
-                        format!(
-                            "is {} characters, too long for the default output.module_prefix (the \
-                             upper-cased name, at most {MAX_MODULE_PREFIX_LEN} characters): set \
-                             output.module_prefix or shorten the name, found {}",
-                            name.len(),
-                            quote(name)
-                        ),
-                    ));
-                }
-                p
-            }
+            // At most MAX_NAME_LEN ≤ MAX_MODULE_PREFIX_LEN characters (checked first).
+            None => name.to_ascii_uppercase(),
         };
         let sections_per_bank = match sections {
             Some(n) => self.integer_in(
                 "output.sections_per_bank",
                 n,
-                1..=MAX_SECTIONS_PER_BANK,
+                1..=MAX_SECTIONS_PER_BANK as u64,
                 " (foton allows at most 10 sections per filter module)",
             )?,
-            None => MAX_SECTIONS_PER_BANK,
+            None => MAX_SECTIONS_PER_BANK as u64,
         };
+        if sections_per_bank < modes as u64 {
+            return Err(self.err(
+                "output.sections_per_bank",
+                format!(
+                    "must be at least the number of modes ({modes}): every estimator bank \
+                     realises the whole modal estimator and needs one second-order section per \
+                     mode, found {sections_per_bank}"
+                ),
+            ));
+        }
         let fixed_point = self.fixed_point(fixed_point, sensors, actuators)?;
         Ok(OutputSpec {
             module_prefix,
@@ -1029,7 +1124,12 @@ impl Checker<'_> {
             match x {
                 None => Ok(default),
                 Some(n) => {
-                    let n = self.integer_in(path, n, 1..=10_000_000, "")?;
+                    let n = self.integer_in(
+                        path,
+                        n,
+                        1..=limits::MAX_TRIALS as u64,
+                        " (the Monte-Carlo trial limit)",
+                    )?;
                     Ok(usize::try_from(n).unwrap_or(usize::MAX))
                 }
             }
@@ -1165,6 +1265,10 @@ impl Checker<'_> {
     }
 }
 
+/// Why a plant has at most `MAX_COORDINATES` coordinates, for the error messages.
+const WHY_MAX_COORDINATES: &str = "one mode per coordinate, and every estimator bank needs \
+     one second-order section per mode, of which a foton filter module holds at most 10";
+
 const REQUIRED_FOR_X_PITCH: &str = "required for dofs \"x_pitch\", missing";
 const REQUIRED_BUT_LAST: &str =
     "required for dofs \"x_pitch\" on every stage but the last, missing";
@@ -1193,7 +1297,27 @@ pub(super) fn num(x: f64) -> String {
     }
 }
 
-/// A string as error messages show it: JSON-quoted.
+/// [`quote`], followed by the length in characters, e.g. `"SUS_TRIPLE_LONG" (25 characters)`
+/// (text cut by [`quote`] already ends with its length).
+fn quote_with_length(s: &str) -> String {
+    let count = s.chars().count();
+    if count > crate::limits::MAX_ECHOED_CHARS {
+        quote(s)
+    } else {
+        format!("{} ({count} characters)", quote(s))
+    }
+}
+
+/// Names as a list in an error message: each as `limits::echo` shows it, comma-separated.
+fn echo_list<'s>(names: impl Iterator<Item = &'s str>) -> String {
+    names
+        .map(crate::limits::echo)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// A string as error messages show it: JSON-quoted, control characters escaped, at most
+/// `limits::MAX_ECHOED_CHARS` characters (`limits::quote`).
 fn quote(s: &str) -> String {
-    serde_json::to_string(s).unwrap_or_else(|_| format!("{s:?}"))
+    crate::limits::quote(s)
 }

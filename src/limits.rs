@@ -1,0 +1,266 @@
+//! The documented resource limits and input ranges, in one place (README "Resource
+//! limits"). Each limit is checked before any work starts, by the library (design
+//! validation, `analysis::montecarlo::run*`, `analysis::sweep::parse_grid`/`run*`) and again
+//! by the command line's argument parser, so that a value out of range is an error naming
+//! the limit, never a panic, an allocation failure or a run that does not end.
+//!
+//! Costs quoted below were measured with the release build on this project's 2-core
+//! development machine (`examples/analysis_timing.rs`, `designs/triple_xp.json`).
+
+use std::ops::RangeInclusive;
+
+/// Largest design file `design::load` reads: 4 MiB. The largest shipped design
+/// (`designs/triple_xp_robust.json`) is 5 963 bytes; the largest plant the banks can hold
+/// (10 coordinates, see [`MAX_COORDINATES`]) written out in full is ~6 KB, so 4 MiB leaves room
+/// for noise tables of ~10⁵ points while bounding what a wrong argument (`/dev/urandom`, a
+/// data file) can make modalgen read: at most this + 1 byte, then the file is refused.
+pub const MAX_DESIGN_BYTES: u64 = 4 * 1024 * 1024;
+
+/// Most plant coordinates (hence modes): 10, foton's [`MAX_SECTIONS_PER_BANK`]. Every estimator bank (one per mode and sensor or
+/// actuator) realises the whole 2n-state modal estimator, so it needs n second-order sections,
+/// and foton holds at most 10 sections per filter module (`output.sections_per_bank` ≤ 10). A
+/// larger plant can never be written; it is refused at validation, before the eigen- and QZ
+/// decompositions whose cost grows as n³ per bank (a 200×200 plant ran > 100 s before this).
+pub const MAX_COORDINATES: usize = 10;
+
+/// Foton's limit of second-order sections per filter module (`output.sections_per_bank`).
+pub const MAX_SECTIONS_PER_BANK: usize = 10;
+
+/// Longest `output.module_prefix`: 20 characters. Foton/RCG module names are limited to 39
+/// characters and modalgen appends suffixes such as `_EST_MODE10_DRV_` plus a sensor name.
+pub const MAX_MODULE_PREFIX_LEN: usize = 20;
+
+/// Longest design `name`: 20 characters. The name is the prefix of every C identifier of the
+/// generated code: C99 guarantees only 31 significant characters for external identifiers
+/// (§5.2.4.1), and the longest external one is `<name>_init_fixed`/`<name>_step_fixed` (11
+/// more). The default `output.module_prefix` is the upper-cased name, which has the same
+/// limit (foton module names are at most 39 characters with modalgen's suffixes). The name is
+/// also the output directory's name, far below file-name limits (255 bytes).
+pub const MAX_NAME_LEN: usize = 20;
+
+/// Most Monte-Carlo trials of one run (`montecarlo --trials`, `analyze --trials`,
+/// `sweep --trials` per point, `tune.screen_trials`/`confirm_trials`): 10⁶. A trial costs
+/// ~1 ms (plant rebuild, ZOH, loop eigenvalues) and keeps ~300 bytes of results, so 10⁶
+/// trials take ~10 min on 2 cores and ~300 MB; 10⁶ trials resolve an unstable fraction of
+/// 10⁻⁵ (Wilson upper bound 3.8·10⁻⁶ at 0 unstable), far beyond any requirement.
+pub const MAX_TRIALS: usize = 1_000_000;
+
+/// Most points of one sweep grid axis (`A:B:N`, `N` ≤ 1000).
+pub const MAX_GRID_POINTS: usize = 1000;
+
+/// Most points of a whole sweep (R1 points × R2 points, or gains): 10 000. A sweep point
+/// costs ~0.1 s (DARE, loop eigenvalues, settling) for an (R1, R2) point and ~0.5–1 s for a
+/// gain point (full regeneration), before its Monte-Carlo trials: 10⁴ points are ~10 min to
+/// ~1.5 h on 2 cores. A finer map than 100 × 100 is not readable anyway.
+pub const MAX_SWEEP_POINTS: usize = 10_000;
+
+/// Most Monte-Carlo trials of a whole sweep (points × `--trials`): 10⁶, as [`MAX_TRIALS`].
+pub const MAX_SWEEP_TRIALS: usize = MAX_TRIALS;
+
+/// Most worker threads (`montecarlo --threads`, `tune --threads`): 256, at least 1. More
+/// threads than cores only add memory (each rayon worker reserves a stack); results do not
+/// depend on the count.
+pub const THREADS: RangeInclusive<usize> = 1..=256;
+
+/// Longest user text echoed in an error message (a found value, a name, a key): 80
+/// characters; longer text is cut and followed by "… (N characters)". See [`echo`].
+pub const MAX_ECHOED_CHARS: usize = 80;
+
+/// A numeric range of a design field, with its unit and why it is what it is; validation
+/// refuses a value outside it naming the field, the range and the value. The ranges are
+/// physically broad (they cover every suspension from a table-top prototype to a large test
+/// mass) and keep the numbers far from the magnitudes where the eigen-, Riccati and
+/// bilinear computations break down (a mass of 5e-324 made the symmetric eigensolver fail,
+/// a measurement weight of 1e-300 the Riccati doubling, a `pole_q` of 1e-300 put a
+/// controller pole at −∞). A value inside every range can still describe a plant that cannot
+/// be controlled; the pipeline then says why.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Range {
+    pub min: f64,
+    pub max: f64,
+    /// Unit as the message shows it after the range ("kg"), or "" for a number.
+    pub unit: &'static str,
+    /// Why, for the error message, e.g. "1 g to 10 t".
+    pub why: &'static str,
+}
+
+impl Range {
+    pub fn contains(&self, x: f64) -> bool {
+        x >= self.min && x <= self.max
+    }
+}
+
+/// `stages[i].mass_kg`: 1 g to 10 t (aLIGO's heaviest stage is 40 kg).
+pub const MASS_KG: Range = Range {
+    min: 1e-3,
+    max: 1e4,
+    unit: " kg",
+    why: "1 g to 10 t",
+};
+
+/// `stages[i].pitch_inertia_kg_m2`: 1 g at 1 mm (1e-9) to 10 t at 1 m (1e4).
+pub const PITCH_INERTIA_KG_M2: Range = Range {
+    min: 1e-9,
+    max: 1e4,
+    unit: " kg·m²",
+    why: "1 g at 1 mm to 10 t at 1 m",
+};
+
+/// `stages[i].wire_length_m`: 1 mm to 100 m.
+pub const WIRE_LENGTH_M: Range = Range {
+    min: 1e-3,
+    max: 1e2,
+    unit: " m",
+    why: "1 mm to 100 m",
+};
+
+/// Break-offs (`suspension_break_off_m`, `break_off_above_m`, `break_off_below_m`) and
+/// `wire_half_separation_m` (≥ 0): within 10 m of the centre of mass (a tenth of the longest
+/// wire); at 1e300 the pitch stiffness overflows.
+pub const OFFSET_M: Range = Range {
+    min: -10.0,
+    max: 10.0,
+    unit: " m",
+    why: "within 10 m of the centre of mass",
+};
+
+/// `stages[i].wire_half_separation_m`: 0 (one wire plane) to 10 m, as [`OFFSET_M`].
+pub const HALF_SEPARATION_M: Range = Range {
+    min: 0.0,
+    max: 10.0,
+    unit: " m",
+    why: "within 10 m of the centre of mass",
+};
+
+/// `stages[i].wire_radius_m`: 1 µm to 10 cm.
+pub const WIRE_RADIUS_M: Range = Range {
+    min: 1e-6,
+    max: 0.1,
+    unit: " m",
+    why: "1 µm to 10 cm",
+};
+
+/// `stages[i].wire_youngs_modulus_pa`: 1 MPa (rubber) to 10 TPa (10× diamond).
+pub const YOUNGS_MODULUS_PA: Range = Range {
+    min: 1e6,
+    max: 1e13,
+    unit: " Pa",
+    why: "1 MPa, rubber, to 10 TPa, ten times diamond",
+};
+
+/// `plant.pendulum.gravity_m_s2`: 0.1 to 100 m/s² (a small asteroid to 10 g); gravity sets
+/// the pendulum stiffness, so at 1e-300 every mode had ω² ≈ 0.
+pub const GRAVITY_M_S2: Range = Range {
+    min: 0.1,
+    max: 100.0,
+    unit: " m/s²",
+    why: "0.01 g to 10 g",
+};
+
+/// `control.modes[i].pole_ratio` ρ: the controller pole ω_p = ρ ω_i from a hundredth to a
+/// hundred times the mode frequency (the sample rate bounds it further).
+pub const POLE_RATIO: Range = Range {
+    min: 1e-2,
+    max: 1e2,
+    unit: "",
+    why: "controller pole 0.01 to 100 times the mode frequency",
+};
+
+/// `control.modes[i].pole_q` Q_p: 0.01 to 100; at Q_p = 0.01 one real pole is already at
+/// 100 ω_p (at 1e-300 it was at −∞).
+pub const POLE_Q: Range = Range {
+    min: 1e-2,
+    max: 1e2,
+    unit: "",
+    why: "the controller's poles stay within a factor 100 of ω_p",
+};
+
+/// `estimator.state_weight[i]` (process-noise intensity per mode, relative to R1): 1e-6 to
+/// 1e9, beyond `tune.bounds.state_weight`'s default (1e-3, 1e6); at 1e300 the Riccati
+/// doubling's matrices overflow.
+pub const STATE_WEIGHT: Range = Range {
+    min: 1e-6,
+    max: 1e9,
+    unit: "",
+    why: "the Riccati equation's weights must stay within ~1e15 of each other",
+};
+
+/// `estimator.measurement_weight` R1: 1e-9 to 1e3, beyond `tune.bounds.measurement_weight`'s
+/// default (1e-4, 10); at 1e-300 the doubling step matrix I + G H was singular.
+pub const MEASUREMENT_WEIGHT: Range = Range {
+    min: 1e-9,
+    max: 1e3,
+    unit: "",
+    why: "the Riccati equation's weights must stay within ~1e15 of each other",
+};
+
+/// `estimator.measurement_ratios[i]` (R2 and the other sensors' scale factors): 1e-6 to 1e9,
+/// beyond `tune.bounds.measurement_ratio`'s default (1, 1e5).
+pub const MEASUREMENT_RATIO: Range = Range {
+    min: 1e-6,
+    max: 1e9,
+    unit: "",
+    why: "the Riccati equation's weights must stay within ~1e15 of each other",
+};
+
+/// Text from the user as an error message shows it: control characters (C0, DEL, C1) and
+/// the Unicode bidirectional-control characters escaped as in JSON (`\n`, `\u0000`, never
+/// printed raw), and
+/// at most [`MAX_ECHOED_CHARS`] characters followed by "… (N characters)" when longer.
+pub fn echo(text: &str) -> String {
+    let count = text.chars().count();
+    let mut out = String::new();
+    for c in text.chars().take(MAX_ECHOED_CHARS) {
+        push_escaped(&mut out, c, false);
+    }
+    if count > MAX_ECHOED_CHARS {
+        out.push_str(&format!("… ({count} characters)"));
+    }
+    out
+}
+
+/// `text` with control and bidirectional-control characters escaped as [`echo`] does, not
+/// shortened (for messages whose length the program bounds).
+pub fn escape(text: &str) -> String {
+    let mut out = String::new();
+    for c in text.chars() {
+        push_escaped(&mut out, c, false);
+    }
+    out
+}
+
+/// [`echo`] in double quotes, with `"` and `\` escaped as in JSON.
+pub fn quote(text: &str) -> String {
+    let count = text.chars().count();
+    let mut out = String::from("\"");
+    for c in text.chars().take(MAX_ECHOED_CHARS) {
+        push_escaped(&mut out, c, true);
+    }
+    out.push('"');
+    if count > MAX_ECHOED_CHARS {
+        out.push_str(&format!("… ({count} characters)"));
+    }
+    out
+}
+
+fn push_escaped(out: &mut String, c: char, quoted: bool) {
+    match c {
+        '"' if quoted => out.push_str("\\\""),
+        '\\' if quoted => out.push_str("\\\\"),
+        '\n' => out.push_str("\\n"),
+        '\r' => out.push_str("\\r"),
+        '\t' => out.push_str("\\t"),
+        '\u{8}' => out.push_str("\\b"),
+        '\u{c}' => out.push_str("\\f"),
+        // Every such character is in the Basic Multilingual Plane: four hex digits suffice.
+        c if c.is_control() || is_bidi_control(c) => {
+            out.push_str(&format!("\\u{:04x}", u32::from(c)));
+        }
+        c => out.push(c),
+    }
+}
+
+/// Characters that reorder the text around them on a terminal (Trojan Source).
+fn is_bidi_control(c: char) -> bool {
+    matches!(c, '\u{202A}'..='\u{202E}' | '\u{2066}'..='\u{2069}' | '\u{200E}' | '\u{200F}')
+}
