@@ -290,15 +290,7 @@ pub fn publish_dir(dir: &Path, files: &[(&str, String)]) -> Result<Vec<String>, 
     };
     fs::create_dir_all(&parent).map_err(|e| io(&parent, e))?;
     recover(dir)?;
-    let changed: Vec<String> = files
-        .iter()
-        .filter(|(name, content)| {
-            fs::read(dir.join(name))
-                .map(|old| old != content.as_bytes())
-                .unwrap_or(true)
-        })
-        .map(|(name, _)| name.to_string())
-        .collect();
+    let changed = differing(dir, files);
     if changed.is_empty() {
         return Ok(changed);
     }
@@ -614,11 +606,10 @@ fn files_below(dir: &Path, prefix: &str, out: &mut Vec<String>) {
     }
 }
 
-/// What `--check` reports for `dir`: files whose content differs from `files` or that are
-/// missing, and files in `dir` or its sub-directories (`plots/`) that this design does not
-/// produce (left over, e.g. after a change of `output.module_prefix`).
-pub fn stale_files(dir: &Path, files: &[(&str, String)]) -> Vec<String> {
-    let mut stale: Vec<String> = files
+/// The names of `files` whose content differs from the file of that name in `dir`, or that
+/// `dir` lacks.
+fn differing(dir: &Path, files: &[(&str, String)]) -> Vec<String> {
+    files
         .iter()
         .filter(|(name, content)| {
             fs::read(dir.join(name))
@@ -626,7 +617,14 @@ pub fn stale_files(dir: &Path, files: &[(&str, String)]) -> Vec<String> {
                 .unwrap_or(true)
         })
         .map(|(name, _)| name.to_string())
-        .collect();
+        .collect()
+}
+
+/// What `--check` reports for `dir`: files whose content differs from `files` or that are
+/// missing, and files in `dir` or its sub-directories (`plots/`) that this design does not
+/// produce (left over, e.g. after a change of `output.module_prefix`).
+pub fn stale_files(dir: &Path, files: &[(&str, String)]) -> Vec<String> {
+    let mut stale = differing(dir, files);
     let mut present = Vec::new();
     files_below(dir, "", &mut present);
     let mut extra: Vec<String> = present

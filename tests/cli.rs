@@ -92,7 +92,7 @@ fn a_failed_run_leaves_earlier_outputs_intact_and_check_detects_staleness() {
     let ok = modalgen(&["designs/triple_x.json", "--out", out_dir]);
     assert!(ok.status.success());
     let before = read(&dir.join("triple_x/coefficients.json"));
-    // Same name, but the banks need 3 sections and the capacity is 2: generation fails.
+    // Same name, but the banks need 3 sections and the capacity is 2: refused.
     let text = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("designs/triple_x.json"),
     )
@@ -105,7 +105,7 @@ fn a_failed_run_leaves_earlier_outputs_intact_and_check_detects_staleness() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("needs 3 second-order sections, more than the bank capacity 2"),
+        err.contains("output.sections_per_bank: must be at least the number of modes (3)"),
         "{err}"
     );
     assert_eq!(read(&dir.join("triple_x/coefficients.json")), before);
