@@ -129,7 +129,13 @@ pub fn install(existing: &str, ours: &str) -> Result<(String, Vec<ModuleChange>)
                     .iter()
                     .position(|m| m.name.as_bytes() > name.as_bytes())
                     .unwrap_or(file.modules.len());
-                file.modules.insert(at, block.clone());
+                // The same layout a replaced block gets, so that installing again finds
+                // nothing to change whatever the layout of `ours`.
+                let empty = ModuleBlock {
+                    items: Vec::new(),
+                    ..block.clone()
+                };
+                file.modules.insert(at, merge_block(&empty, block)?.block);
                 touched.insert(name.clone());
                 changes.push(ModuleChange {
                     module: name.clone(),
@@ -250,8 +256,11 @@ fn merge_block(old: &ModuleBlock, ours: &ModuleBlock) -> Result<Merged, FotonErr
         .collect();
     // Free comments, and a `# MODULES` list or `# SAMPLING RATE` line found inside the block
     // (foton keeps them in the header, a hand-edited file may not): kept, in order.
+    let leading = items.clone();
     items.extend(old.items.iter().filter_map(|i| match i {
-        Item::Comment(c) if !is_notice(c) && !is_layout(c) => Some(i.clone()),
+        Item::Comment(c) if !is_notice(c) && !is_layout(c) && !leading.contains(i) => {
+            Some(i.clone())
+        }
         Item::Modules(_) | Item::SamplingRate(_) => Some(i.clone()),
         _ => None,
     }));
