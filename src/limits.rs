@@ -106,12 +106,15 @@ pub const PITCH_INERTIA_KG_M2: Range = Range {
     why: "1 g at 1 mm to 10 t at 1 m",
 };
 
-/// `stages[i].wire_length_m`: 1 mm to 100 m.
+/// `stages[i].wire_length_m`: 1 nm to 100 m. The lower end is far below any real wire on
+/// purpose: a vanishing wire is how a compound (rigid) pendulum is modelled, and the test of
+/// that limit (tests/plant.rs) uses 1e-7 m, where the stiffness matrix is still well
+/// conditioned enough for the eigensolver.
 pub const WIRE_LENGTH_M: Range = Range {
-    min: 1e-3,
+    min: 1e-9,
     max: 1e2,
     unit: " m",
-    why: "1 mm to 100 m",
+    why: "1 nm, a compound pendulum's vanishing wire, to 100 m",
 };
 
 /// Break-offs (`suspension_break_off_m`, `break_off_above_m`, `break_off_below_m`) and
