@@ -1,4 +1,4 @@
-//! Benchmark of the whole generation of `designs/triple_xp.json` (a plain timing harness:
+//! Benchmark of the whole generation of `examples/designs/triple_xp.json` (a plain timing harness:
 //! `cargo bench`). Prints medians over repeated runs, measured in the same process:
 //! * generation: design parse + plant + modes + estimator + banks + closed-loop check;
 //! * checks: the bank and assembled-controller response checks (report.md);
@@ -25,9 +25,12 @@ fn time<T>(runs: usize, mut f: impl FnMut() -> T) -> Duration {
 }
 
 fn main() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/designs/triple_xp.json");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/designs/triple_xp.json"
+    );
     let text = std::fs::read_to_string(path).expect("read design");
-    let design = modalgen::design::parse(&text, "designs/triple_xp.json").expect("design");
+    let design = modalgen::design::parse(&text, "examples/designs/triple_xp.json").expect("design");
     let g = modalgen::generate(&design, Default::default()).expect("generate");
     let checks = modalgen::checks::run(&g);
     let cfg = modalgen::fixed::FixedConfig::from_design(&g.design);
@@ -35,7 +38,7 @@ fn main() {
         modalgen::fixed::StepCheck::Done(Box::new(modalgen::fixed::assess(&g, &cfg).unwrap()));
     let runs = 31;
     let t_parse = time(runs, || {
-        modalgen::design::parse(&text, "designs/triple_xp.json").unwrap()
+        modalgen::design::parse(&text, "examples/designs/triple_xp.json").unwrap()
     });
     let t_generate = time(runs, || {
         modalgen::generate(&design, Default::default()).unwrap()
@@ -43,17 +46,18 @@ fn main() {
     let t_checks = time(runs, || modalgen::checks::run(&g));
     let t_step = time(5, || modalgen::fixed::assess(&g, &cfg).unwrap());
     let t_emit = time(runs, || {
-        modalgen::emit::render_all(&g, &checks, None, &step, "designs/triple_xp.json").unwrap()
+        modalgen::emit::render_all(&g, &checks, None, &step, "examples/designs/triple_xp.json")
+            .unwrap()
     });
     let t_total = time(11, || {
-        let d = modalgen::design::parse(&text, "designs/triple_xp.json").unwrap();
+        let d = modalgen::design::parse(&text, "examples/designs/triple_xp.json").unwrap();
         let g = modalgen::generate(&d, Default::default()).unwrap();
         let c = modalgen::checks::run(&g);
         let cfg = modalgen::fixed::FixedConfig::from_design(&g.design);
         let report = modalgen::fixed::assess(&g, &cfg).unwrap();
         report.check().unwrap();
         let step = modalgen::fixed::StepCheck::Done(Box::new(report));
-        modalgen::emit::render_all(&g, &c, None, &step, "designs/triple_xp.json").unwrap()
+        modalgen::emit::render_all(&g, &c, None, &step, "examples/designs/triple_xp.json").unwrap()
     });
     let t_settling = time(5, || modalgen::analysis::settling(&g));
     println!("triple_xp, medians of {runs} runs:");

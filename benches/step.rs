@@ -1,4 +1,4 @@
-//! Benchmark of one real-time controller step for `designs/triple_xp.json` (a plain timing
+//! Benchmark of one real-time controller step for `examples/designs/triple_xp.json` (a plain timing
 //! harness: `cargo bench --bench step`), beside the budget of one sample period
 //! (61.035 µs at 16384 Hz). Three implementations of the same arithmetic (bit-identical,
 //! tests/emit_c.rs and tests/emit_rust.rs):
@@ -149,8 +149,8 @@ fn emitted_c(
     steps: usize,
 ) -> Result<String, String> {
     let name = &g.design.name;
-    let (h, c) =
-        modalgen::emit::c::render_c(g, "designs/triple_xp.json").map_err(|e| e.to_string())?;
+    let (h, c) = modalgen::emit::c::render_c(g, "examples/designs/triple_xp.json")
+        .map_err(|e| e.to_string())?;
     std::fs::write(dir.join(format!("{name}.h")), h).map_err(|e| e.to_string())?;
     std::fs::write(dir.join(format!("{name}.c")), c).map_err(|e| e.to_string())?;
     std::fs::write(dir.join("bench.c"), c_harness(name, steps)).map_err(|e| e.to_string())?;
@@ -169,7 +169,7 @@ fn emitted_c(
 
 fn emitted_rust(g: &modalgen::Generated, dir: &Path, input: &Path) -> Result<String, String> {
     let name = &g.design.name;
-    let text = modalgen::emit::rust::render_rust(g, "designs/triple_xp.json")
+    let text = modalgen::emit::rust::render_rust(g, "examples/designs/triple_xp.json")
         .map_err(|e| e.to_string())?;
     std::fs::write(dir.join(format!("{name}.rs")), text).map_err(|e| e.to_string())?;
     std::fs::write(
@@ -203,7 +203,10 @@ fn emitted_rust(g: &modalgen::Generated, dir: &Path, input: &Path) -> Result<Str
 }
 
 fn main() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/designs/triple_xp.json");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/designs/triple_xp.json"
+    );
     let design = modalgen::design::load(Path::new(path)).expect("design");
     let g = modalgen::generate(&design, Default::default()).expect("generate");
     let fs = g.design.sample_rate_hz;

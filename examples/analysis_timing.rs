@@ -1,5 +1,5 @@
 //! Timing of the analysis pieces (not a test; medians of repeated runs):
-//! `cargo run --release --example analysis_timing -- designs/triple_xp.json`.
+//! `cargo run --release --example analysis_timing -- examples/designs/triple_xp.json`.
 use std::time::Instant;
 
 use modalgen::analysis::{closed_loop, montecarlo, settling};
@@ -19,7 +19,7 @@ fn median<F: FnMut()>(reps: usize, mut f: F) -> f64 {
 fn main() {
     let path = std::env::args()
         .nth(1)
-        .unwrap_or("designs/triple_xp.json".into());
+        .unwrap_or("examples/designs/triple_xp.json".into());
     let d = modalgen::design::load(std::path::Path::new(&path)).unwrap();
     let g = modalgen::generate(&d, Default::default()).unwrap();
     let ms = |s: f64| s * 1e3;

@@ -6,7 +6,7 @@
 //!    target (20 Hz) and raise the others, keeping every settling time within 10 s, as long
 //!    as the noise at the target falls.
 //!
-//! Usage: `cargo run --release --example choose_gains -- designs/triple_xp.json`
+//! Usage: `cargo run --release --example choose_gains -- examples/designs/triple_xp.json`
 //! Prints the chosen gains; it does not edit the design file.
 
 use modalgen::design::Design;

@@ -1,13 +1,13 @@
 //! The README table of fixed-point step errors: every bank of a design, 16, 24 and 32-bit
 //! coefficients, direct form II against the offset biquad form (`modalgen::fixed`).
 //!
-//! `cargo run --release --example fixed_point_table -- designs/triple_xp.json`
+//! `cargo run --release --example fixed_point_table -- examples/designs/triple_xp.json`
 //! prints the markdown pasted into README.md ("Fixed point"), and the time it took.
 
 fn main() {
     let path = std::env::args()
         .nth(1)
-        .unwrap_or_else(|| "designs/triple_xp.json".into());
+        .unwrap_or_else(|| "examples/designs/triple_xp.json".into());
     let design = match modalgen::design::load(std::path::Path::new(&path)) {
         Ok(d) => d,
         Err(e) => {

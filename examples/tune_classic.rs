@@ -1,7 +1,7 @@
 //! How the classic baselines were chosen (paper §3.4: "the gain is then adjusted to provide a
 //! 10 seconds settling time to an impulse excitation"), so that the modal-vs-classic
 //! comparison is against a competently tuned classic loop, not a strawman:
-//! `cargo run --release --example tune_classic -- designs/triple_xp.json`.
+//! `cargo run --release --example tune_classic -- examples/designs/triple_xp.json`.
 //!
 //! Structure (kept from the design file): per DOF one collocated velocity-damping filter
 //! `zpk([0],[f_r;f_r],k,"n")`: a zero at 0 Hz (velocity feedback below f_r) and a double
@@ -83,7 +83,7 @@ fn evaluate(g: &Generated, margin_grid: &[f64], bound: f64) -> Eval {
 fn main() {
     let path = std::env::args()
         .nth(1)
-        .unwrap_or("designs/triple_xp.json".into());
+        .unwrap_or("examples/designs/triple_xp.json".into());
     let d = modalgen::design::load(std::path::Path::new(&path)).unwrap();
     let mut g = modalgen::generate(&d, Default::default()).unwrap();
     // CLASSIC="design 1|design 2": evaluate these filters instead of the design's.

@@ -1,12 +1,15 @@
 //! The one place where a whole generation is put together: design → generated controller →
-//! fixed-point step check → cross-checks, headline figures and plots → every output file.
+//! robustness gate → fixed-point step check → cross-checks, headline figures and plots →
+//! every output file.
 //!
 //! `modalgen design.json` (and `--check`) run [`build`]; `modalgen install` runs
-//! [`crate::generate`] and [`step_check`] itself, because it refuses the cheap cases (a file at
-//! another sample rate, an operator's section in a slot the design writes) before the step
-//! check, the slow part. A change to what generation produces goes here, not in `main.rs`.
+//! [`crate::generate`], [`robustness_gate`] and [`step_check`] itself, because it refuses the
+//! cheap cases (a file at another sample rate, an operator's section in a slot the design
+//! writes) before the step check, the slow part. A change to what generation produces goes
+//! here, not in `main.rs`.
 
 use crate::Error;
+use crate::analysis::robustness::{self, Assessment};
 use crate::analysis::{plots, report};
 use crate::design::Design;
 use crate::fixed::{self, FixedConfig, StepCheck};
@@ -19,12 +22,16 @@ pub struct BuildOptions {
     pub allow_unstable: bool,
     /// Do not run the fixed-point step check (`--skip-step-check`); report.md says so.
     pub skip_step_check: bool,
+    /// Emit even when the robustness gate fails (`--allow-fragile`); report.md then starts
+    /// with a FRAGILE warning.
+    pub allow_fragile: bool,
 }
 
 /// A design's generation with everything emitted from it.
 #[derive(Debug)]
 pub struct Build {
     pub generated: Generated,
+    pub robustness: Assessment,
     pub step: StepCheck,
     /// `(path relative to the design's output directory, content)`, in a stable order.
     pub files: Vec<(String, String)>,
@@ -42,6 +49,19 @@ pub fn step_check(generated: &Generated, skip: bool) -> Result<StepCheck, Error>
     Ok(StepCheck::Done(Box::new(report)))
 }
 
+/// The robustness gate (the design's `robustness` block, docs/method.md#robustness): the
+/// assessment, or [`Error::Fragile`] when the 95 % Wilson upper bound of the unstable
+/// fraction is not below the threshold and `allow_fragile` is off.
+pub fn robustness_gate(generated: &Generated, allow_fragile: bool) -> Result<Assessment, Error> {
+    let assessment = robustness::assess(generated)?;
+    if !assessment.passes() && !allow_fragile {
+        return Err(Error::Fragile {
+            message: assessment.failure_message(generated),
+        });
+    }
+    Ok(assessment)
+}
+
 /// Generate `design` and everything emitted from it. `design_path` is how the outputs name
 /// the design file (the provenance path, independent of the path typed).
 pub fn build(design: &Design, design_path: &str, options: BuildOptions) -> Result<Build, Error> {
@@ -51,9 +71,12 @@ pub fn build(design: &Design, design_path: &str, options: BuildOptions) -> Resul
             allow_unstable: options.allow_unstable,
         },
     )?;
+    // An unstable nominal loop that --allow-unstable lets through is fragile by definition:
+    // the flag writes it anyway (report.md says UNSTABLE and FRAGILE).
+    let robustness = robustness_gate(&generated, options.allow_fragile || options.allow_unstable)?;
     let checks = crate::checks::run(&generated);
     let step = step_check(&generated, options.skip_step_check)?;
-    let headline = report::headline(&generated)?;
+    let headline = report::headline(&generated, robustness.clone())?;
     let plots = plots::plots(&generated)?;
     let files = crate::emit::render_all_with_analysis(
         &generated,
@@ -65,6 +88,7 @@ pub fn build(design: &Design, design_path: &str, options: BuildOptions) -> Resul
     )?;
     Ok(Build {
         generated,
+        robustness,
         step,
         files,
     })

@@ -25,7 +25,13 @@ use sha2::{Digest, Sha256};
 
 use crate::zpk::SZpk;
 
+pub use robustness::{
+    DEFAULT_MAX_EXTRA_DELAY_SAMPLES, MAX_EXTRA_DELAY_SAMPLES, Parameter, RobustnessSpec, Z95,
+    default_trials, minimum_trials,
+};
+
 mod raw;
+mod robustness;
 #[cfg(test)]
 mod tests;
 mod validate;
@@ -426,6 +432,9 @@ pub struct Design {
     pub output: OutputSpec,
     /// `tune`, optional: the problem `modalgen tune` solves (defaults applied when given).
     pub tune: Option<TuneSpec>,
+    /// `robustness`, with its defaults applied when omitted: the Monte-Carlo gate of every
+    /// generation.
+    pub robustness: RobustnessSpec,
 }
 
 /// `plant`: exactly one of `pendulum` and `matrices`.

@@ -24,6 +24,10 @@ pub enum Error {
         poles: Vec<Complex64>,
         sample_rate_hz: f64,
     },
+    /// The robustness gate refused the design (`analysis::robustness`); the message gives
+    /// the unstable fraction, its interval, the most sensitive parameters and what to do.
+    #[error("{message}")]
+    Fragile { message: String },
     #[error("{path}: {message}")]
     Io { path: String, message: String },
     /// An error while working on the design file `file` (shown as the user typed it).

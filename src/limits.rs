@@ -5,7 +5,7 @@
 //! the limit, never a panic, an allocation failure or a run that does not end.
 //!
 //! Costs quoted below were measured with the release build on this project's 2-core
-//! development machine (`examples/analysis_timing.rs`, `designs/triple_xp.json`).
+//! development machine (`examples/analysis_timing.rs`, `examples/designs/triple_xp.json`).
 
 use std::ops::RangeInclusive;
 

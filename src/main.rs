@@ -39,6 +39,10 @@ enum Tool {
         /// Install without the fixed-point step check (output.fixed_point).
         #[arg(long)]
         skip_step_check: bool,
+        /// Install even when the robustness gate (the design's `robustness` block) finds the
+        /// design fragile.
+        #[arg(long)]
+        allow_fragile: bool,
     },
     /// Closed-loop analysis of a design (docs/method.md#analysis-definitions): sensor-noise
     /// and ground transmission to the target, noise at the target, settling times, per-mode
@@ -77,11 +81,17 @@ enum Tool {
         spread: f64,
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Perturbed parameters, comma-separated: all, masses, inertias, lengths, break_offs,
-        /// mass, pitch_inertia, wire_length, break_off_above, break_off_below,
-        /// wire_half_separation, wire_radius, youngs_modulus.
-        #[arg(long, default_value = "all")]
-        parameters: String,
+        /// Perturbed parameters, comma-separated (default: the design's
+        /// `robustness.parameters`): all, stage, calibration, masses, inertias, lengths,
+        /// break_offs, mass, pitch_inertia, wire_length, break_off_above, break_off_below,
+        /// wire_half_separation, wire_radius, youngs_modulus, sensor_gain, actuator_gain,
+        /// extra_delay_samples.
+        #[arg(long)]
+        parameters: Option<String>,
+        /// N of the extra drive delay 0…N samples (default: the design's
+        /// `robustness.max_extra_delay_samples`).
+        #[arg(long, value_parser = clap::value_parser!(u64).range(0..=64))]
+        max_extra_delay: Option<u64>,
         /// Also compute the settling times of the stable trials (slower).
         #[arg(long)]
         settling: bool,
@@ -241,6 +251,11 @@ struct Cli {
     /// if a bank would miss output.fixed_point.step_tolerance; report.md says it was skipped.
     #[arg(long)]
     skip_step_check: bool,
+    /// Write the outputs even when the robustness gate (the design's `robustness` block:
+    /// Monte-Carlo unstable fraction, 95 % Wilson upper bound below the threshold) fails;
+    /// report.md then starts with a FRAGILE warning.
+    #[arg(long)]
+    allow_fragile: bool,
 }
 
 /// Generate (or check) one design; errors that are not about the design file itself get the
@@ -258,8 +273,10 @@ fn run_one(cli: &Cli, path: &Path) -> Result<String, modalgen::Error> {
     let options = modalgen::build::BuildOptions {
         allow_unstable: cli.allow_unstable,
         skip_step_check: cli.skip_step_check,
+        allow_fragile: cli.allow_fragile,
     };
     let build = modalgen::build::build(&design, &shown, options).map_err(with_file)?;
+    warn_robustness(&shown, &build.robustness, &build.generated);
     let generated = &build.generated;
     let files: Vec<(&str, String)> = build
         .files
@@ -301,6 +318,24 @@ fn run_one(cli: &Cli, path: &Path) -> Result<String, modalgen::Error> {
         dir.display(),
         written.len()
     ))
+}
+
+/// On stderr: a failed robustness gate that `--allow-fragile` let through, and an
+/// assessment that could not cover the plant's own parameters.
+fn warn_robustness(
+    shown: &str,
+    assessment: &modalgen::analysis::robustness::Assessment,
+    generated: &modalgen::Generated,
+) {
+    if !assessment.passes() {
+        eprintln!(
+            "{shown}: warning (written anyway, --allow-fragile): {}",
+            assessment.failure_message(generated)
+        );
+    }
+    if let Some(why) = assessment.limited_to_calibration {
+        eprintln!("{shown}: robustness of the plant's own parameters not assessed: {why}");
+    }
 }
 
 /// How the outputs name the design file, whatever path was typed: relative to the root of
@@ -373,6 +408,7 @@ fn install(
     filter_file: &Path,
     allow_unstable: bool,
     skip_step_check: bool,
+    allow_fragile: bool,
 ) -> Result<(), modalgen::Error> {
     /// Merges attempted before install gives up on a file that keeps changing.
     const ATTEMPTS: usize = 3;
@@ -393,6 +429,9 @@ fn install(
     // design writes) before the step check.
     let (_, first) = read_filter_file(filter_file)?;
     modalgen::foton::install(&first.text, &ours).map_err(in_filter_file)?;
+    let assessment =
+        modalgen::build::robustness_gate(&generated, allow_fragile).map_err(with_file)?;
+    warn_robustness(&shown, &assessment, &generated);
     modalgen::build::step_check(&generated, skip_step_check).map_err(with_file)?;
     for attempt in 1..=ATTEMPTS {
         let (bytes, decoded) = read_filter_file(filter_file)?;
@@ -567,14 +606,24 @@ fn analyze(
         let bar = Progress::new(trials);
         let (s, _) = montecarlo::run_with_progress(
             &g,
-            &montecarlo::Options::new(trials, p, seed),
+            &montecarlo::Options::for_design(&g.design, trials, p, seed),
             None,
             &|d| bar.update(d),
         )?;
         mc.push(s);
     }
+    let t0 = std::time::Instant::now();
+    let robustness = modalgen::analysis::robustness::assess(&g)?;
+    eprintln!(
+        "robustness assessment (gate, tolerances, worst case) in {:.3} s",
+        t0.elapsed().as_secs_f64()
+    );
     if json {
-        print_value(&report::to_json(&a, &mc))
+        let mut v = report::to_json(&a, &mc);
+        v["robustness"] = modalgen::analysis::robustness::gate_json(&robustness);
+        v["tolerances"] = modalgen::analysis::robustness::tolerances_json(&robustness);
+        v["worst_case"] = modalgen::analysis::robustness::worst_case_json(&robustness);
+        print_value(&v)
     } else {
         say(&report::to_text(&a, &mc))
     }
@@ -587,20 +636,26 @@ fn montecarlo(
     trials: usize,
     spread: f64,
     seed: u64,
-    parameters: &str,
+    parameters: Option<&str>,
+    max_extra_delay: Option<u64>,
     settling: bool,
     threads: Option<usize>,
     json: bool,
 ) -> Result<(), modalgen::Error> {
     use modalgen::analysis::montecarlo;
     let g = load_generated(path, false)?;
-    let mut options = montecarlo::Options::new(trials, spread, seed);
-    options.parameters = montecarlo::Parameter::parse_list(parameters).map_err(|source| {
-        modalgen::Error::Argument {
-            option: "--parameters",
-            source,
-        }
-    })?;
+    let mut options = montecarlo::Options::for_design(&g.design, trials, spread, seed);
+    if let Some(parameters) = parameters {
+        options.parameters = montecarlo::Parameter::parse_list(parameters).map_err(|source| {
+            modalgen::Error::Argument {
+                option: "--parameters",
+                source,
+            }
+        })?;
+    }
+    if let Some(n) = max_extra_delay {
+        options.max_extra_delay_samples = n as usize;
+    }
     options.settling = settling;
     let t0 = std::time::Instant::now();
     let bar = Progress::new(trials);
@@ -844,7 +899,15 @@ fn main() -> ExitCode {
             filter_file,
             allow_unstable,
             skip_step_check,
-        }) => install(design, filter_file, *allow_unstable, *skip_step_check).map(|()| true),
+            allow_fragile,
+        }) => install(
+            design,
+            filter_file,
+            *allow_unstable,
+            *skip_step_check,
+            *allow_fragile,
+        )
+        .map(|()| true),
         Some(Tool::Foton {
             tool:
                 FotonTool::Check {
@@ -877,11 +940,20 @@ fn main() -> ExitCode {
             spread,
             seed,
             parameters,
+            max_extra_delay,
             settling,
             threads,
             json,
         }) => montecarlo(
-            design, *trials, *spread, *seed, parameters, *settling, *threads, *json,
+            design,
+            *trials,
+            *spread,
+            *seed,
+            parameters.as_deref(),
+            *max_extra_delay,
+            *settling,
+            *threads,
+            *json,
         )
         .map(|()| true),
         Some(Tool::Sweep {

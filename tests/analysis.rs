@@ -347,8 +347,25 @@ fn montecarlo_on_a_matrices_plant_is_an_error() {
     .unwrap()
     .replace("-99.0", "-100.0");
     let g = modalgen::generate(&common::parse(&text), Default::default()).unwrap();
+    // The paper's model perturbs stage parameters, which a matrices plant does not have.
     let e = montecarlo::run(&g, &montecarlo::Options::new(4, 0.1, 1), None).unwrap_err();
-    assert!(e.to_string().contains("not applicable"), "{e}");
+    assert!(
+        e.to_string().contains("no pendulum stage parameters"),
+        "{e}"
+    );
+    // The design's model is the calibrations and the delay (robustness.parameters
+    // defaults): it runs.
+    assert_eq!(
+        g.design.robustness.parameters,
+        modalgen::design::Parameter::NON_STAGE.to_vec()
+    );
+    let (s, _) = montecarlo::run(
+        &g,
+        &montecarlo::Options::for_design(&g.design, 4, 0.1, 1),
+        None,
+    )
+    .unwrap();
+    assert_eq!(s.trials, 4);
 }
 
 #[test]
@@ -678,7 +695,7 @@ fn sweep_point_at_the_design_weights_reproduces_the_analysis() {
 #[test]
 fn headline_figures_for_the_report() {
     let g = generate("triple_x");
-    let h = report::headline(&g).unwrap();
+    let h = report::headline(&g, modalgen::analysis::robustness::assess(&g).unwrap()).unwrap();
     assert_eq!(h.montecarlo.len(), 3);
     assert_eq!(h.montecarlo[0].trials, modalgen::limits::HEADLINE_TRIALS);
     assert!(h.modal_settling.worst().is_some_and(|t| t <= 10.0));

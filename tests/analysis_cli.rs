@@ -20,7 +20,7 @@ fn run(args: &[&str]) -> serde_json::Value {
 fn analyze_montecarlo_and_sweep_print_json() {
     let a = run(&[
         "analyze",
-        "designs/triple_xp.json",
+        "examples/designs/triple_xp.json",
         "--json",
         "--montecarlo-spreads",
         "0.05",
@@ -36,7 +36,7 @@ fn analyze_montecarlo_and_sweep_print_json() {
     );
     let m = run(&[
         "montecarlo",
-        "designs/triple_xp.json",
+        "examples/designs/triple_xp.json",
         "--trials",
         "16",
         "--spread",
@@ -66,7 +66,7 @@ fn montecarlo_rejects_unknown_parameters() {
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .args([
             "montecarlo",
-            "designs/triple_xp.json",
+            "examples/designs/triple_xp.json",
             "--parameters",
             "colour",
         ])

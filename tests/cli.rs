@@ -216,7 +216,7 @@ fn foton_check_accepts_the_real_foton_file() {
     let out = modalgen(&[
         "foton",
         "check",
-        "generated/triple_xp/SUS_TRIPLE.txt",
+        "generated/triple_xp_robust/SUS_TRIPLE.txt",
         "--sample-rate-hz",
         "16384",
     ]);
@@ -447,7 +447,8 @@ fn report_and_json_carry_the_step_check_of_every_bank_and_pair() {
         (Some("M1_X"), Some(true))
     );
     assert!(report.contains("| M1_X → M1_X |"), "{report}");
-    // The existing top-level fields are unchanged and fixed_point comes last.
+    // The existing top-level fields are unchanged; fixed_point, then the robustness gate's
+    // figures, come last.
     let keys: Vec<&str> = json
         .as_object()
         .unwrap()
@@ -468,7 +469,8 @@ fn report_and_json_carry_the_step_check_of_every_bank_and_pair() {
             "banks",
             "drive_matrix",
             "estimator",
-            "fixed_point"
+            "fixed_point",
+            "robustness"
         ]
     );
 }
@@ -492,7 +494,7 @@ fn install_writes_through_a_symbolic_link_and_keeps_permissions() {
     std::os::unix::fs::symlink(&real, &link).unwrap();
     let out = modalgen(&[
         "install",
-        "designs/triple_xp.json",
+        "designs/triple_xp_robust.json",
         "--filter-file",
         link.to_str().unwrap(),
     ]);

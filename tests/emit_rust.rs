@@ -239,7 +239,7 @@ fn emitted_rust_is_bit_identical_to_the_model_on_every_design() {
 #[test]
 fn module_names_the_channels_and_counts() {
     let g = common::generate("triple_xp");
-    let text = modalgen::emit::rust::render_rust(&g, "designs/triple_xp.json").unwrap();
+    let text = modalgen::emit::rust::render_rust(&g, "examples/designs/triple_xp.json").unwrap();
     for line in [
         "pub const N_SENSORS: usize = 2;",
         "pub const N_ACTUATORS: usize = 2;",

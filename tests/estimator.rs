@@ -160,8 +160,8 @@ fn coefficient_file_a_minus_identity_reproduces_the_poles() {
     let g = generate("triple_xp");
     let cfg = modalgen::fixed::FixedConfig::from_design(&g.design);
     let step = modalgen::fixed::StepCheck::skipped(&g, &cfg).expect("fixed point");
-    let text =
-        modalgen::emit::coefficients_json(&g, &step, "designs/triple_xp.json").expect("json");
+    let text = modalgen::emit::coefficients_json(&g, &step, "examples/designs/triple_xp.json")
+        .expect("json");
     let v: serde_json::Value = serde_json::from_str(&text).expect("parse");
     let matrix = |name: &str| {
         let rows = v["estimator"][name].as_array().expect(name);

@@ -236,9 +236,10 @@ fn a_latin1_byte_in_a_comment_is_accepted() {
 
 #[test]
 fn a_design_file_is_not_a_filter_file() {
-    let design =
-        std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("designs/triple_xp.json"))
-            .expect("designs/triple_xp.json");
+    let design = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/designs/triple_xp.json"),
+    )
+    .expect("examples/designs/triple_xp.json");
     let path = file_with("design", &design);
     let out = check(&path, &[]);
     assert_eq!(out.status.code(), Some(1), "{}", text(&out));

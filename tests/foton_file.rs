@@ -173,7 +173,7 @@ fn committed_rendered_filter_files_are_ascii() {
             }
         }
     }
-    assert!(seen >= 4, "{seen} filter files");
+    assert!(seen >= common::shipped().len(), "{seen} filter files");
 }
 
 #[test]

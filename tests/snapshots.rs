@@ -62,7 +62,7 @@ fn every_design_snapshots() {
         .filter(|p| p.extension().is_some_and(|e| e == "json"))
         .collect();
     paths.sort();
-    assert!(paths.len() >= 4, "the shipped designs: {paths:?}");
+    assert!(paths.len() >= 3, "the shipped designs: {paths:?}");
     for path in &paths {
         let mut settings = insta::Settings::clone_current();
         settings.set_snapshot_suffix(path.file_name().unwrap().to_str().unwrap());

@@ -42,7 +42,7 @@ fn reevaluate(text: &str, spec: &TuneSpec, trials: usize, seed: u64) -> (f64, f6
     let noise = independent_noise(&g, spec.frequency_hz);
     let (m, _) = montecarlo::run(
         &g,
-        &montecarlo::Options::new(trials, spec.spread, seed),
+        &montecarlo::Options::for_design(&g.design, trials, spec.spread, seed),
         None,
     )
     .unwrap();
@@ -341,8 +341,12 @@ fn growth_to_fix_sums_the_least_unstable_trials() {
     // triple_xp at ±20 % is unstable in most trials (report.md headline: 90 %).
     let g = common::generate("triple_xp");
     let (trials, spread, seed) = (60, 0.2, 5);
-    let (_, t) =
-        montecarlo::run(&g, &montecarlo::Options::new(trials, spread, seed), None).unwrap();
+    let (_, t) = montecarlo::run(
+        &g,
+        &montecarlo::Options::for_design(&g.design, trials, spread, seed),
+        None,
+    )
+    .unwrap();
     // Growth rates fs·ln ρ of the unstable trials, recomputed from the trials.
     let fs = g.design.sample_rate_hz;
     let mut growth: Vec<f64> = t

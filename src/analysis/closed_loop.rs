@@ -76,6 +76,20 @@ pub fn modal_loop(
     controllers: &[Cascade],
     drive: &DMatrix<f64>,
 ) -> LoopSystem {
+    modal_loop_delayed(plant, estimator, controllers, drive, 0)
+}
+
+/// [`modal_loop`] with `extra_delay` whole samples between the drive the controller computes
+/// and the drive the plant receives (the estimator still sees the computed drive, as the
+/// emitted controller does): `d₁[k+1] = u[k]`, `d_j[k+1] = d_{j−1}[k]`, the plant driven by
+/// `d_N`. The delay line's states follow the controllers' (`nu` per sample of delay).
+pub fn modal_loop_delayed(
+    plant: &DiscreteModel,
+    estimator: &Estimator,
+    controllers: &[Cascade],
+    drive: &DMatrix<f64>,
+    extra_delay: usize,
+) -> LoopSystem {
     let np = plant.state_count();
     let ne = estimator.model.state_count();
     let ny = plant.c.nrows();
@@ -88,6 +102,8 @@ pub fn modal_loop(
         offsets.push(n);
         n += r.a_minus_identity.nrows();
     }
+    let delay_offset = n;
+    n += extra_delay * nu;
     // f_i = C_ci s_i + D_ci η̂_i.
     let mut c_force = DMatrix::zeros(nm, n);
     for (i, (r, &off)) in reals.iter().zip(&offsets).enumerate() {
@@ -100,10 +116,37 @@ pub fn modal_loop(
     let mut a = DMatrix::zeros(n, n);
     a.view_mut((0, 0), (np, np))
         .copy_from(&plant.a_minus_identity);
-    let bu = &plant.b * &c_drive;
-    for i in 0..np {
-        for j in 0..n {
-            a[(i, j)] += bu[(i, j)];
+    if extra_delay == 0 {
+        let bu = &plant.b * &c_drive;
+        for i in 0..np {
+            for j in 0..n {
+                a[(i, j)] += bu[(i, j)];
+            }
+        }
+    } else {
+        // d₁' = u = C_u x; d_j' = d_{j−1}; the plant is driven by d_N (A − I: −1 on the
+        // delay line's diagonal).
+        for r in 0..nu {
+            for j in 0..n {
+                a[(delay_offset + r, j)] += c_drive[(r, j)];
+            }
+        }
+        for stage in 1..extra_delay {
+            for r in 0..nu {
+                a[(
+                    delay_offset + stage * nu + r,
+                    delay_offset + (stage - 1) * nu + r,
+                )] = 1.0;
+            }
+        }
+        for k in delay_offset..n {
+            a[(k, k)] -= 1.0;
+        }
+        let last = delay_offset + (extra_delay - 1) * nu;
+        for i in 0..np {
+            for r in 0..nu {
+                a[(i, last + r)] += plant.b[(i, r)];
+            }
         }
     }
     // q̂' = F q̂ + B_e u + L C_p x_p.

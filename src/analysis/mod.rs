@@ -15,12 +15,16 @@
 //! controllers run their emitted SOS cascades. The drive u[k] is applied at kT.
 
 pub mod closed_loop;
+pub mod mismatch;
 pub mod montecarlo;
 pub mod noise;
 pub mod plots;
 pub mod report;
+pub mod robustness;
 pub mod settling;
 pub mod sweep;
+pub mod tolerance;
+pub mod worst_case;
 
 use nalgebra::DVector;
 use num_complex::Complex64;

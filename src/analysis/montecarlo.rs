@@ -1,19 +1,19 @@
 //! Monte-Carlo robustness (docs/method.md#analysis-definitions, paper §5.4, Fig. 17).
 //!
-//! Each trial multiplies every stage's mass, pitch inertia, wire length, both break-offs,
-//! wire half-separation, wire radius and Young's modulus by an independent U[1 − p, 1 + p]
-//! factor (gravity, wire count, splay, d_s and ζ stay nominal), rebuilds the plant
-//! (`plant::pendulum_matrices`, modes, modal model, ZOH) and closes the NOMINAL controller
-//! and estimator around it. The perturbed plant is simulated in its own modal coordinates:
-//! the controller reads the perturbed plant's sensors (`C_y Φ'`) and drives its actuators
-//! (`Φ'ᵀ B_u`). Unstable means closed-loop max |λ| ≥ 1 (a perturbed plant whose stiffness
-//! is no longer positive definite counts as unstable).
+//! Each trial draws a [`Mismatch`] (`analysis::mismatch`, docs/method.md#robustness): every
+//! selected stage parameter (mass, pitch inertia, wire length, both break-offs, wire
+//! half-separation, wire radius, Young's modulus; gravity, wire count, splay, d_s and ζ stay
+//! nominal), sensor and actuator calibration × an independent U[1 − p, 1 + p] factor, and an
+//! extra drive delay of 0…N samples; it rebuilds the plant (`plant::pendulum_matrices`,
+//! modes, modal model, ZOH) and closes the NOMINAL controller and estimator around it. The
+//! perturbed plant is simulated in its own modal coordinates: the controller reads the
+//! perturbed plant's sensors (`C_y Φ'`) and drives its actuators (`Φ'ᵀ B_u`). Unstable means
+//! closed-loop max |λ| ≥ 1 (a perturbed plant whose stiffness is no longer positive definite
+//! counts as unstable).
 //!
-//! Reproducibility: trial t draws from `ChaCha8Rng::seed_from_u64(seed)` with
-//! `set_stream(t)`, 8 factors per stage in the order of [`Parameter::ALL`], always all of
-//! them (a parameter subset only chooses which factors are applied, so subsets see the same
-//! draws); trials run in parallel (rayon), are collected in order and summed sequentially:
-//! the results do not depend on the number of threads.
+//! Reproducibility: trial t's draws depend only on (seed, t) and are paired across parameter
+//! subsets (`Mismatch::draw`); trials run in parallel (rayon), are collected in order and
+//! summed sequentially: the results do not depend on the number of threads.
 
 use num_complex::Complex64;
 use rand::RngExt;
@@ -22,106 +22,16 @@ use rand_chacha::rand_core::SeedableRng;
 use rayon::prelude::*;
 use serde_json::{Value, json};
 
-use super::closed_loop;
-use super::settling;
+use super::mismatch::{self, Coordinate, Mismatch};
+use super::{closed_loop, settling};
 use crate::Error;
-use crate::design::{PendulumSpec, PlantSpec};
-use crate::estimator::{DiscreteModel, ModalModel};
+use crate::design::PlantSpec;
 use crate::limits::HEADLINE_FREQUENCY_HZ;
 use crate::pipeline::Generated;
+use crate::sos::Cascade;
 
-/// The perturbed stage parameters, in draw order.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Parameter {
-    Mass,
-    PitchInertia,
-    WireLength,
-    BreakOffAbove,
-    BreakOffBelow,
-    WireHalfSeparation,
-    WireRadius,
-    YoungsModulus,
-}
-
-impl Parameter {
-    pub const ALL: [Parameter; 8] = [
-        Parameter::Mass,
-        Parameter::PitchInertia,
-        Parameter::WireLength,
-        Parameter::BreakOffAbove,
-        Parameter::BreakOffBelow,
-        Parameter::WireHalfSeparation,
-        Parameter::WireRadius,
-        Parameter::YoungsModulus,
-    ];
-
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Parameter::Mass => "mass",
-            Parameter::PitchInertia => "pitch_inertia",
-            Parameter::WireLength => "wire_length",
-            Parameter::BreakOffAbove => "break_off_above",
-            Parameter::BreakOffBelow => "break_off_below",
-            Parameter::WireHalfSeparation => "wire_half_separation",
-            Parameter::WireRadius => "wire_radius",
-            Parameter::YoungsModulus => "youngs_modulus",
-        }
-    }
-
-    /// Parse a comma-separated list of parameter names (`mass`, `pitch_inertia`,
-    /// `wire_length`, …, also `masses`, `inertias`, `lengths`, `break_offs`, `all`).
-    pub fn parse_list(text: &str) -> Result<Vec<Parameter>, crate::limits::ValueError> {
-        let mut out = Vec::new();
-        for word in text.split(',').map(str::trim).filter(|w| !w.is_empty()) {
-            let add: Vec<Parameter> = match word {
-                "all" => Parameter::ALL.to_vec(),
-                "masses" => vec![Parameter::Mass],
-                "inertias" => vec![Parameter::PitchInertia],
-                "lengths" => vec![Parameter::WireLength],
-                "break_offs" => vec![Parameter::BreakOffAbove, Parameter::BreakOffBelow],
-                w => match Parameter::ALL.iter().find(|p| p.as_str() == w) {
-                    Some(p) => vec![*p],
-                    None => {
-                        return Err(crate::limits::ValueError {
-                            allowed: format!(
-                                "unknown parameter; allowed: all, masses, inertias, lengths, \
-                                 break_offs, {}",
-                                Parameter::ALL.map(|p| p.as_str()).join(", ")
-                            ),
-                            found: crate::limits::quote(w),
-                        });
-                    }
-                },
-            };
-            for p in add {
-                if !out.contains(&p) {
-                    out.push(p);
-                }
-            }
-        }
-        if out.is_empty() {
-            return Err(crate::limits::ValueError {
-                allowed: "at least one parameter name".to_string(),
-                found: crate::limits::quote(text),
-            });
-        }
-        Ok(out)
-    }
-
-    fn apply(self, s: &mut crate::design::StageSpec, factor: f64) {
-        let v = match self {
-            Parameter::Mass => &mut s.mass_kg,
-            Parameter::PitchInertia => &mut s.pitch_inertia_kg_m2,
-            Parameter::WireLength => &mut s.wire_length_m,
-            Parameter::BreakOffAbove => &mut s.break_off_above_m,
-            Parameter::BreakOffBelow => &mut s.break_off_below_m,
-            Parameter::WireHalfSeparation => &mut s.wire_half_separation_m,
-            Parameter::WireRadius => &mut s.wire_radius_m,
-            Parameter::YoungsModulus => &mut s.wire_youngs_modulus_pa,
-        };
-        *v *= factor;
-    }
-}
+pub use super::mismatch::perturbed_models;
+pub use crate::design::Parameter;
 
 /// Monte-Carlo options.
 #[derive(Clone, Debug)]
@@ -131,6 +41,8 @@ pub struct Options {
     pub spread: f64,
     pub seed: u64,
     pub parameters: Vec<Parameter>,
+    /// N of the extra drive delay 0…N samples (with `Parameter::ExtraDelaySamples`).
+    pub max_extra_delay_samples: usize,
     /// Also compute the settling times of every stable trial (≈ 0.1–0.2 s per trial).
     pub settling: bool,
     /// Keep every trial's closed-loop poles (for the pole map).
@@ -138,23 +50,46 @@ pub struct Options {
 }
 
 impl Options {
+    /// The paper's model: the 8 stage parameters, no calibration error, no extra delay.
     pub fn new(trials: usize, spread: f64, seed: u64) -> Options {
         Options {
             trials,
             spread,
             seed,
-            parameters: Parameter::ALL.to_vec(),
+            parameters: Parameter::STAGE.to_vec(),
+            max_extra_delay_samples: 0,
             settling: false,
             keep_poles: false,
         }
+    }
+
+    /// The design's uncertainty model (`robustness.parameters`,
+    /// `robustness.max_extra_delay_samples`) at another trial count, spread and seed.
+    pub fn for_design(
+        design: &crate::design::Design,
+        trials: usize,
+        spread: f64,
+        seed: u64,
+    ) -> Options {
+        Options {
+            parameters: design.robustness.parameters.clone(),
+            max_extra_delay_samples: design.robustness.max_extra_delay_samples,
+            ..Options::new(trials, spread, seed)
+        }
+    }
+
+    /// The design's robustness gate (`robustness`).
+    pub fn gate(design: &crate::design::Design) -> Options {
+        let r = &design.robustness;
+        Options::for_design(design, r.trials, r.spread, r.seed)
     }
 }
 
 /// One trial's outcome.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Trial {
-    /// The 8 × stages factors in draw order (1 for parameters not selected).
-    pub factors: Vec<f64>,
+    /// The plant of this trial (factors of 1 for parameters not selected).
+    pub mismatch: Mismatch,
     pub max_pole_radius: f64,
     pub stable: bool,
     /// |z / v_j| at 20 Hz per sensor (stable trials).
@@ -191,10 +126,10 @@ fn quantiles(mut v: Vec<f64>) -> Option<Quantiles> {
 /// signed deviation `factor − 1` and the unstable indicator.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Culprit {
-    /// `<stage>.<parameter>`.
+    /// `M2 mass`, `sensor M1_X gain`, `extra delay`.
     pub parameter: String,
     pub correlation: f64,
-    /// Mean (factor − 1)/spread over the unstable trials.
+    /// Mean (factor − 1)/spread over the unstable trials (for the delay: samples / N).
     pub mean_deviation_unstable: f64,
 }
 
@@ -204,6 +139,7 @@ pub struct Summary {
     pub trials: usize,
     pub seed: u64,
     pub parameters: Vec<Parameter>,
+    pub max_extra_delay_samples: usize,
     pub unstable: usize,
     pub unstable_fraction: f64,
     pub wilson95: (f64, f64),
@@ -248,20 +184,25 @@ pub fn wilson_z(k: usize, n: usize, z: f64) -> (f64, f64) {
     (lo, hi)
 }
 
-fn pendulum(g: &Generated) -> Result<&PendulumSpec, Error> {
-    match &g.design.plant {
-        PlantSpec::Pendulum(p) => Ok(p),
-        PlantSpec::Matrices(_) => Err(Error::Invalid {
-            path: "plant",
-            message: "Monte-Carlo robustness perturbs the pendulum parameters of \
-                      docs/method.md#analysis-definitions (masses, inertias, wire lengths, …); \
-                      a plant.matrices design has none, so it is not applicable"
-                .into(),
-        }),
+/// An error when `options` perturbs stage parameters of a plant that has none.
+fn check_parameters(g: &Generated, options: &Options) -> Result<(), Error> {
+    if matches!(g.design.plant, PlantSpec::Matrices(_))
+        && options.parameters.iter().any(|p| p.is_stage())
+    {
+        return Err(Error::Invalid {
+            path: "--parameters",
+            message: format!(
+                "a plant.matrices design has no pendulum stage parameters (masses, inertias, \
+                 wire lengths, …) to perturb; allowed here: {}",
+                Parameter::NON_STAGE.map(|p| p.as_str()).join(", ")
+            ),
+        });
     }
+    Ok(())
 }
 
-/// The factors of trial `index` (all 8 per stage, in draw order).
+/// The stage factors of trial `index` (all 8 per stage, in [`Parameter::STAGE`] order):
+/// the first draws of [`Mismatch::draw`].
 pub fn draw_factors(seed: u64, index: u64, stages: usize, spread: f64) -> Vec<f64> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(index);
@@ -273,73 +214,33 @@ pub fn draw_factors(seed: u64, index: u64, stages: usize, spread: f64) -> Vec<f6
         .collect()
 }
 
-/// The perturbed plant's modal and ZOH models, or `None` if its stiffness is not positive
-/// definite.
-pub fn perturbed_models(
-    g: &Generated,
-    nominal: &PendulumSpec,
-    factors: &[f64],
-    selected: &[Parameter],
-) -> Option<(ModalModel, DiscreteModel)> {
-    let mut p = nominal.clone();
-    for (s, stage) in p.stages.iter_mut().enumerate() {
-        for (k, param) in Parameter::ALL.iter().enumerate() {
-            if selected.contains(param) {
-                param.apply(stage, factors[8 * s + k]);
-            }
-        }
-    }
-    let (mass, stiffness, ground) = crate::plant::pendulum_matrices(&p);
-    let mut plant = g.plant.clone();
-    plant.mass = mass;
-    plant.stiffness = stiffness;
-    plant.ground_input = ground;
-    let (_, modal, dm) = crate::pipeline::plant_models(
-        &plant,
-        g.design.modal_damping_ratio,
-        g.design.sample_rate_hz,
-    )
-    .ok()?;
-    Some((modal, dm))
-}
-
-fn run_trial(
-    g: &Generated,
-    nominal: &PendulumSpec,
-    cascades: &[crate::sos::Cascade],
-    options: &Options,
-    index: usize,
-) -> Trial {
-    let mut factors = draw_factors(
+fn run_trial(g: &Generated, cascades: &[Cascade], options: &Options, index: usize) -> Trial {
+    let mismatch = Mismatch::draw(
+        g,
         options.seed,
         index as u64,
-        nominal.stages.len(),
         options.spread,
+        &options.parameters,
+        options.max_extra_delay_samples,
     );
-    for (k, f) in factors.iter_mut().enumerate() {
-        if !options.parameters.contains(&Parameter::ALL[k % 8]) {
-            *f = 1.0;
-        }
-    }
-    let unstable = |factors: Vec<f64>, r: f64, poles: Vec<Complex64>| Trial {
-        factors,
+    let unstable = |mismatch: Mismatch, r: f64, poles: Vec<Complex64>| Trial {
+        mismatch,
         max_pole_radius: r,
         stable: false,
         noise_20hz: Vec::new(),
         settling_worst: None,
         poles,
     };
-    let Some((modal, dm)) = perturbed_models(g, nominal, &factors, &options.parameters) else {
-        return unstable(factors, f64::INFINITY, Vec::new());
+    let Some((modal, sys)) = mismatch::perturbed_loop(g, &mismatch, cascades) else {
+        return unstable(mismatch, f64::INFINITY, Vec::new());
     };
-    let sys = closed_loop::modal_loop(&dm, &g.estimator, cascades, &g.controller.drive);
     let Ok(poles) = sys.poles() else {
-        return unstable(factors, f64::NAN, Vec::new());
+        return unstable(mismatch, f64::NAN, Vec::new());
     };
     let r = closed_loop::spectral_radius(&poles);
     let keep = |p: Vec<Complex64>| if options.keep_poles { p } else { Vec::new() };
     if r.is_nan() || r >= 1.0 {
-        return unstable(factors, r, keep(poles));
+        return unstable(mismatch, r, keep(poles));
     }
     let noise_20hz = sys
         .response(HEADLINE_FREQUENCY_HZ)
@@ -349,7 +250,7 @@ fn run_trial(
         .settling
         .then(|| settling::loop_settling(&sys, &modal, &poles).worst());
     Trial {
-        factors,
+        mismatch,
         max_pole_radius: r,
         stable: true,
         noise_20hz,
@@ -380,7 +281,7 @@ pub fn run_with_progress(
         check_threads(t)?;
     }
     let done = std::sync::atomic::AtomicUsize::new(0);
-    let nominal = pendulum(g)?;
+    check_parameters(g, options)?;
     if !(0.0..1.0).contains(&options.spread) {
         return Err(Error::Invalid {
             path: "--spread",
@@ -392,7 +293,7 @@ pub fn run_with_progress(
         (0..options.trials)
             .into_par_iter()
             .map(|i| {
-                let t = run_trial(g, nominal, &cascades, options, i);
+                let t = run_trial(g, &cascades, options, i);
                 progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
                 t
             })
@@ -409,7 +310,7 @@ pub fn run_with_progress(
             .install(work),
         None => work(),
     };
-    Ok((summarise(g, nominal, options, &trials), trials))
+    Ok((summarise(g, options, &trials), trials))
 }
 
 /// A trial count within `limits::MAX_TRIALS` (checked before any work).
@@ -443,12 +344,7 @@ pub fn check_threads(threads: usize) -> Result<(), Error> {
     Ok(())
 }
 
-fn summarise(
-    g: &Generated,
-    nominal: &PendulumSpec,
-    options: &Options,
-    trials: &[Trial],
-) -> Summary {
+fn summarise(g: &Generated, options: &Options, trials: &[Trial]) -> Summary {
     let n = trials.len();
     let unstable = trials.iter().filter(|t| !t.stable).count();
     let stable: Vec<&Trial> = trials.iter().filter(|t| t.stable).collect();
@@ -473,43 +369,55 @@ fn summarise(
         .iter()
         .filter(|t| matches!(t.settling_worst, Some(None)))
         .count();
-    // Point-biserial correlation per selected parameter (sequential sums: deterministic).
+    // Point-biserial correlation of each perturbed scalar with instability (sequential
+    // sums: deterministic). The delay's deviation is in samples over N, the others' in
+    // (factor − 1) / p.
     let mut culprits = Vec::new();
     if unstable > 0 && unstable < n && options.spread > 0.0 {
-        for (s, stage) in nominal.stages.iter().enumerate() {
-            for (k, param) in Parameter::ALL.iter().enumerate() {
-                if !options.parameters.contains(param) {
-                    continue;
-                }
-                let idx = 8 * s + k;
-                let xs: Vec<f64> = trials.iter().map(|t| t.factors[idx] - 1.0).collect();
-                let mean = xs.iter().sum::<f64>() / n as f64;
-                let var = xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n as f64;
-                if var <= 0.0 {
-                    continue;
-                }
-                let mu1 = trials
+        let mut columns: Vec<(String, Vec<f64>)> = Mismatch::coordinates(g, &options.parameters)
+            .into_iter()
+            .map(|c: Coordinate| {
+                let xs = trials
                     .iter()
-                    .zip(&xs)
-                    .filter(|(t, _)| !t.stable)
-                    .map(|(_, x)| x)
-                    .sum::<f64>()
-                    / unstable as f64;
-                let mu0 = trials
+                    .map(|t| (t.mismatch.get(c) - 1.0) / options.spread)
+                    .collect();
+                (c.label(g), xs)
+            })
+            .collect();
+        if options.parameters.contains(&Parameter::ExtraDelaySamples)
+            && options.max_extra_delay_samples > 0
+        {
+            let nd = options.max_extra_delay_samples as f64;
+            columns.push((
+                "extra delay".to_string(),
+                trials
                     .iter()
-                    .zip(&xs)
-                    .filter(|(t, _)| t.stable)
-                    .map(|(_, x)| x)
-                    .sum::<f64>()
-                    / (n - unstable) as f64;
-                let p = unstable as f64 / n as f64;
-                let r = (mu1 - mu0) / var.sqrt() * (p * (1.0 - p)).sqrt();
-                culprits.push(Culprit {
-                    parameter: format!("{}.{}", stage.name, param.as_str()),
-                    correlation: r,
-                    mean_deviation_unstable: mu1 / options.spread,
-                });
+                    .map(|t| t.mismatch.extra_delay as f64 / nd)
+                    .collect(),
+            ));
+        }
+        for (name, xs) in columns {
+            let mean = xs.iter().sum::<f64>() / n as f64;
+            let var = xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n as f64;
+            if var <= 0.0 {
+                continue;
             }
+            let mean_over = |want_stable: bool| {
+                trials
+                    .iter()
+                    .zip(&xs)
+                    .filter(|(t, _)| t.stable == want_stable)
+                    .map(|(_, x)| x)
+                    .sum::<f64>()
+            };
+            let mu1 = mean_over(false) / unstable as f64;
+            let mu0 = mean_over(true) / (n - unstable) as f64;
+            let p = unstable as f64 / n as f64;
+            culprits.push(Culprit {
+                parameter: name,
+                correlation: (mu1 - mu0) / var.sqrt() * (p * (1.0 - p)).sqrt(),
+                mean_deviation_unstable: mu1,
+            });
         }
         culprits.sort_by(|a, b| b.correlation.abs().total_cmp(&a.correlation.abs()));
         culprits.truncate(5);
@@ -519,6 +427,7 @@ fn summarise(
         trials: n,
         seed: options.seed,
         parameters: options.parameters.clone(),
+        max_extra_delay_samples: options.max_extra_delay_samples,
         unstable,
         unstable_fraction: if n == 0 {
             0.0
@@ -547,6 +456,7 @@ pub fn to_json(s: &Summary) -> Value {
         "trials": s.trials,
         "seed": s.seed,
         "parameters": s.parameters.iter().map(|p| p.as_str()).collect::<Vec<_>>(),
+        "max_extra_delay_samples": s.max_extra_delay_samples,
         "unstable": s.unstable,
         "unstable_fraction": s.unstable_fraction,
         "wilson95": [s.wilson95.0, s.wilson95.1],

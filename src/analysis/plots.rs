@@ -238,7 +238,7 @@ pub fn montecarlo_poles(
     trials: usize,
     seed: u64,
 ) -> Result<String, Error> {
-    let mut o = super::montecarlo::Options::new(trials, spread, seed);
+    let mut o = super::montecarlo::Options::for_design(&g.design, trials, spread, seed);
     o.keep_poles = true;
     let (_, ts) = super::montecarlo::run(g, &o, None)?;
     let nominal: Vec<(f64, f64)> = g

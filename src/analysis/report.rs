@@ -344,11 +344,13 @@ pub struct Headline {
     pub transmission_20hz: Vec<(String, f64, Option<f64>)>,
     /// Total sensor-noise ASD at the target at 20 Hz, modal and classic (design tables).
     pub sensor_noise_20hz: Option<(f64, Option<f64>)>,
-    /// Empty for a plant.matrices design (Monte-Carlo not applicable).
+    /// At `HEADLINE_SPREADS`, with the design's uncertainty model.
     pub montecarlo: Vec<super::montecarlo::Summary>,
     /// The classic loop's modulus margin per actuator and where it occurs
     /// ([`classic_margins`]).
     pub classic_margins: Option<Vec<(f64, f64)>>,
+    /// The robustness gate, tolerances and worst case (`analysis::robustness`).
+    pub robustness: super::robustness::Assessment,
 }
 
 /// The frequencies of the classic margin: 400 log-spaced points, 0.05–100 Hz.
@@ -379,7 +381,10 @@ use crate::limits::{HEADLINE_SEED, HEADLINE_SPREADS, HEADLINE_TRIALS};
 /// margins and 3 × `HEADLINE_TRIALS` Monte-Carlo trials (500 per spread, seed 1: a Wilson
 /// interval ≈ ±1.5 % wide at a few % unstable; the trial count keeps `modalgen designs/*.json`,
 /// which the tests run in debug builds, to a few seconds per design).
-pub fn headline(g: &Generated) -> Result<Headline, Error> {
+pub fn headline(
+    g: &Generated,
+    robustness: super::robustness::Assessment,
+) -> Result<Headline, Error> {
     let a = analyze(
         g,
         &AnalyzeOptions {
@@ -407,20 +412,22 @@ pub fn headline(g: &Generated) -> Result<Headline, Error> {
             .map(|n| n.sensors.iter().map(|x| x * x).sum::<f64>().sqrt())
     };
     let sensor_noise_20hz = total(&a.modal).map(|m| (m, a.classic.as_ref().and_then(total)));
-    let montecarlo = match &g.design.plant {
-        crate::design::PlantSpec::Pendulum(_) => HEADLINE_SPREADS
-            .iter()
-            .map(|&p| {
-                super::montecarlo::run(
-                    g,
-                    &super::montecarlo::Options::new(HEADLINE_TRIALS, p, HEADLINE_SEED),
-                    None,
-                )
-                .map(|(s, _)| s)
-            })
-            .collect::<Result<Vec<_>, _>>()?,
-        crate::design::PlantSpec::Matrices(_) => Vec::new(),
-    };
+    let montecarlo = HEADLINE_SPREADS
+        .iter()
+        .map(|&p| {
+            super::montecarlo::run(
+                g,
+                &super::montecarlo::Options::for_design(
+                    &g.design,
+                    HEADLINE_TRIALS,
+                    p,
+                    HEADLINE_SEED,
+                ),
+                None,
+            )
+            .map(|(s, _)| s)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     Ok(Headline {
         modal_settling: a.modal.settling,
         classic_settling: a.classic.map(|c| c.settling),
@@ -428,6 +435,7 @@ pub fn headline(g: &Generated) -> Result<Headline, Error> {
         sensor_noise_20hz,
         montecarlo,
         classic_margins: classic_margins(g),
+        robustness,
     })
 }
 
@@ -569,10 +577,12 @@ pub fn headline_markdown(g: &Generated, h: &Headline, plots: &[(String, String)]
     if let Some(m) = h.montecarlo.first() {
         let _ = writeln!(
             r,
-            "\n**Monte-Carlo robustness** (docs/method.md#analysis-definitions: every stage \
-             parameter × U[1 − p, 1 + p], controller and estimator nominal; {} trials per spread, \
-             seed {}, reproducible and independent of the thread count; 95 % Wilson intervals):\n",
-            m.trials, m.seed
+            "\n**Monte-Carlo robustness** (docs/method.md#robustness: {}; controller and \
+             estimator nominal; {} trials per spread, seed {}, reproducible and independent of \
+             the thread count; 95 % Wilson intervals):\n",
+            super::robustness::model_text(&m.parameters, m.max_extra_delay_samples),
+            m.trials,
+            m.seed
         );
         let _ = writeln!(
             r,
@@ -590,13 +600,8 @@ pub fn headline_markdown(g: &Generated, h: &Headline, plots: &[(String, String)]
                 100.0 * m.wilson95.1
             );
         }
-    } else {
-        let _ = writeln!(
-            r,
-            "\nMonte-Carlo robustness: not applicable (a `plant.matrices` design has no pendulum \
-             parameters to perturb)."
-        );
     }
+    r += &super::robustness::markdown(g, &h.robustness);
     if !plots.is_empty() {
         let _ = writeln!(r, "\n**Plots** (`plots/`, SVG):\n");
         for (file, title) in plots {

@@ -137,7 +137,12 @@ fn evaluate(g2: &Generated, r1: f64, r2: f64, trials: usize, seed: u64) -> Point
         .then(|| {
             montecarlo::run(
                 g2,
-                &montecarlo::Options::new(trials, crate::limits::DEFAULT_SPREAD, seed),
+                &montecarlo::Options::for_design(
+                    &g2.design,
+                    trials,
+                    crate::limits::DEFAULT_SPREAD,
+                    seed,
+                ),
                 None,
             )
             .ok()

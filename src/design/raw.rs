@@ -29,6 +29,7 @@ pub(super) struct RawDesign {
     pub classic: Option<Vec<RawClassic>>,
     pub output: Option<RawOutput>,
     pub tune: Option<RawTune>,
+    pub robustness: Option<RawRobustness>,
 }
 
 /// `plant`: exactly one of `pendulum` and `matrices` (checked in `validate`).
@@ -183,6 +184,18 @@ pub(super) struct RawTune {
     pub bounds: Option<RawTuneBounds>,
 }
 
+/// `robustness` (the generation's Monte-Carlo gate): every field optional.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, remote = "Self")]
+pub(super) struct RawRobustness {
+    pub spread: Option<f64>,
+    pub threshold: Option<f64>,
+    pub trials: Option<u64>,
+    pub seed: Option<u64>,
+    pub parameters: Option<Vec<String>>,
+    pub max_extra_delay_samples: Option<u64>,
+}
+
 /// `tune.bounds`: each an optional `[min, max]`.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields, remote = "Self")]
@@ -239,6 +252,7 @@ objects_only!(
     RawFixedPoint => "a fixed_point object",
     RawTune => "a tune object",
     RawTuneBounds => "a bounds object",
+    RawRobustness => "a robustness object",
 );
 
 impl<'de> Deserialize<'de> for StateWeight {

@@ -7,12 +7,14 @@ use nalgebra::{Cholesky, DMatrix, DVector};
 
 use super::raw::{
     RawAsd, RawChannel, RawClassic, RawControl, RawDesign, RawEstimator, RawFixedPoint,
-    RawMatrices, RawNoise, RawOutput, RawPendulum, RawStage, RawTune, RawTuneBounds, StateWeight,
+    RawMatrices, RawNoise, RawOutput, RawPendulum, RawRobustness, RawStage, RawTune, RawTuneBounds,
+    StateWeight,
 };
 use super::{
     AsdTable, Channel, ClassicSpec, ControlSpec, Design, DesignError, Dofs, EstimatorSpec,
-    FixedPointSpec, ForceMap, MatrixSpec, ModeControl, NoiseSpec, OutputSpec, PendulumSpec,
-    PlantSpec, StageSpec, TuneBounds, TuneKnob, TuneSpec,
+    FixedPointSpec, ForceMap, MatrixSpec, ModeControl, NoiseSpec, OutputSpec, Parameter,
+    PendulumSpec, PlantSpec, RobustnessSpec, StageSpec, TuneBounds, TuneKnob, TuneSpec, Z95,
+    default_trials, minimum_trials,
 };
 use crate::zpk::SZpk;
 
@@ -127,6 +129,7 @@ pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Des
         .tune
         .map(|t| v.tune(t, sensors.len(), sample_rate_hz))
         .transpose()?;
+    let robustness = v.robustness(raw.robustness, matches!(plant, PlantSpec::Pendulum(_)))?;
 
     Ok(Design {
         name: raw.name,
@@ -145,6 +148,7 @@ pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Des
         classic,
         output,
         tune,
+        robustness,
     })
 }
 
@@ -1262,6 +1266,118 @@ impl Checker<'_> {
             seed,
             knobs,
             bounds,
+        })
+    }
+
+    /// `robustness` (docs/design-file.md#robustness); `has_stages` = a pendulum plant.
+    fn robustness(
+        &self,
+        r: Option<RawRobustness>,
+        has_stages: bool,
+    ) -> Result<RobustnessSpec, DesignError> {
+        let d = RobustnessSpec::default_for(has_stages);
+        let Some(r) = r else { return Ok(d) };
+        let open_unit = |path: &str, x: Option<f64>, default: f64| -> Result<f64, DesignError> {
+            let Some(x) = x else { return Ok(default) };
+            self.finite(path, x)?;
+            if x > 0.0 && x < 1.0 {
+                Ok(x)
+            } else {
+                Err(self.err(path, format!("must be in (0, 1), found {}", num(x))))
+            }
+        };
+        let spread = open_unit("robustness.spread", r.spread, d.spread)?;
+        let threshold = open_unit("robustness.threshold", r.threshold, d.threshold)?;
+        let needed = minimum_trials(threshold);
+        let trials = match r.trials {
+            None => default_trials(threshold),
+            Some(n) => {
+                let n = self.integer_in(
+                    "robustness.trials",
+                    n,
+                    1..=limits::MAX_TRIALS as u64,
+                    " (the Monte-Carlo trial limit)",
+                )?;
+                let n = usize::try_from(n).unwrap_or(usize::MAX);
+                if n < needed {
+                    return Err(self.err(
+                        "robustness.trials",
+                        format!(
+                            "too few to show an unstable fraction below robustness.threshold = \
+                             {}: with 0 unstable trials the 95 % Wilson upper bound is \
+                             z²/(n + z²) = {}; use at least {needed}, found {n}",
+                            num(threshold),
+                            num(Z95 * Z95 / (n as f64 + Z95 * Z95))
+                        ),
+                    ));
+                }
+                n
+            }
+        };
+        let seed = r.seed.unwrap_or(d.seed);
+        let parameters = match r.parameters {
+            None => d.parameters,
+            Some(names) => {
+                let mut out = Vec::new();
+                for (i, name) in names.iter().enumerate() {
+                    let path = format!("robustness.parameters[{i}]");
+                    let Some(p) = Parameter::from_name(name) else {
+                        return Err(self.err(
+                            path,
+                            format!(
+                                "must be one of {}, found {}",
+                                Parameter::ALL.map(|p| quote(p.as_str())).join(", "),
+                                quote(name)
+                            ),
+                        ));
+                    };
+                    if out.contains(&p) {
+                        return Err(self.err(
+                            path,
+                            format!("parameter {} is given more than once", quote(name)),
+                        ));
+                    }
+                    if p.is_stage() && !has_stages {
+                        return Err(self.err(
+                            path,
+                            format!(
+                                "{} is a pendulum stage parameter, and a plant.matrices design \
+                                 has none; allowed here: {}",
+                                quote(name),
+                                Parameter::NON_STAGE.map(|p| quote(p.as_str())).join(", ")
+                            ),
+                        ));
+                    }
+                    out.push(p);
+                }
+                if out.is_empty() {
+                    return Err(self.err(
+                        "robustness.parameters",
+                        "must list at least one parameter (omit the field for all of them), \
+                         found none",
+                    ));
+                }
+                out.sort();
+                out
+            }
+        };
+        let max_extra_delay_samples = match r.max_extra_delay_samples {
+            None => d.max_extra_delay_samples,
+            Some(n) => usize::try_from(self.integer_in(
+                "robustness.max_extra_delay_samples",
+                n,
+                0..=crate::design::MAX_EXTRA_DELAY_SAMPLES as u64,
+                " (each sample of delay adds a state per actuator to every trial)",
+            )?)
+            .unwrap_or(usize::MAX),
+        };
+        Ok(RobustnessSpec {
+            spread,
+            threshold,
+            trials,
+            seed,
+            parameters,
+            max_extra_delay_samples,
         })
     }
 

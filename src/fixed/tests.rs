@@ -130,8 +130,8 @@ fn l1_bounds_of_every_triple_xp_bank_hold_and_are_tight() {
     // true norm). Measured on triple_xp: at most 26 % above (a third of a bit of
     // headroom); with a head of one time constant it would be up to 4500×, with five
     // 0.4 %.
-    let text = include_str!("../../designs/triple_xp.json");
-    let d = crate::design::parse(text, "designs/triple_xp.json").unwrap();
+    let text = include_str!("../../examples/designs/triple_xp.json");
+    let d = crate::design::parse(text, "examples/designs/triple_xp.json").unwrap();
     let g = crate::pipeline::generate(&d, Default::default()).unwrap();
     let layout = Layout::new(&g.controller);
     let mut worst = (0.0f64, String::new());

@@ -238,8 +238,9 @@ pub fn nominal(g: &Generated, spec: &TuneSpec) -> Result<Nominal, Rejection> {
     })
 }
 
-/// Monte-Carlo count of a generation on `trials` trials at `spread` from `seed` (all
-/// parameters; the current rayon pool).
+/// Monte-Carlo count of a generation on `trials` trials at `spread` from `seed` (the
+/// design's uncertainty model, as the generation's robustness gate; the current rayon
+/// pool).
 /// `allowance` is the number of unstable trials a feasible candidate may have
 /// ([`Robustness::growth_to_fix`]).
 pub fn robustness(
@@ -249,7 +250,8 @@ pub fn robustness(
     seed: u64,
     allowance: usize,
 ) -> Result<Robustness, Error> {
-    let (s, t) = montecarlo::run(g, &montecarlo::Options::new(trials, spread, seed), None)?;
+    let options = montecarlo::Options::for_design(&g.design, trials, spread, seed);
+    let (s, t) = montecarlo::run(g, &options, None)?;
     // Growth rate of each unstable trial; a radius that is not finite counts as 1e6 /s.
     let fs = g.design.sample_rate_hz;
     let mut growth: Vec<f64> = t

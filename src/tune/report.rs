@@ -29,6 +29,9 @@ pub struct Figures {
     pub montecarlo: Vec<Robustness>,
     /// Per mode, the estimator decay rate σ_i (1/s).
     pub decay_rates: Vec<f64>,
+    /// p* of the worst-case mismatch search (`analysis::worst_case`), `None` if none was
+    /// found up to ±50 %.
+    pub worst_case_spread: Option<f64>,
 }
 
 #[derive(Clone, Debug)]
@@ -61,6 +64,12 @@ fn figures(g: &Generated, outcome: &Outcome) -> Result<Figures, Error> {
         ratio_to_classic,
         montecarlo,
         decay_rates: evaluate::estimator_decay_rates(g),
+        worst_case_spread: crate::analysis::worst_case::search(
+            g,
+            &g.design.robustness.parameters,
+            g.design.robustness.max_extra_delay_samples,
+        )
+        .map(|w| w.spread),
     })
 }
 
@@ -302,6 +311,16 @@ pub fn to_markdown(r: &Report, o: &Outcome) -> String {
             fmt_rob(&Some(*ma))
         );
     }
+    let pstar = |p: Option<f64>| {
+        p.map_or("none up to ±50 %".to_string(), |p| {
+            format!("±{:.2} %", 100.0 * p)
+        })
+    };
+    s += &format!(
+        "| smallest destabilising mismatch found (worst-case search) | {} | {} |\n",
+        pstar(b.worst_case_spread),
+        pstar(a.worst_case_spread)
+    );
     s += &format!(
         "| fixed-point step check (generation's, `output.fixed_point`) | {} | {} |\n",
         fmt_fixed(&o.initial.fixed_point),
@@ -388,6 +407,7 @@ fn figures_json(f: &Figures) -> Value {
         "settling_s": {"modes": f.nominal.settling_modes, "target": f.nominal.settling_target},
         "montecarlo": f.montecarlo.iter().map(rob_json).collect::<Vec<_>>(),
         "estimator_decay_rates_per_s": f.decay_rates,
+        "worst_case_spread": f.worst_case_spread,
     })
 }
 

@@ -21,10 +21,16 @@ pub fn shipped() -> Vec<String> {
     names
 }
 
+/// `designs/<name>.json`, or `examples/designs/<name>.json` for the example designs that
+/// are not shipped (the noise-optimal variants that fail the robustness gate).
 pub fn design_path(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("designs")
-        .join(format!("{name}.json"))
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let shipped = root.join("designs").join(format!("{name}.json"));
+    if shipped.exists() {
+        shipped
+    } else {
+        root.join("examples/designs").join(format!("{name}.json"))
+    }
 }
 
 pub fn load(name: &str) -> Design {
