@@ -37,6 +37,42 @@ fn main() {
             modalgen::estimator::design(g.estimator.model.clone(), q1.clone(), q2.clone()).unwrap();
         }))
     );
+    {
+        use modalgen::analysis::{robustness, tolerance, worst_case};
+        let r = &d.robustness;
+        let gate = montecarlo::Options::gate(&d);
+        println!(
+            "robustness gate ({} trials, all cores): {:.1} ms",
+            r.trials,
+            ms(median(5, || {
+                montecarlo::run(&g, &gate, None).unwrap();
+            }))
+        );
+        println!(
+            "tolerances (all cores): {:.1} ms",
+            ms(median(3, || {
+                tolerance::tolerances(&g, &r.parameters);
+            }))
+        );
+        println!(
+            "smallest destabilising delay: {:.1} ms",
+            ms(median(3, || {
+                tolerance::delay_tolerance(&g);
+            }))
+        );
+        println!(
+            "worst-case search: {:.1} ms",
+            ms(median(3, || {
+                worst_case::search(&g, &r.parameters, r.max_extra_delay_samples);
+            }))
+        );
+        println!(
+            "whole assessment: {:.1} ms",
+            ms(median(3, || {
+                robustness::assess(&g).unwrap();
+            }))
+        );
+    }
     let sys = closed_loop::nominal_modal(&g);
     println!("loop states: {}", sys.state_count());
     println!(

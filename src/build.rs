@@ -10,6 +10,7 @@
 
 use crate::Error;
 use crate::analysis::robustness::{self, Assessment};
+use crate::analysis::verdict::{self, Verdict};
 use crate::analysis::{plots, report};
 use crate::design::Design;
 use crate::fixed::{self, FixedConfig, StepCheck};
@@ -33,6 +34,8 @@ pub struct Build {
     pub generated: Generated,
     pub robustness: Assessment,
     pub step: StepCheck,
+    /// Each requirement met or not, and the warnings (report.md opens with it).
+    pub verdict: Verdict,
     /// `(path relative to the design's output directory, content)`, in a stable order.
     pub files: Vec<(String, String)>,
 }
@@ -78,10 +81,17 @@ pub fn build(design: &Design, design_path: &str, options: BuildOptions) -> Resul
     let step = step_check(&generated, options.skip_step_check)?;
     let headline = report::headline(&generated, robustness.clone())?;
     let plots = plots::plots(&generated)?;
+    let verdict = verdict::verdict(
+        &generated,
+        &headline,
+        &step,
+        checks.controller_alone_spectral_radius,
+    );
     let files = crate::emit::render_all_with_analysis(
         &generated,
         &checks,
         &headline,
+        &verdict,
         &plots,
         &step,
         design_path,
@@ -90,6 +100,7 @@ pub fn build(design: &Design, design_path: &str, options: BuildOptions) -> Resul
         generated,
         robustness,
         step,
+        verdict,
         files,
     })
 }

@@ -256,6 +256,11 @@ struct Cli {
     /// report.md then starts with a FRAGILE warning.
     #[arg(long)]
     allow_fragile: bool,
+    /// Fail (exit 1, nothing written) when any requirement of report.md's verdict is not
+    /// met: closed loop stable, settling within 10 s, robustness gate, fixed-point step
+    /// check run and passed.
+    #[arg(long)]
+    strict: bool,
 }
 
 /// Generate (or check) one design; errors that are not about the design file itself get the
@@ -276,7 +281,33 @@ fn run_one(cli: &Cli, path: &Path) -> Result<String, modalgen::Error> {
         allow_fragile: cli.allow_fragile,
     };
     let build = modalgen::build::build(&design, &shown, options).map_err(with_file)?;
-    warn_robustness(&shown, &build.robustness, &build.generated);
+    for q in build.verdict.failed() {
+        eprintln!(
+            "{shown}: requirement not met: {}: {}{}",
+            q.name,
+            q.finding,
+            q.remedy
+                .as_ref()
+                .map_or(String::new(), |fix| format!(" ({fix})"))
+        );
+    }
+    for w in &build.verdict.warnings {
+        eprintln!("{shown}: warning: {w}");
+    }
+    if cli.strict && !build.verdict.all_met() {
+        let failed: Vec<&str> = build.verdict.failed().map(|q| q.name.as_str()).collect();
+        return Err(modalgen::Error::InDesign {
+            file: shown.clone(),
+            source: Box::new(modalgen::Error::Stage {
+                stage: "verdict",
+                message: format!(
+                    "--strict: {} requirement(s) not met ({}); nothing written",
+                    failed.len(),
+                    failed.join(", ")
+                ),
+            }),
+        });
+    }
     let generated = &build.generated;
     let files: Vec<(&str, String)> = build
         .files
@@ -309,14 +340,31 @@ fn run_one(cli: &Cli, path: &Path) -> Result<String, modalgen::Error> {
         });
     }
     let written = modalgen::output::publish_dir(&dir, &files)?;
+    let classic = generated
+        .controller
+        .banks
+        .iter()
+        .filter(|b| b.role == modalgen::banks::Role::Classic)
+        .count();
     Ok(format!(
-        "{}: {} modes, {} banks, closed-loop spectral radius {:.12}; {} ({} file(s) changed)",
+        "{}: {} modes, {} banks ({} in the controller{}), closed-loop spectral radius {:.12}; \
+         {}: {}",
         design.name,
         generated.modes.len(),
         generated.controller.banks.len(),
+        generated.controller.banks.len() - classic,
+        if classic > 0 {
+            format!(", {classic} classic baseline")
+        } else {
+            String::new()
+        },
         generated.closed_loop_spectral_radius(),
         dir.display(),
-        written.len()
+        if written.is_empty() {
+            "up to date, nothing rewritten".to_string()
+        } else {
+            format!("{} of {} files written", written.len(), files.len())
+        }
     ))
 }
 
@@ -612,12 +660,7 @@ fn analyze(
         )?;
         mc.push(s);
     }
-    let t0 = std::time::Instant::now();
     let robustness = modalgen::analysis::robustness::assess(&g)?;
-    eprintln!(
-        "robustness assessment (gate, tolerances, worst case) in {:.3} s",
-        t0.elapsed().as_secs_f64()
-    );
     if json {
         let mut v = report::to_json(&a, &mc);
         v["robustness"] = modalgen::analysis::robustness::gate_json(&robustness);
@@ -625,7 +668,11 @@ fn analyze(
         v["worst_case"] = modalgen::analysis::robustness::worst_case_json(&robustness);
         print_value(&v)
     } else {
-        say(&report::to_text(&a, &mc))
+        say(&format!(
+            "{}{}",
+            report::to_text(&a, &mc),
+            modalgen::analysis::robustness::markdown(&g, &robustness)
+        ))
     }
 }
 

@@ -302,3 +302,45 @@ fn every_shipped_design_passes_the_default_gate() {
         assert!(a.passes(), "{name}: {}", a.finding(&g));
     }
 }
+
+#[test]
+fn install_refuses_a_fragile_design_and_leaves_the_file_untouched() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("install-fragile");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let original = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/foton/L1ISIHAM4.txt"),
+    )
+    .unwrap()
+    .replace("# SAMPLING RATE 4096", "# SAMPLING RATE 16384");
+    let site = dir.join("L1SUS.txt");
+    std::fs::write(&site, &original).unwrap();
+    let design = common::design_path(FRAGILE);
+    let args = [
+        "install",
+        design.to_str().unwrap(),
+        "--filter-file",
+        site.to_str().unwrap(),
+        "--skip-step-check",
+    ];
+    let o = run(&args);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(stderr.contains("fragile"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(&site).unwrap(), original);
+    assert_eq!(
+        std::fs::read_dir(&dir).unwrap().count(),
+        1,
+        "no backup, no temporary file"
+    );
+    let mut allowed = args.to_vec();
+    allowed.push("--allow-fragile");
+    let o = run(&allowed);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("warning"));
+    assert!(
+        std::fs::read_to_string(&site)
+            .unwrap()
+            .contains("SUS_TRIPLE_CTRL_MODE1")
+    );
+}

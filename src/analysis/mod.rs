@@ -24,6 +24,7 @@ pub mod robustness;
 pub mod settling;
 pub mod sweep;
 pub mod tolerance;
+pub mod verdict;
 pub mod worst_case;
 
 use nalgebra::DVector;

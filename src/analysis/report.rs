@@ -349,6 +349,8 @@ pub struct Headline {
     /// The classic loop's modulus margin per actuator and where it occurs
     /// ([`classic_margins`]).
     pub classic_margins: Option<Vec<(f64, f64)>>,
+    /// The same for the modal loop ([`modal_margins`]).
+    pub modal_margins: Option<Vec<(f64, f64)>>,
     /// The robustness gate, tolerances and worst case (`analysis::robustness`).
     pub robustness: super::robustness::Assessment,
 }
@@ -362,9 +364,24 @@ pub fn margin_grid() -> Vec<f64> {
 /// modulus margin (`closed_loop::loop_margins`), with the frequency where it occurs; `None`
 /// without a classic baseline.
 pub fn classic_margins(g: &Generated) -> Option<Vec<(f64, f64)>> {
+    margins(g, |f| closed_loop::classic_response(g, f))
+}
+
+/// [`classic_margins`] of the modal loop: the emitted controller's MIMO response
+/// (`realise::Controller::response`, estimator banks, one-sample delay, controllers, drive
+/// matrix; `u = K y`, the same sign convention) broken at each actuator with the other
+/// loops closed. `None` if a response cannot be computed (a singular loop).
+pub fn modal_margins(g: &Generated) -> Option<Vec<(f64, f64)>> {
+    margins(g, |f| g.controller.response(f))
+}
+
+fn margins(
+    g: &Generated,
+    response: impl Fn(f64) -> Option<nalgebra::DMatrix<Complex64>>,
+) -> Option<Vec<(f64, f64)>> {
     let mut worst = vec![(f64::INFINITY, 0.0); g.controller.actuator_count];
     for f in margin_grid() {
-        let h = closed_loop::classic_response(g, f)?;
+        let h = response(f)?;
         let p = closed_loop::plant_sensor_response(&g.estimator.model, f)?;
         for (w, m) in worst.iter_mut().zip(closed_loop::loop_margins(&h, &p)?) {
             if m < w.0 {
@@ -435,6 +452,7 @@ pub fn headline(
         sensor_noise_20hz,
         montecarlo,
         classic_margins: classic_margins(g),
+        modal_margins: modal_margins(g),
         robustness,
     })
 }
@@ -520,18 +538,24 @@ pub fn headline_markdown(g: &Generated, h: &Headline, plots: &[(String, String)]
             );
         }
     }
-    if let Some(ms) = &h.classic_margins {
+    let list = |ms: &[(f64, f64)]| {
+        ms.iter()
+            .zip(&g.design.actuators)
+            .map(|((m, f), a)| format!("{}: {m:.3} at {f:.3} Hz", a.name))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    if let Some(ms) = &h.modal_margins {
         let _ = writeln!(
             r,
-            "\nClassic loop, each loop broken at its actuator with the other loops closed: \
+            "\nModal loop, each loop broken at its actuator with the other loops closed: \
              modulus margin min |1 + L| over 0.05–100 Hz {} (≥ 0.5 guarantees a 6 dB gain \
-             margin and 29° of phase margin).",
-            ms.iter()
-                .zip(&g.design.actuators)
-                .map(|((m, f), a)| format!("{}: {m:.3} at {f:.3} Hz", a.name))
-                .collect::<Vec<_>>()
-                .join(", ")
+             margin and 29° of phase margin in that loop).",
+            list(ms)
         );
+    }
+    if let Some(ms) = &h.classic_margins {
+        let _ = writeln!(r, "\nClassic loop, the same: {}.", list(ms));
     }
     let _ = writeln!(
         r,

@@ -321,6 +321,7 @@ pub fn render_all_with_analysis(
     g: &Generated,
     checks: &Checks,
     headline: &crate::analysis::report::Headline,
+    verdict: &crate::analysis::verdict::Verdict,
     plots: &[(String, String)],
     step: &StepCheck,
     design_path: &str,
@@ -335,7 +336,11 @@ pub fn render_all_with_analysis(
         checks,
         Some(&headline.modal_settling),
         step,
-        Some((&section, &headline.robustness)),
+        Some(Analysis {
+            headline: &section,
+            robustness: &headline.robustness,
+            verdict,
+        }),
         design_path,
     )?;
     files.extend(
@@ -346,12 +351,21 @@ pub fn render_all_with_analysis(
     Ok(files)
 }
 
+/// What report.md and coefficients.json carry from the analysis.
+#[derive(Clone, Copy)]
+struct Analysis<'a> {
+    /// report.md's "Headline figures" section.
+    headline: &'a str,
+    robustness: &'a Assessment,
+    verdict: &'a crate::analysis::verdict::Verdict,
+}
+
 fn render_files(
     g: &Generated,
     checks: &Checks,
     settling: Option<&Settling>,
     step: &StepCheck,
-    analysis: Option<(&str, &Assessment)>,
+    analysis: Option<Analysis>,
     design_path: &str,
 ) -> Result<Vec<(String, String)>, Error> {
     g.require_complete("emit")?;
@@ -361,7 +375,7 @@ fn render_files(
     Ok(vec![
         (
             "coefficients.json".to_string(),
-            coefficients_json_with(g, step, design_path, analysis.map(|(_, a)| a))?,
+            coefficients_json_with(g, step, design_path, analysis.map(|a| a.robustness))?,
         ),
         (
             "report.md".to_string(),
@@ -404,16 +418,16 @@ fn report_markdown_with(
     checks: &Checks,
     settling: Option<&Settling>,
     fixed: &StepCheck,
-    analysis: Option<(&str, &Assessment)>,
+    analysis: Option<Analysis>,
     design_path: &str,
 ) -> String {
     use std::fmt::Write;
     let d = &g.design;
     let est = &g.estimator;
-    let headline = analysis.map(|(h, _)| h);
+    let headline = analysis.map(|a| a.headline);
     let mut r = String::new();
     let _ = writeln!(r, "# modalgen report: {}\n", d.name);
-    if let Some((_, a)) = analysis.filter(|(_, a)| !a.passes()) {
+    if let Some(a) = analysis.map(|a| a.robustness).filter(|a| !a.passes()) {
         let _ = writeln!(
             r,
             "> **FRAGILE — do not install without a measured plant.** Written with \
@@ -429,20 +443,26 @@ fn report_markdown_with(
         d.sha256,
         regenerate_command(design_path)
     );
+    if let Some(a) = analysis {
+        r += &a.verdict.markdown();
+        r += "\n## The design\n\n";
+    }
     if let Some(desc) = &d.description {
         let _ = writeln!(r, "{desc}\n");
     }
     let _ = writeln!(
         r,
-        "Sample rate {} Hz; {} sensors ({}); {} actuators ({}); target `{}`.\n",
+        "Sample rate {} Hz; {} sensor{} ({}); {} actuator{} ({}); target `{}`.\n",
         d.sample_rate_hz,
         d.sensors.len(),
+        if d.sensors.len() == 1 { "" } else { "s" },
         d.sensors
             .iter()
             .map(|s| s.name.as_str())
             .collect::<Vec<_>>()
             .join(", "),
         d.actuators.len(),
+        if d.actuators.len() == 1 { "" } else { "s" },
         d.actuators
             .iter()
             .map(|s| s.name.as_str())

@@ -1,0 +1,268 @@
+//! The verdict of a generation: each requirement a design must meet before it is installed,
+//! met or not, with what to do when it is not, and the warnings a reviewer should read.
+//! report.md opens with it; the CLI prints what failed on stderr (`--strict` makes any of
+//! it an error).
+//!
+//! Requirements: the closed loop is stable; every mode and the target settle within the
+//! requirement (10 s); the robustness gate passes; the fixed-point step check ran and
+//! passed. Warnings: the controller is unstable on its own (loop open), a loop's modulus
+//! margin is below 0.5, the robustness assessment could not perturb the plant's own
+//! parameters, and parameters far outside the range of real suspensions ([`plausibility`]).
+
+use super::report::Headline;
+use crate::design::{Design, PlantSpec};
+use crate::fixed::StepCheck;
+use crate::limits::SETTLING_REQUIREMENT_S;
+use crate::pipeline::Generated;
+
+/// One requirement.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Requirement {
+    pub name: String,
+    pub met: bool,
+    /// What was found, one phrase.
+    pub finding: String,
+    /// What to do when it is not met.
+    pub remedy: Option<String>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Verdict {
+    pub requirements: Vec<Requirement>,
+    pub warnings: Vec<String>,
+}
+
+impl Verdict {
+    pub fn failed(&self) -> impl Iterator<Item = &Requirement> {
+        self.requirements.iter().filter(|r| !r.met)
+    }
+
+    pub fn all_met(&self) -> bool {
+        self.requirements.iter().all(|r| r.met)
+    }
+
+    /// The report.md section.
+    pub fn markdown(&self) -> String {
+        use std::fmt::Write;
+        let mut r = String::new();
+        let _ = writeln!(
+            r,
+            "## Verdict: {}\n",
+            if self.all_met() {
+                "every requirement met"
+            } else {
+                "**requirements not met**"
+            }
+        );
+        let _ = writeln!(r, "| requirement | | finding |\n|---|---|---|");
+        for q in &self.requirements {
+            let finding = match (&q.remedy, q.met) {
+                (Some(fix), false) => format!("{}. **To do:** {fix}", q.finding),
+                _ => q.finding.clone(),
+            };
+            let _ = writeln!(
+                r,
+                "| {} | {} | {finding} |",
+                q.name,
+                if q.met { "met" } else { "**NOT MET**" }
+            );
+        }
+        if !self.warnings.is_empty() {
+            let _ = writeln!(r, "\nWarnings:\n");
+            for w in &self.warnings {
+                let _ = writeln!(r, "- {w}");
+            }
+        }
+        r
+    }
+}
+
+/// Typical ranges of suspension parameters (`(what, unit, low, high)`); a value outside is
+/// probably a unit slip (grams for kilograms, millimetres for metres).
+const PLAUSIBLE: [(&str, &str, f64, f64); 6] = [
+    ("mass_kg", "kg", 0.01, 200.0),
+    ("wire_length_m", "m", 0.005, 3.0),
+    ("pitch_inertia_kg_m2", "kg m²", 1e-7, 50.0),
+    ("wire_radius_m", "m", 1e-6, 5e-3),
+    ("wire_youngs_modulus_pa", "Pa", 1e9, 1e12),
+    ("break_off", "m", 0.0, 0.1),
+];
+
+/// Parameters far outside the range of real suspensions, and modes outside 0.01–100 Hz.
+pub fn plausibility(design: &Design, mode_frequencies_hz: &[f64]) -> Vec<String> {
+    let mut out = Vec::new();
+    if let PlantSpec::Pendulum(p) = &design.plant {
+        for (i, s) in p.stages.iter().enumerate() {
+            let values = [
+                ("mass_kg", s.mass_kg),
+                ("wire_length_m", s.wire_length_m),
+                ("pitch_inertia_kg_m2", s.pitch_inertia_kg_m2),
+                ("wire_radius_m", s.wire_radius_m),
+                ("wire_youngs_modulus_pa", s.wire_youngs_modulus_pa),
+                (
+                    "break_off",
+                    s.break_off_above_m.abs().max(s.break_off_below_m.abs()),
+                ),
+            ];
+            for (field, value) in values {
+                let Some((_, unit, lo, hi)) = PLAUSIBLE.iter().find(|q| q.0 == field) else {
+                    continue;
+                };
+                // Zero means "not modelled" for the pitch-only fields of an x pendulum.
+                if value == 0.0 && field != "mass_kg" && field != "wire_length_m" {
+                    continue;
+                }
+                if value < *lo || value > *hi {
+                    let path = if field == "break_off" {
+                        format!("plant.pendulum.stages[{i}].break_off_*_m")
+                    } else {
+                        format!("plant.pendulum.stages[{i}].{field}")
+                    };
+                    out.push(format!(
+                        "{path} = {value} {unit} is outside the usual range of suspensions \
+                         ({lo}–{hi} {unit}): check its unit"
+                    ));
+                }
+            }
+        }
+    }
+    for (i, f) in mode_frequencies_hz.iter().enumerate() {
+        if !(0.01..=100.0).contains(f) {
+            out.push(format!(
+                "mode {} at {f:.4} Hz is outside 0.01–100 Hz, the band of suspension modes: \
+                 check the plant's units",
+                i + 1
+            ));
+        }
+    }
+    out
+}
+
+/// The verdict of a generation. `controller_alone_radius` is
+/// `checks::Checks::controller_alone_spectral_radius`.
+pub fn verdict(
+    g: &Generated,
+    headline: &Headline,
+    step: &StepCheck,
+    controller_alone_radius: f64,
+) -> Verdict {
+    let mut requirements = Vec::new();
+    let radius = g.closed_loop_spectral_radius();
+    requirements.push(Requirement {
+        name: "closed loop stable".into(),
+        met: radius < 1.0,
+        finding: format!("spectral radius {radius:.12}"),
+        remedy: Some(
+            "written only because of --allow-unstable: lower the gains or raise the \
+             estimator's measurement weight until the loop is stable"
+                .into(),
+        ),
+    });
+    let req = SETTLING_REQUIREMENT_S;
+    let s = &headline.modal_settling;
+    let slow: Vec<String> = s
+        .modes
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| !t.is_some_and(|t| t <= req))
+        .map(|(i, t)| match t {
+            Some(t) => format!("mode {} {t:.2} s", i + 1),
+            None => format!("mode {} not settled in 100 s", i + 1),
+        })
+        .chain(match s.target {
+            Some(t) if t <= req => None,
+            Some(t) => Some(format!("target {t:.2} s")),
+            None => Some("target not settled in 100 s".to_string()),
+        })
+        .collect();
+    requirements.push(Requirement {
+        name: format!("settling within {req} s"),
+        met: slow.is_empty(),
+        finding: match s.worst() {
+            Some(w) if slow.is_empty() => format!("worst {w:.2} s"),
+            _ => format!("too slow: {}", slow.join(", ")),
+        },
+        remedy: Some(
+            "raise the gains of the slow modes (control.modes[i].gain) or lower \
+             estimator.measurement_weight, or let `modalgen tune` choose them"
+                .into(),
+        ),
+    });
+    let a = &headline.robustness;
+    requirements.push(Requirement {
+        name: format!("robust at ±{} %", super::robustness::percent(a.gate.spread)),
+        met: a.passes(),
+        finding: format!(
+            "{}/{} mismatched plants unstable (95 % Wilson upper bound {:.2} %, must be below \
+             {} %){}",
+            a.gate.unstable,
+            a.gate.trials,
+            100.0 * a.gate.wilson95.1,
+            super::robustness::percent(a.threshold),
+            a.worst_case.as_ref().map_or(
+                "; no destabilising mismatch found up to ±50 %".to_string(),
+                |w| format!(
+                    "; smallest destabilising mismatch found ±{:.2} %",
+                    100.0 * w.spread
+                )
+            )
+        ),
+        remedy: Some(
+            "written only because of --allow-fragile: run `modalgen tune` on the design, or \
+             measure the parameters at the top of the tolerance table better"
+                .into(),
+        ),
+    });
+    let (met, finding) = match step {
+        StepCheck::Done(report) => (
+            report.check().is_ok(),
+            format!(
+                "{}-bit offset biquads, every bank and sensor → actuator pair within the step \
+                 tolerance {}",
+                report.config.coefficient_bits, report.config.step_tolerance
+            ),
+        ),
+        StepCheck::Skipped(..) => (false, "not run (--skip-step-check)".to_string()),
+    };
+    requirements.push(Requirement {
+        name: "fixed-point step check".into(),
+        met,
+        finding,
+        remedy: Some("run the generation without --skip-step-check".into()),
+    });
+    let mut warnings = Vec::new();
+    if controller_alone_radius >= 1.0 {
+        warnings.push(format!(
+            "the controller is unstable on its own (loop open, spectral radius \
+             {controller_alone_radius:.9}): stop or reset it whenever the loop opens \
+             (docs/wiring.md#the-controller-on-its-own)"
+        ));
+    }
+    for (name, ms) in [
+        ("modal", &headline.modal_margins),
+        ("classic", &headline.classic_margins),
+    ] {
+        for ((m, f), act) in ms.iter().flatten().zip(&g.design.actuators) {
+            if *m < 0.5 {
+                warnings.push(format!(
+                    "the {name} loop's modulus margin at actuator {} is {m:.3} at {f:.3} Hz, \
+                     below 0.5 (6 dB, 29°)",
+                    act.name
+                ));
+            }
+        }
+    }
+    if let Some(why) = a.limited_to_calibration {
+        warnings.push(format!(
+            "robustness of the plant's own parameters not assessed: {why}"
+        ));
+    }
+    let frequencies: Vec<f64> = (0..g.modes.len())
+        .map(|i| g.modes.frequency_hz(i))
+        .collect();
+    warnings.extend(plausibility(&g.design, &frequencies));
+    Verdict {
+        requirements,
+        warnings,
+    }
+}
