@@ -54,10 +54,17 @@ pub fn step_check(generated: &Generated, skip: bool) -> Result<StepCheck, Error>
 
 /// The robustness gate (the design's `robustness` block, docs/method.md#robustness): the
 /// assessment, or [`Error::Fragile`] when the 95 % Wilson upper bound of the unstable
-/// fraction is not below the threshold and `allow_fragile` is off.
-pub fn robustness_gate(generated: &Generated, allow_fragile: bool) -> Result<Assessment, Error> {
+/// fraction is not below the threshold and `allow_fragile` is off. An unstable nominal loop
+/// that `allow_unstable` lets through is fragile by definition and is let through too
+/// (report.md says UNSTABLE and FRAGILE); a stable one still has to pass.
+pub fn robustness_gate(
+    generated: &Generated,
+    allow_fragile: bool,
+    allow_unstable: bool,
+) -> Result<Assessment, Error> {
     let assessment = robustness::assess(generated)?;
-    if !assessment.passes() && !allow_fragile {
+    let unstable_allowed = allow_unstable && generated.closed_loop_spectral_radius() >= 1.0;
+    if !assessment.passes() && !allow_fragile && !unstable_allowed {
         return Err(Error::Fragile {
             message: assessment.failure_message(generated),
         });
@@ -74,9 +81,7 @@ pub fn build(design: &Design, design_path: &str, options: BuildOptions) -> Resul
             allow_unstable: options.allow_unstable,
         },
     )?;
-    // An unstable nominal loop that --allow-unstable lets through is fragile by definition:
-    // the flag writes it anyway (report.md says UNSTABLE and FRAGILE).
-    let robustness = robustness_gate(&generated, options.allow_fragile || options.allow_unstable)?;
+    let robustness = robustness_gate(&generated, options.allow_fragile, options.allow_unstable)?;
     let checks = crate::checks::run(&generated);
     let step = step_check(&generated, options.skip_step_check)?;
     let headline = report::headline(&generated, robustness.clone())?;

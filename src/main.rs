@@ -377,8 +377,9 @@ fn warn_robustness(
 ) {
     if !assessment.passes() {
         eprintln!(
-            "{shown}: warning (written anyway, --allow-fragile): {}",
-            assessment.failure_message(generated)
+            "{shown}: warning: fragile, let through by --allow-fragile (or --allow-unstable on \
+             an unstable loop): {}",
+            assessment.finding(generated)
         );
     }
     if let Some(why) = assessment.limited_to_calibration {
@@ -477,8 +478,8 @@ fn install(
     // design writes) before the step check.
     let (_, first) = read_filter_file(filter_file)?;
     modalgen::foton::install(&first.text, &ours).map_err(in_filter_file)?;
-    let assessment =
-        modalgen::build::robustness_gate(&generated, allow_fragile).map_err(with_file)?;
+    let assessment = modalgen::build::robustness_gate(&generated, allow_fragile, allow_unstable)
+        .map_err(with_file)?;
     warn_robustness(&shown, &assessment, &generated);
     modalgen::build::step_check(&generated, skip_step_check).map_err(with_file)?;
     for attempt in 1..=ATTEMPTS {

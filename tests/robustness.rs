@@ -344,3 +344,60 @@ fn install_refuses_a_fragile_design_and_leaves_the_file_untouched() {
             .contains("SUS_TRIPLE_CTRL_MODE1")
     );
 }
+
+/// A two-mass `plant.matrices` design (a valid variant of an invalid-corpus file).
+fn matrices_text() -> String {
+    std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data/invalid/16_stiffness_not_symmetric.json"),
+    )
+    .unwrap()
+    .replace("-99.0", "-100.0")
+}
+
+#[test]
+fn a_matrices_plant_is_assessed_on_its_calibrations_and_delay_and_says_so() {
+    let g = modalgen::generate(&common::parse(&matrices_text()), Default::default()).unwrap();
+    let a = modalgen::analysis::robustness::assess(&g).unwrap();
+    assert_eq!(a.gate.parameters, Parameter::NON_STAGE.to_vec());
+    assert!(a.limited_to_calibration.is_some());
+    assert!(
+        a.tolerances
+            .iter()
+            .all(|t| !matches!(t.coordinate, Coordinate::Stage(..)))
+    );
+    let md = modalgen::analysis::robustness::markdown(&g, &a);
+    assert!(
+        md.contains("Not assessed: the plant's own parameters"),
+        "{md}"
+    );
+    // The delay alone, up to 64 samples and down to none; only the delay.
+    for (n, params) in [
+        (64, r#"["extra_delay_samples"]"#),
+        (0, r#"["sensor_gain", "extra_delay_samples"]"#),
+    ] {
+        let mut v: Value = serde_json::from_str(&matrices_text()).unwrap();
+        v["robustness"] = serde_json::from_str(&format!(
+            r#"{{"max_extra_delay_samples": {n}, "parameters": {params}, "trials": 400}}"#
+        ))
+        .unwrap();
+        let d = modalgen::design::parse(&v.to_string(), "m.json").unwrap();
+        let g = modalgen::generate(&d, Default::default()).unwrap();
+        let a = modalgen::analysis::robustness::assess(&g).unwrap();
+        assert_eq!(a.gate.trials, 400);
+        assert_eq!(a.gate.max_extra_delay_samples, n);
+        if let Some(w) = &a.worst_case {
+            assert!(w.extra_delay <= n && w.max_abs_eig >= 1.0);
+        }
+        println!("matrices, delay ≤ {n}: {}/400 unstable", a.gate.unstable);
+    }
+}
+
+#[test]
+fn allow_unstable_does_not_let_a_stable_fragile_design_through() {
+    let g = common::generate(FRAGILE);
+    assert!(g.closed_loop_spectral_radius() < 1.0);
+    let e = modalgen::build::robustness_gate(&g, false, true).unwrap_err();
+    assert!(e.to_string().starts_with("fragile:"), "{e}");
+    assert!(modalgen::build::robustness_gate(&g, true, false).is_ok());
+}

@@ -51,17 +51,28 @@ fn a_slow_design_is_written_with_its_failures_on_stderr_and_refused_with_strict(
     let stderr = String::from_utf8_lossy(&o.stderr);
     println!("{stderr}");
     assert!(o.status.success(), "{stderr}");
-    assert!(stderr.contains("requirement not met: settling within 10 s: too slow"), "{stderr}");
-    assert!(stderr.contains("requirement not met: fixed-point step check"), "{stderr}");
+    assert!(
+        stderr.contains("requirement not met: settling within 10 s: too slow"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("requirement not met: fixed-point step check"),
+        "{stderr}"
+    );
     assert!(
         stderr.contains("plant.pendulum.stages[0].mass_kg = 3000 kg is outside the usual range"),
         "{stderr}"
     );
     let report = std::fs::read_to_string(out.join("grams/report.md")).unwrap();
-    let verdict = report.find("## Verdict: **requirements not met**").expect("verdict");
+    let verdict = report
+        .find("## Verdict: **requirements not met**")
+        .expect("verdict");
     let description = report.find("## The design").expect("the design section");
     assert!(verdict < description, "the verdict comes first");
-    assert!(report.contains("| settling within 10 s | **NOT MET** |"), "{report}");
+    assert!(
+        report.contains("| settling within 10 s | **NOT MET** |"),
+        "{report}"
+    );
     // --strict: an error, nothing written.
     let strict_out = dir.join("strict");
     let o = modalgen(&[
@@ -73,18 +84,20 @@ fn a_slow_design_is_written_with_its_failures_on_stderr_and_refused_with_strict(
     ]);
     assert!(!o.status.success());
     let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(stderr.contains("--strict: 2 requirement(s) not met"), "{stderr}");
+    assert!(
+        stderr.contains("--strict: 2 requirement(s) not met"),
+        "{stderr}"
+    );
     assert!(!strict_out.exists());
 }
 
 #[test]
 fn every_shipped_design_meets_every_requirement() {
     for name in common::shipped() {
-        let report =
-            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(format!(
-                "generated/{name}/report.md"
-            )))
-            .unwrap();
+        let report = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("generated/{name}/report.md")),
+        )
+        .unwrap();
         assert!(
             report.contains("## Verdict: every requirement met"),
             "{name}: {}",
@@ -97,7 +110,9 @@ fn every_shipped_design_meets_every_requirement() {
 #[test]
 fn plausibility_names_the_field_and_its_range() {
     let g = common::generate("triple_x");
-    let frequencies: Vec<f64> = (0..g.modes.len()).map(|i| g.modes.frequency_hz(i)).collect();
+    let frequencies: Vec<f64> = (0..g.modes.len())
+        .map(|i| g.modes.frequency_hz(i))
+        .collect();
     assert!(modalgen::analysis::verdict::plausibility(&g.design, &frequencies).is_empty());
     let mut d = g.design.clone();
     if let modalgen::design::PlantSpec::Pendulum(p) = &mut d.plant {
@@ -105,6 +120,10 @@ fn plausibility_names_the_field_and_its_range() {
     }
     let w = modalgen::analysis::verdict::plausibility(&d, &[0.001]);
     assert_eq!(w.len(), 2, "{w:?}");
-    assert!(w[0].starts_with("plant.pendulum.stages[1].wire_length_m = 230 m"), "{}", w[0]);
+    assert!(
+        w[0].starts_with("plant.pendulum.stages[1].wire_length_m = 230 m"),
+        "{}",
+        w[0]
+    );
     assert!(w[1].starts_with("mode 1 at 0.0010 Hz"), "{}", w[1]);
 }

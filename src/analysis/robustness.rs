@@ -24,6 +24,11 @@ pub struct Assessment {
     pub worst_case: Option<WorstCase>,
     /// Why the stage parameters are not part of the assessment (`plant.matrices`).
     pub limited_to_calibration: Option<&'static str>,
+    /// The nominal loop is unstable (`--allow-unstable`): tolerances, the delay and the
+    /// worst case are not computed (every change would "destabilise" it).
+    pub nominal_unstable: bool,
+    /// `robustness.max_extra_delay_samples`.
+    pub max_extra_delay_samples: usize,
 }
 
 impl Assessment {
@@ -67,6 +72,19 @@ impl Assessment {
         if !tight.is_empty() {
             m += &format!("; most sensitive: {}", tight.join(", "));
         }
+        if let Some(d) = self
+            .delay_tolerance
+            .filter(|d| *d <= self.max_extra_delay_samples)
+        {
+            m += &format!(
+                "; an extra drive delay of {d} sample(s), within the modelled 0–{}, \
+                 destabilises even the nominal plant",
+                self.max_extra_delay_samples
+            );
+        }
+        if self.nominal_unstable {
+            m += "; the nominal loop itself is unstable";
+        }
         m
     }
 }
@@ -96,12 +114,22 @@ pub fn assess(g: &Generated) -> Result<Assessment, Error> {
     let options = Options::gate(&g.design);
     let (gate, _) = montecarlo::run(g, &options, None)?;
     let r = &g.design.robustness;
+    let nominal_unstable = g.closed_loop_spectral_radius() >= 1.0;
+    let stable = !nominal_unstable;
     Ok(Assessment {
         gate,
         threshold: r.threshold,
-        tolerances: tolerance::tolerances(g, &r.parameters),
-        delay_tolerance: tolerance::delay_tolerance(g),
-        worst_case: worst_case::search(g, &r.parameters, r.max_extra_delay_samples),
+        tolerances: if stable {
+            tolerance::tolerances(g, &r.parameters)
+        } else {
+            Vec::new()
+        },
+        delay_tolerance: stable.then(|| tolerance::delay_tolerance(g)).flatten(),
+        worst_case: stable
+            .then(|| worst_case::search(g, &r.parameters, r.max_extra_delay_samples))
+            .flatten(),
+        nominal_unstable,
+        max_extra_delay_samples: r.max_extra_delay_samples,
         limited_to_calibration: match g.design.plant {
             PlantSpec::Matrices(_) => Some(
                 "a plant.matrices design has no physical parameters to perturb: only the \
@@ -235,7 +263,23 @@ pub fn markdown(g: &Generated, a: &Assessment) -> String {
     if let Some(why) = a.limited_to_calibration {
         let _ = writeln!(r, "\nNot assessed: the plant's own parameters ({why}).");
     }
+    if a.nominal_unstable {
+        let _ = writeln!(
+            r,
+            "\nThe nominal loop is unstable: the tolerances, the delay margin and the worst-case \
+             search are not computed."
+        );
+        return r;
+    }
     match &a.worst_case {
+        Some(w) if w.spread == 0.0 => {
+            let _ = writeln!(
+                r,
+                "\n**Smallest destabilising mismatch found: none needed**: the nominal plant \
+                 with {} extra sample(s) of drive delay is already unstable (max |λ| = {:.10}).",
+                w.extra_delay, w.max_abs_eig
+            );
+        }
         Some(w) => {
             let rank = |c: &super::mismatch::Coordinate| {
                 a.tolerances

@@ -8,6 +8,7 @@
 //! 2. At a spread p, start from the vertex x_c = 1 + p s_c and ascend max |λ| over the
 //!    box's vertices: flip one coordinate to its other bound at a time, keep the flip when
 //!    the radius grows, at most [`FLIP_PASSES`] passes; stop as soon as max |λ| ≥ 1.
+//! 0. If the nominal plant with the delay at N is already unstable, p* = 0.
 //! 3. If p = 50 % finds no unstable vertex, there is none found (`None`); otherwise bisect p
 //!    on [0, 50 %] (each step warm-started from the last unstable vertex's signs) down to a
 //!    width of [`RESOLUTION`]; p* is the bisection's unstable end, with that vertex.
@@ -95,6 +96,16 @@ pub fn search(g: &Generated, selected: &[Parameter], max_extra_delay: usize) -> 
         },
     };
     let n = search.coordinates.len();
+    // The delay alone (at N) may destabilise the nominal plant: then p* = 0.
+    let at_nominal = search.radius(&vec![0.0; n], 0.0);
+    if at_nominal >= 1.0 {
+        return Some(WorstCase {
+            spread: 0.0,
+            factors: search.coordinates.iter().map(|c| (*c, 1.0)).collect(),
+            extra_delay: search.extra_delay,
+            max_abs_eig: at_nominal,
+        });
+    }
     let h = 1e-3;
     let mut signs: Vec<f64> = (0..n)
         .map(|k| {

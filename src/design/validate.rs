@@ -1289,6 +1289,17 @@ impl Checker<'_> {
         let spread = open_unit("robustness.spread", r.spread, d.spread)?;
         let threshold = open_unit("robustness.threshold", r.threshold, d.threshold)?;
         let needed = minimum_trials(threshold);
+        if needed > limits::MAX_TRIALS {
+            return Err(self.err(
+                "robustness.threshold",
+                format!(
+                    "too small to be shown with at most {} trials (0 unstable trials of n give \
+                     a 95 % Wilson upper bound of z²/(n + z²), 3.8e-6 at the limit), found {}",
+                    limits::MAX_TRIALS,
+                    num(threshold)
+                ),
+            ));
+        }
         let trials = match r.trials {
             None => default_trials(threshold),
             Some(n) => {

@@ -430,8 +430,9 @@ fn report_markdown_with(
     if let Some(a) = analysis.map(|a| a.robustness).filter(|a| !a.passes()) {
         let _ = writeln!(
             r,
-            "> **FRAGILE — do not install without a measured plant.** Written with \
-             `--allow-fragile`: {}. `modalgen tune` trades noise for robustness.\n",
+            "> **FRAGILE — do not install without a measured plant.** The robustness gate \
+             failed (let through by `--allow-fragile`, or `--allow-unstable` on an unstable \
+             loop): {}. `modalgen tune` trades noise for robustness.\n",
             a.finding(g)
         );
     }
