@@ -23,6 +23,7 @@ pub mod report;
 pub mod robustness;
 pub mod settling;
 pub mod sweep;
+pub mod ticks;
 pub mod tolerance;
 pub mod verdict;
 pub mod worst_case;

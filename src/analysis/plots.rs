@@ -93,7 +93,14 @@ fn loglog(
             .margin(15)
             .x_label_area_size(45)
             .y_label_area_size(80)
-            .build_cartesian_2d((x0..x1).log_scale(), (y0 / 2.0..y1 * 2.0).log_scale())
+            .build_cartesian_2d(
+                (x0..x1)
+                    .log_scale()
+                    .with_key_points(super::ticks::log_ticks(x0, x1)),
+                (y0 / 2.0..y1 * 2.0)
+                    .log_scale()
+                    .with_key_points(super::ticks::log_ticks(y0 / 2.0, y1 * 2.0)),
+            )
             .map_err(plot_err)?;
         chart
             .configure_mesh()
@@ -185,10 +192,24 @@ pub fn noise_budget(g: &Generated) -> Result<String, Error> {
         ));
     }
     loglog(
-        &format!("{}: noise at the target", g.design.name),
-        "ASD (unit/√Hz)",
+        &format!(
+            "{}: noise at the target {}",
+            g.design.name, g.design.coordinates[g.design.target]
+        ),
+        &format!("ASD ({}/√Hz)", target_unit(g)),
         &series,
     )
+}
+
+/// The unit of the target coordinate: m for a pendulum's `.x`, rad for its `.pitch`, "unit"
+/// for a `plant.matrices` coordinate (whose units the design does not state).
+fn target_unit(g: &Generated) -> &'static str {
+    let name = &g.design.coordinates[g.design.target];
+    match &g.design.plant {
+        crate::design::PlantSpec::Pendulum(_) if name.ends_with(".pitch") => "rad",
+        crate::design::PlantSpec::Pendulum(_) => "m",
+        crate::design::PlantSpec::Matrices(_) => "unit",
+    }
 }
 
 /// Per-mode contributions to the sensor-noise transmission (paper Fig. 10–11).
@@ -473,7 +494,14 @@ fn bode(title: &str, series: &[(String, Vec<(f64, Complex64)>)]) -> Result<Strin
             .margin(10)
             .x_label_area_size(30)
             .y_label_area_size(80)
-            .build_cartesian_2d((x0..x1).log_scale(), (y0 / 2.0..y1 * 2.0).log_scale())
+            .build_cartesian_2d(
+                (x0..x1)
+                    .log_scale()
+                    .with_key_points(super::ticks::log_ticks(x0, x1)),
+                (y0 / 2.0..y1 * 2.0)
+                    .log_scale()
+                    .with_key_points(super::ticks::log_ticks(y0 / 2.0, y1 * 2.0)),
+            )
             .map_err(plot_err)?;
         mag.configure_mesh()
             .y_desc("|H|")
@@ -484,7 +512,12 @@ fn bode(title: &str, series: &[(String, Vec<(f64, Complex64)>)]) -> Result<Strin
             .margin(10)
             .x_label_area_size(45)
             .y_label_area_size(80)
-            .build_cartesian_2d((x0..x1).log_scale(), -180.0..180.0)
+            .build_cartesian_2d(
+                (x0..x1)
+                    .log_scale()
+                    .with_key_points(super::ticks::log_ticks(x0, x1)),
+                -180.0..180.0,
+            )
             .map_err(plot_err)?;
         phase
             .configure_mesh()
@@ -584,7 +617,12 @@ fn semilogx(
             .margin(15)
             .x_label_area_size(45)
             .y_label_area_size(80)
-            .build_cartesian_2d((x0..x1).log_scale(), y0..y1 * 1.05)
+            .build_cartesian_2d(
+                (x0..x1)
+                    .log_scale()
+                    .with_key_points(super::ticks::log_ticks(x0, x1)),
+                y0..y1 * 1.05,
+            )
             .map_err(plot_err)?;
         chart
             .configure_mesh()
@@ -637,9 +675,12 @@ pub fn sweep_maps(g: &Generated, s: &super::sweep::Sweep) -> Result<Vec<(String,
         v.dedup();
     }
     let unit = if g.design.noise.is_some() {
-        "sensor noise at the target at 20 Hz (unit/√Hz)"
+        format!(
+            "sensor noise at the target at 20 Hz ({}/√Hz)",
+            target_unit(g)
+        )
     } else {
-        "sensor-noise transmission at 20 Hz, √Σ|z/v_j|²"
+        "sensor-noise transmission at 20 Hz, √Σ|z/v_j|²".to_string()
     };
     let noise: Vec<(String, Vec<(f64, f64)>)> = r1s
         .iter()
@@ -670,7 +711,7 @@ pub fn sweep_maps(g: &Generated, s: &super::sweep::Sweep) -> Result<Vec<(String,
     let noise_svg = if r2s.len() > 1 {
         loglog(
             &format!("{}: 20 Hz sensor noise against R2", g.design.name),
-            unit,
+            &unit,
             &noise,
         )
         .map(|t| t.replace("frequency (Hz)", "R2"))?
@@ -678,7 +719,7 @@ pub fn sweep_maps(g: &Generated, s: &super::sweep::Sweep) -> Result<Vec<(String,
         semilogx(
             &format!("{}: 20 Hz sensor noise against R1", g.design.name),
             "R1",
-            unit,
+            &unit,
             &[(
                 "R2 fixed".to_string(),
                 s.points

@@ -507,13 +507,18 @@ pub fn pareto_svg(o: &Outcome) -> Result<String, Error> {
             .margin(15)
             .x_label_area_size(45)
             .y_label_area_size(80)
-            .build_cartesian_2d(-1.0..(x1 * 1.05 + 1.0), (y0 / 1.5..y1 * 1.5).log_scale())
+            .build_cartesian_2d(
+                -1.0..(x1 * 1.05 + 1.0),
+                (y0 / 1.5..y1 * 1.5)
+                    .log_scale()
+                    .with_key_points(crate::analysis::ticks::log_ticks(y0 / 1.5, y1 * 1.5)),
+            )
             .map_err(plot_err)?;
         chart
             .configure_mesh()
             .x_desc("unstable fraction on the screening trials (%)")
             .y_desc("sensor noise at the target")
-            .y_label_formatter(&|v| format!("{v:.1e}"))
+            .y_label_formatter(&|v| format!("{v:.0e}"))
             .draw()
             .map_err(plot_err)?;
         let grey = RGBColor(160, 160, 160);

@@ -1,0 +1,90 @@
+//! Tick positions for logarithmic plot axes. plotters labels only whole decades, and on a
+//! range of a decade or less that leaves an axis without a single label; on a range of many
+//! decades it thins them to a few. These ticks label every axis at least three times and
+//! every decade when there are few enough of them.
+
+/// Labelled ticks for a log axis on `[lo, hi]` (0 < lo < hi): the 1, 2, 5 sequence of each
+/// decade when the range spans less than two decades (with 1–9 when that gives fewer than
+/// three), every decade up to 12 decades, every k-th decade beyond (k the smallest that
+/// gives at most 12). Sorted, all within `[lo, hi]`; empty for an invalid range.
+pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    if !(lo > 0.0 && hi > lo && hi.is_finite()) {
+        return Vec::new();
+    }
+    let first = lo.log10().floor() as i32;
+    let last = hi.log10().ceil() as i32;
+    let decades = (hi / lo).log10();
+    let within = |v: &f64| *v >= lo * (1.0 - 1e-12) && *v <= hi * (1.0 + 1e-12);
+    let mantissas = |m: &[f64]| -> Vec<f64> {
+        (first..=last)
+            .flat_map(|e| m.iter().map(move |k| k * 10f64.powi(e)))
+            .filter(within)
+            .collect()
+    };
+    if decades < 2.0 {
+        let t = mantissas(&[1.0, 2.0, 5.0]);
+        if t.len() >= 3 {
+            return t;
+        }
+        let t = mantissas(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
+        if t.len() >= 3 {
+            return t;
+        }
+        return linear_ticks(lo, hi);
+    }
+    let whole: Vec<i32> = (first..=last).filter(|e| within(&10f64.powi(*e))).collect();
+    let step = whole.len().div_ceil(12).max(1);
+    whole
+        .iter()
+        .filter(|e| ((*e - whole[0]) as usize).is_multiple_of(step))
+        .map(|e| 10f64.powi(*e))
+        .collect()
+}
+
+/// Evenly spaced ticks at multiples of the largest step 1, 2 or 5 × 10^k that gives at least
+/// three in `[lo, hi]` (for ranges narrower than a factor of about 3).
+fn linear_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let top = (hi - lo).log10().floor() as i32;
+    for e in (top - 3..=top).rev() {
+        for m in [5.0, 2.0, 1.0] {
+            let step = m * 10f64.powi(e);
+            let first = (lo / step).ceil() as i64;
+            let last = (hi / step).floor() as i64;
+            if last - first >= 2 {
+                return (first..=last).map(|k| k as f64 * step).collect();
+            }
+        }
+    }
+    vec![lo, hi]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::log_ticks;
+
+    #[test]
+    fn every_range_gets_at_least_three_ticks_inside_it() {
+        for (lo, hi) in [
+            (3.9e-20, 1.4e-19),
+            (1.0, 10.0),
+            (2.5, 3.5),
+            (0.1, 100.0),
+            (1e-28, 1e-14),
+            (1e-40, 1e-2),
+            (0.05, 100.0),
+        ] {
+            let t = log_ticks(lo, hi);
+            assert!(t.len() >= 3 && t.len() <= 14, "{lo}..{hi}: {t:?}");
+            assert!(
+                t.iter().all(|v| *v >= lo * 0.999 && *v <= hi * 1.001),
+                "{t:?}"
+            );
+            assert!(t.windows(2).all(|w| w[0] < w[1]), "{t:?}");
+        }
+        // Every decade of 1e-28..1e-14 (14 decades, 15 powers) is too many: every 2nd.
+        assert_eq!(log_ticks(1e-28, 1e-14).len(), 8);
+        assert_eq!(log_ticks(0.1, 100.0), vec![0.1, 1.0, 10.0, 100.0]);
+        assert_eq!(log_ticks(1.0, 10.0), vec![1.0, 2.0, 5.0, 10.0]);
+        assert!(log_ticks(0.0, 1.0).is_empty() && log_ticks(2.0, 1.0).is_empty());
+    }
+}
