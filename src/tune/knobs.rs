@@ -50,13 +50,14 @@ impl Param {
         }
     }
 
-    /// `pole_q[3]`, `R1`, … (0-based mode index, as in the design file's arrays).
+    /// `pole_q of mode 4`, `R1`, … (modes numbered from 1, as in report.md; the design
+    /// file's array index is one less).
     pub fn label(self) -> String {
         match self {
-            Param::PoleQ(i) => format!("pole_q[{i}]"),
-            Param::PoleRatio(i) => format!("pole_ratio[{i}]"),
-            Param::StateWeight(i) => format!("state_weight[{i}]"),
-            Param::Gain(i) => format!("gain[{i}]"),
+            Param::PoleQ(i) => format!("pole_q of mode {}", i + 1),
+            Param::PoleRatio(i) => format!("pole_ratio of mode {}", i + 1),
+            Param::StateWeight(i) => format!("state_weight of mode {}", i + 1),
+            Param::Gain(i) => format!("gain of mode {}", i + 1),
             Param::MeasurementWeight => "R1".into(),
             Param::MeasurementRatio => "R2".into(),
         }
@@ -214,21 +215,40 @@ impl Knobs {
     }
 
     /// The knobs that differ from `other`, as `(label, before, after)`.
+    /// Every knob that differs from `other`: `(label, before, after)`, labelled by mode (or
+    /// sensor) numbered from 1 as in report.md (`gain of mode 1`); a change that is only the
+    /// rounding to [`SIGNIFICANT_DIGITS`] of the value before (a knob the search moved and
+    /// moved back) says so.
     pub fn changes(&self, other: &Knobs) -> Vec<(String, f64, f64)> {
         let mut out = Vec::new();
-        let mut per_mode = |name: &str, a: &[f64], b: &[f64]| {
+        let mut per_item = |name: &str, what: &str, a: &[f64], b: &[f64]| {
             for (i, (x, y)) in a.iter().zip(b).enumerate() {
                 if x != y {
-                    out.push((format!("{name}[{i}]"), *x, *y));
+                    let rounding = round_significant(*x, SIGNIFICANT_DIGITS) == *y;
+                    out.push((
+                        format!(
+                            "{name} of {what} {}{}",
+                            i + 1,
+                            if rounding { " (rounding only)" } else { "" }
+                        ),
+                        *x,
+                        *y,
+                    ));
                 }
             }
         };
-        per_mode("gain", &other.gain, &self.gain);
-        per_mode("pole_ratio", &other.pole_ratio, &self.pole_ratio);
-        per_mode("pole_q", &other.pole_q, &self.pole_q);
-        per_mode("state_weight", &other.state_weight, &self.state_weight);
-        per_mode(
+        per_item("gain", "mode", &other.gain, &self.gain);
+        per_item("pole_ratio", "mode", &other.pole_ratio, &self.pole_ratio);
+        per_item("pole_q", "mode", &other.pole_q, &self.pole_q);
+        per_item(
+            "state_weight",
+            "mode",
+            &other.state_weight,
+            &self.state_weight,
+        );
+        per_item(
             "measurement_ratios",
+            "sensor",
             &other.measurement_ratios,
             &self.measurement_ratios,
         );
