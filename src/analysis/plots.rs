@@ -6,8 +6,9 @@
 //!   (paper Fig. 10–11), one series per mode and sensor;
 //! * `impulse_responses.svg`: impulse responses per mode and of the target (paper
 //!   Fig. 12/18), normalised, with the 10 % band and the 10 s mark;
-//! * `montecarlo_poles.svg`: Monte-Carlo pole map (paper Fig. 17), as z − 1 offsets
-//!   (the poles sit within 1e-3 of z = 1), nominal and perturbed;
+//! * `montecarlo_poles.svg`: Monte-Carlo pole map (paper Fig. 17) as damping rate −Re s
+//!   against frequency Im s / 2π (s = fs ln z), with the stability boundary, nominal and
+//!   perturbed, the growing poles of unstable trials highlighted;
 //! * `bode_controllers.svg`, `bode_estimator.svg`: Bode plots (magnitude and phase) of the
 //!   emitted banks (`Cascade::response`, the SOS as the front end runs them): the modal
 //!   controllers and classic filters, and the estimator banks;
@@ -262,46 +263,43 @@ pub fn montecarlo_poles(
     let mut o = super::montecarlo::Options::for_design(&g.design, trials, spread, seed);
     o.keep_poles = true;
     let (_, ts) = super::montecarlo::run(g, &o, None)?;
-    let nominal: Vec<(f64, f64)> = g
-        .closed_loop_poles
-        .iter()
-        .map(|p| (p.re - 1.0, p.im))
-        .collect();
-    let stable: Vec<(f64, f64)> = ts
-        .iter()
-        .filter(|t| t.stable)
-        .flat_map(|t| t.poles.iter().map(|p| (p.re - 1.0, p.im)))
-        .collect();
-    let unstable: Vec<(f64, f64)> = ts
-        .iter()
-        .filter(|t| !t.stable)
-        .flat_map(|t| t.poles.iter().map(|p| (p.re - 1.0, p.im)))
-        .collect();
-    // Zoom on the slow poles: |z − 1| < 0.01.
-    let keep = |v: Vec<(f64, f64)>| -> Vec<(f64, f64)> {
-        v.into_iter().filter(|(x, y)| x.hypot(*y) < 0.01).collect()
+    let fs = g.design.sample_rate_hz;
+    // s = fs ln z: frequency Im s / 2π (Hz), damping rate −Re s (1/s, > 0 decays). The
+    // upper half-plane only (poles come in conjugate pairs); the slow poles only.
+    let to_s = |z: &Complex64| -> Option<(f64, f64)> {
+        let f = fs * z.arg() / std::f64::consts::TAU;
+        let rate = -fs * z.norm().ln();
+        (z.im > 0.0 && (POLE_MAP_HZ.0..=POLE_MAP_HZ.1).contains(&f) && rate <= POLE_MAP_RATE)
+            .then_some((f, rate))
     };
-    let (nominal, stable, unstable) = (keep(nominal), keep(stable), keep(unstable));
+    let nominal: Vec<(f64, f64)> = g.closed_loop_poles.iter().filter_map(to_s).collect();
+    let trial_poles = |stable: bool| -> Vec<(f64, f64)> {
+        ts.iter()
+            .filter(|t| t.stable == stable)
+            .flat_map(|t| t.poles.iter().filter_map(to_s))
+            .collect()
+    };
+    let (stable, unstable) = (trial_poles(true), trial_poles(false));
+    let growing: Vec<(f64, f64)> = unstable.iter().copied().filter(|p| p.1 < 0.0).collect();
     if nominal.is_empty() && stable.is_empty() && unstable.is_empty() {
         return Err(nothing_to_plot());
     }
     let all = || nominal.iter().chain(&stable).chain(&unstable);
-    let xr = all().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
-    let yr = all().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    let (x0, x1) = all().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (y0, y1) = all().fold((0.0f64, 0.0f64), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    let (x0, x1) = (x0 / 1.2, x1 * 1.2);
+    let pad = 0.05 * (y1 - y0).max(1e-6);
+    let (y0, y1) = (y0 - pad, y1 + pad);
     let mut out = String::new();
     {
         let root = SVGBackend::with_string(&mut out, (900, 600)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_err)?;
-        let pad = |r: (f64, f64)| {
-            let d = (r.1 - r.0).max(1e-9) * 0.05;
-            (r.0 - d)..(r.1 + d)
-        };
         let mut chart = ChartBuilder::on(&root)
             .caption(
                 format!(
-                    "{}: closed-loop poles, ±{:.0} % ({} trials, seed {})",
+                    "{}: closed-loop poles, ±{} % mismatch ({} trials, seed {})",
                     g.design.name,
-                    100.0 * spread,
+                    super::robustness::percent(spread),
                     trials,
                     seed
                 ),
@@ -310,30 +308,62 @@ pub fn montecarlo_poles(
             .margin(15)
             .x_label_area_size(45)
             .y_label_area_size(80)
-            .build_cartesian_2d(pad(xr), pad(yr))
+            .build_cartesian_2d(
+                (x0..x1)
+                    .log_scale()
+                    .with_key_points(super::ticks::log_ticks(x0, x1)),
+                y0..y1,
+            )
             .map_err(plot_err)?;
         chart
             .configure_mesh()
-            .x_desc("Re z − 1")
-            .y_desc("Im z")
-            .x_label_formatter(&|v| format!("{v:.1e}"))
-            .y_label_formatter(&|v| format!("{v:.1e}"))
+            .x_desc(format!(
+                "pole frequency (Hz); poles up to {} Hz damped at most {} 1/s",
+                POLE_MAP_HZ.1, POLE_MAP_RATE
+            ))
+            .y_desc("damping rate −Re s (1/s); below 0: growing")
             .draw()
             .map_err(plot_err)?;
-        for (name, pts, c) in [
-            ("stable trials", &stable, RGBColor(120, 120, 120)),
-            ("unstable trials", &unstable, RGBColor(214, 39, 40)),
-            ("nominal", &nominal, RGBColor(31, 119, 180)),
-        ] {
-            chart
-                .draw_series(pts.iter().map(|&p| Circle::new(p, 2, c.filled())))
-                .map_err(plot_err)?
-                .label(name)
-                .legend(move |(x, y)| Circle::new((x, y), 3, c.filled()));
-        }
+        let red = RGBColor(214, 39, 40);
+        chart
+            .draw_series(LineSeries::new(
+                [(x0, 0.0), (x1, 0.0)],
+                BLACK.stroke_width(2),
+            ))
+            .map_err(plot_err)?
+            .label("stability boundary")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        let grey = RGBColor(170, 170, 170);
+        let orange = RGBColor(255, 127, 14);
+        let blue = RGBColor(31, 119, 180);
+        chart
+            .draw_series(stable.iter().map(|&p| Circle::new(p, 2, grey.filled())))
+            .map_err(plot_err)?
+            .label("stable trials")
+            .legend(move |(x, y)| Circle::new((x + 10, y), 3, grey.filled()));
+        chart
+            .draw_series(unstable.iter().map(|&p| Circle::new(p, 2, orange.filled())))
+            .map_err(plot_err)?
+            .label("unstable trials")
+            .legend(move |(x, y)| Circle::new((x + 10, y), 3, orange.filled()));
+        chart
+            .draw_series(growing.iter().map(|&p| Circle::new(p, 5, red.filled())))
+            .map_err(plot_err)?
+            .label("their growing poles")
+            .legend(move |(x, y)| Circle::new((x + 10, y), 5, red.filled()));
+        chart
+            .draw_series(
+                nominal
+                    .iter()
+                    .map(|&p| TriangleMarker::new(p, 7, blue.filled())),
+            )
+            .map_err(plot_err)?
+            .label("nominal")
+            .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 6, blue.filled()));
         chart
             .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.9))
             .border_style(BLACK)
             .draw()
             .map_err(plot_err)?;
@@ -341,6 +371,11 @@ pub fn montecarlo_poles(
     }
     Ok(out)
 }
+
+/// The frequency band (Hz) and the largest damping rate (1/s) of the pole map: the slow
+/// poles, where mismatch makes the loop unstable.
+const POLE_MAP_HZ: (f64, f64) = (0.01, 30.0);
+const POLE_MAP_RATE: f64 = 10.0;
 
 /// Impulse responses per mode and of the target (paper Fig. 12/18), on the settling inputs
 /// of docs/method.md#analysis-definitions, sampled every 256 samples (exact powers of the

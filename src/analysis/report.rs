@@ -304,9 +304,18 @@ pub fn to_text(a: &Analysis, montecarlo: &[super::montecarlo::Summary]) -> Strin
             .iter()
             .find(|n| n.frequency_hz == HEADLINE_FREQUENCY_HZ)
         {
+            let sensors = n.sensors.iter().map(|x| x * x).sum::<f64>().sqrt();
             out += &format!(
-                "  target noise at {:.3} Hz: total {:.4e} (sensors {:?}, ground {:.4e})\n",
-                n.frequency_hz, n.total, n.sensors, n.ground
+                "  target noise at {:.3} Hz: sensors only {sensors:.4e} (report.md's figure; per \
+                 sensor {}), ground {:.4e}, total with ground {:.4e}\n",
+                n.frequency_hz,
+                n.sensors
+                    .iter()
+                    .map(|x| format!("{x:.4e}"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                n.ground,
+                n.total
             );
         }
         if !l.mode_contributions.is_empty() {

@@ -4,9 +4,9 @@
 //! every decade when there are few enough of them.
 
 /// Labelled ticks for a log axis on `[lo, hi]` (0 < lo < hi): the 1, 2, 5 sequence of each
-/// decade when the range spans less than two decades (with 1–9 when that gives fewer than
-/// three), every decade up to 12 decades, every k-th decade beyond (k the smallest that
-/// gives at most 12). Sorted, all within `[lo, hi]`; empty for an invalid range.
+/// decade when the range spans at most three decades (1–9 when that gives fewer than three,
+/// evenly spaced steps when even that does), every decade up to 12 decades, every k-th
+/// decade beyond (k the smallest that gives at most 12). Sorted, all within `[lo, hi]`; empty for an invalid range.
 pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     if !(lo > 0.0 && hi > lo && hi.is_finite()) {
         return Vec::new();
@@ -21,7 +21,7 @@ pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
             .filter(within)
             .collect()
     };
-    if decades < 2.0 {
+    if decades <= 3.0 + 1e-9 {
         let t = mantissas(&[1.0, 2.0, 5.0]);
         if t.len() >= 3 {
             return t;
@@ -83,7 +83,8 @@ mod tests {
         }
         // Every decade of 1e-28..1e-14 (14 decades, 15 powers) is too many: every 2nd.
         assert_eq!(log_ticks(1e-28, 1e-14).len(), 8);
-        assert_eq!(log_ticks(0.1, 100.0), vec![0.1, 1.0, 10.0, 100.0]);
+        assert_eq!(log_ticks(0.01, 100.0), vec![0.01, 0.1, 1.0, 10.0, 100.0]);
+        assert_eq!(log_ticks(0.1, 100.0).len(), 10);
         assert_eq!(log_ticks(1.0, 10.0), vec![1.0, 2.0, 5.0, 10.0]);
         assert!(log_ticks(0.0, 1.0).is_empty() && log_ticks(2.0, 1.0).is_empty());
     }
