@@ -8,10 +8,11 @@
 // code: no std, no alloc, no unsafe, no dependencies. Use it with `mod {{ m.name }};`,
 // `#[path]` or `include!`.
 //
-// The controller on its own (loop open) may be unstable even when the closed loop is
-// stable; report.md ("Closed loop") says whether it is for this design. Call `reset()`
-// whenever the loop is opened (outputs off, saturation, a watchdog trip) and start again
-// from that zero state (docs/wiring.md, "The controller on its own").
+// An observer-based controller may be unstable on its own (loop open) even when the closed
+// loop is stable (docs/wiring.md, "The controller on its own"); the reset is `reset()`.
+{%- for line in m.open_loop %}
+// {{ line }}
+{%- endfor %}
 //
 // Per sample, with eta the delayed modal estimates (the order of modalgen's reference model,
 // simulate.rs; every sum starts from 0.0 and adds in table order), bit-identical to that

@@ -13,10 +13,13 @@
  * state lives in the caller's quad_xp_robust_state and the coefficients are constants, so
  * several controllers can run independently.
  *
- * The controller on its own (loop open) may be unstable even when the closed loop is
- * stable; report.md ("Closed loop") says whether it is for this design. Call
- * quad_xp_robust_init whenever the loop is opened (outputs off, saturation, a watchdog trip)
- * and start again from that zero state (docs/wiring.md, "The controller on its own").
+ * An observer-based controller may be unstable on its own (loop open) even when the
+ * closed loop is stable (docs/wiring.md, "The controller on its own"); the reset is
+ * quad_xp_robust_init.
+ * This controller is stable on its own (loop open: spectral radius 0.999998940271), so
+ * its state stays bounded while the loop is open; still call the reset whenever the loop
+ * is opened (outputs off, saturation, a watchdog trip), so that it starts again from
+ * rest.
  *
  * The outputs are bit-identical to modalgen's reference model (simulate::RtController) if
  * doubles are IEEE 754 binary64 evaluated in double (FLT_EVAL_METHOD 0, e.g. SSE2 or
