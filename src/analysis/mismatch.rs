@@ -76,15 +76,11 @@ impl Mismatch {
         selected: &[Parameter],
         max_extra_delay: usize,
     ) -> Mismatch {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(index);
-        let mut factor = || {
-            let u: f64 = rng.random();
-            1.0 + spread * (2.0 * u - 1.0)
-        };
+        let mut rng = trial_rng(seed, index);
+        let mut next = || factor(&mut rng, spread);
         let mut m = Mismatch::nominal(g);
         for (k, f) in m.stage.iter_mut().enumerate() {
-            let x = factor();
+            let x = next();
             if selected.contains(&Parameter::STAGE[k % 8]) {
                 *f = x;
             }
@@ -94,7 +90,7 @@ impl Mismatch {
             (&mut m.actuator_gain, Parameter::ActuatorGain),
         ] {
             for f in list.iter_mut() {
-                let x = factor();
+                let x = next();
                 if selected.contains(&p) {
                     *f = x;
                 }
@@ -156,6 +152,19 @@ impl Mismatch {
             Coordinate::Actuator(a) => self.actuator_gain[a] = factor,
         }
     }
+}
+
+/// The generator of trial `index`: ChaCha8 seeded with `seed`, stream `index`.
+pub fn trial_rng(seed: u64, index: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(index);
+    rng
+}
+
+/// The next factor `1 + p(2u − 1)`, u uniform on [0, 1).
+pub fn factor(rng: &mut ChaCha8Rng, spread: f64) -> f64 {
+    let u: f64 = rng.random();
+    1.0 + spread * (2.0 * u - 1.0)
 }
 
 impl Coordinate {

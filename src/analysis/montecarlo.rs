@@ -16,9 +16,6 @@
 //! summed sequentially: the results do not depend on the number of threads.
 
 use num_complex::Complex64;
-use rand::RngExt;
-use rand_chacha::ChaCha8Rng;
-use rand_chacha::rand_core::SeedableRng;
 use rayon::prelude::*;
 use serde_json::{Value, json};
 
@@ -204,13 +201,9 @@ fn check_parameters(g: &Generated, options: &Options) -> Result<(), Error> {
 /// The stage factors of trial `index` (all 8 per stage, in [`Parameter::STAGE`] order):
 /// the first draws of [`Mismatch::draw`].
 pub fn draw_factors(seed: u64, index: u64, stages: usize, spread: f64) -> Vec<f64> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(index);
+    let mut rng = mismatch::trial_rng(seed, index);
     (0..8 * stages)
-        .map(|_| {
-            let u: f64 = rng.random();
-            1.0 + spread * (2.0 * u - 1.0)
-        })
+        .map(|_| mismatch::factor(&mut rng, spread))
         .collect()
 }
 

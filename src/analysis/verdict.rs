@@ -77,50 +77,47 @@ impl Verdict {
     }
 }
 
-/// Typical ranges of suspension parameters (`(what, unit, low, high)`); a value outside is
-/// probably a unit slip (grams for kilograms, millimetres for metres).
-const PLAUSIBLE: [(&str, &str, f64, f64); 6] = [
-    ("mass_kg", "kg", 0.01, 200.0),
-    ("wire_length_m", "m", 0.005, 3.0),
-    ("pitch_inertia_kg_m2", "kg m²", 1e-7, 50.0),
-    ("wire_radius_m", "m", 1e-6, 5e-3),
-    ("wire_youngs_modulus_pa", "Pa", 1e9, 1e12),
-    ("break_off", "m", 0.0, 0.1),
-];
-
-/// Parameters far outside the range of real suspensions, and modes outside 0.01–100 Hz.
+/// Parameters far outside the range of real suspensions (probably a unit slip: grams for
+/// kilograms, millimetres for metres), and modes outside 0.01–100 Hz.
 pub fn plausibility(design: &Design, mode_frequencies_hz: &[f64]) -> Vec<String> {
     let mut out = Vec::new();
     if let PlantSpec::Pendulum(p) = &design.plant {
         for (i, s) in p.stages.iter().enumerate() {
-            let values = [
-                ("mass_kg", s.mass_kg),
-                ("wire_length_m", s.wire_length_m),
-                ("pitch_inertia_kg_m2", s.pitch_inertia_kg_m2),
-                ("wire_radius_m", s.wire_radius_m),
-                ("wire_youngs_modulus_pa", s.wire_youngs_modulus_pa),
+            // (field, value, unit, typical range, may be 0 = not modelled for an x pendulum)
+            let checks = [
+                ("mass_kg", s.mass_kg, "kg", (0.01, 200.0), false),
+                ("wire_length_m", s.wire_length_m, "m", (0.005, 3.0), false),
                 (
-                    "break_off",
+                    "pitch_inertia_kg_m2",
+                    s.pitch_inertia_kg_m2,
+                    "kg m²",
+                    (1e-7, 50.0),
+                    true,
+                ),
+                ("wire_radius_m", s.wire_radius_m, "m", (1e-6, 5e-3), true),
+                (
+                    "wire_youngs_modulus_pa",
+                    s.wire_youngs_modulus_pa,
+                    "Pa",
+                    (1e9, 1e12),
+                    true,
+                ),
+                (
+                    "break_off_*_m",
                     s.break_off_above_m.abs().max(s.break_off_below_m.abs()),
+                    "m",
+                    (0.0, 0.1),
+                    true,
                 ),
             ];
-            for (field, value) in values {
-                let Some((_, unit, lo, hi)) = PLAUSIBLE.iter().find(|q| q.0 == field) else {
-                    continue;
-                };
-                // Zero means "not modelled" for the pitch-only fields of an x pendulum.
-                if value == 0.0 && field != "mass_kg" && field != "wire_length_m" {
+            for (field, value, unit, (lo, hi), zero_allowed) in checks {
+                if zero_allowed && value == 0.0 {
                     continue;
                 }
-                if value < *lo || value > *hi {
-                    let path = if field == "break_off" {
-                        format!("plant.pendulum.stages[{i}].break_off_*_m")
-                    } else {
-                        format!("plant.pendulum.stages[{i}].{field}")
-                    };
+                if value < lo || value > hi {
                     out.push(format!(
-                        "{path} = {value} {unit} is outside the usual range of suspensions \
-                         ({lo}–{hi} {unit}): check its unit"
+                        "plant.pendulum.stages[{i}].{field} = {value} {unit} is outside the \
+                         usual range of suspensions ({lo}–{hi} {unit}): check its unit"
                     ));
                 }
             }

@@ -266,6 +266,17 @@ impl Checker<'_> {
     }
 
     /// An integer in `range`, with `why` explaining the limits.
+    /// An optional number in the open interval (0, 1), `default` when omitted.
+    fn open_unit(&self, path: &str, x: Option<f64>, default: f64) -> Result<f64, DesignError> {
+        let Some(x) = x else { return Ok(default) };
+        self.finite(path, x)?;
+        if x > 0.0 && x < 1.0 {
+            Ok(x)
+        } else {
+            Err(self.err(path, format!("must be in (0, 1), found {}", num(x))))
+        }
+    }
+
     fn integer_in(
         &self,
         path: &str,
@@ -1121,19 +1132,6 @@ impl Checker<'_> {
         sample_rate_hz: f64,
     ) -> Result<TuneSpec, DesignError> {
         let d = TuneSpec::default();
-        let open_unit = |path: &str, x: Option<f64>, default: f64| -> Result<f64, DesignError> {
-            match x {
-                None => Ok(default),
-                Some(x) => {
-                    self.finite(path, x)?;
-                    if x > 0.0 && x < 1.0 {
-                        Ok(x)
-                    } else {
-                        Err(self.err(path, format!("must be in (0, 1), found {}", num(x))))
-                    }
-                }
-            }
-        };
         let frequency_hz = match t.frequency_hz {
             Some(f) => self.positive("tune.frequency_hz", f)?,
             None => d.frequency_hz,
@@ -1167,8 +1165,8 @@ impl Checker<'_> {
             }
             None => d.settling_s,
         };
-        let spread = open_unit("tune.spread", t.spread, d.spread)?;
-        let threshold = open_unit("tune.threshold", t.threshold, d.threshold)?;
+        let spread = self.open_unit("tune.spread", t.spread, d.spread)?;
+        let threshold = self.open_unit("tune.threshold", t.threshold, d.threshold)?;
         let trials = |path: &str, x: Option<u64>, default: usize| -> Result<usize, DesignError> {
             match x {
                 None => Ok(default),
@@ -1277,17 +1275,8 @@ impl Checker<'_> {
     ) -> Result<RobustnessSpec, DesignError> {
         let d = RobustnessSpec::default_for(has_stages);
         let Some(r) = r else { return Ok(d) };
-        let open_unit = |path: &str, x: Option<f64>, default: f64| -> Result<f64, DesignError> {
-            let Some(x) = x else { return Ok(default) };
-            self.finite(path, x)?;
-            if x > 0.0 && x < 1.0 {
-                Ok(x)
-            } else {
-                Err(self.err(path, format!("must be in (0, 1), found {}", num(x))))
-            }
-        };
-        let spread = open_unit("robustness.spread", r.spread, d.spread)?;
-        let threshold = open_unit("robustness.threshold", r.threshold, d.threshold)?;
+        let spread = self.open_unit("robustness.spread", r.spread, d.spread)?;
+        let threshold = self.open_unit("robustness.threshold", r.threshold, d.threshold)?;
         let needed = minimum_trials(threshold);
         if needed > limits::MAX_TRIALS {
             return Err(self.err(
