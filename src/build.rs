@@ -85,7 +85,10 @@ pub fn build(design: &Design, design_path: &str, options: BuildOptions) -> Resul
     let checks = crate::checks::run(&generated);
     let step = step_check(&generated, options.skip_step_check)?;
     let headline = report::headline(&generated, robustness.clone())?;
-    let plots = plots::plots(&generated)?;
+    let mut plots = plots::plots(&generated)?;
+    if let Some(e) = &headline.engage {
+        plots.extend(plots::engage_plots(&generated, e)?);
+    }
     let verdict = verdict::verdict(
         &generated,
         &headline,

@@ -40,6 +40,9 @@ pub struct Checks {
     pub assembled_relative_error: f64,
     /// Spectral radius of the controller on its own, loop open (`realise::controller_alone`).
     pub controller_alone_spectral_radius: f64,
+    /// Spectral radius of the controller with outputs off, fed the applied drive (0)
+    /// (`realise::outputs_off_spectral_radius`).
+    pub outputs_off_spectral_radius: f64,
 }
 
 /// `gain · Π(1 − z_k z⁻¹)/Π(1 − p_k z⁻¹)` at `z⁻¹ = 1 + w`, each factor as
@@ -140,6 +143,7 @@ pub fn run(g: &Generated) -> Checks {
         .unwrap_or(f64::NAN);
     Checks {
         controller_alone_spectral_radius,
+        outputs_off_spectral_radius: realise::outputs_off_spectral_radius(&g.controller),
         mass_orthonormality,
         stiffness_diagonality,
         predictor_filter_gain_mismatch,

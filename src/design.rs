@@ -633,9 +633,28 @@ pub struct OutputSpec {
     pub module_prefix: String,
     /// Default 10 (foton's limit); 1 ≤ n ≤ 10.
     pub sections_per_bank: usize,
+    /// `output.actuator_limits`: per actuator (design order, N or N·m), the largest |u| the
+    /// emitted controller outputs (it clamps there, and its estimator sees the clamped
+    /// drive when the caller passes it back); > 0, finite, at most the actuator's fixed-point
+    /// full scale. `None`: no clamp (the fixed-point drives still saturate at full scale).
+    pub actuator_limits: Option<Vec<f64>>,
+    /// `output.engage_ramp_s`: the engage gain ramps linearly 0 → 1 over this time after
+    /// `engage()` (1 → 0 after `disengage()`), and the foton modal-controller sections
+    /// switch with this ramp; 0 ≤ t ≤ 100 s, default 0 (at once).
+    pub engage_ramp_s: f64,
     /// `output.fixed_point`, defaults applied (the object and each of its fields are
     /// optional).
     pub fixed_point: FixedPointSpec,
+}
+
+impl OutputSpec {
+    /// The engage ramp in samples at `sample_rate_hz`: `round(engage_ramp_s · fs)` (at most
+    /// 100 s × 10⁶ Hz = 10⁸, so it fits foton's ramp field and a `u32`).
+    pub fn engage_ramp_samples(&self, sample_rate_hz: f64) -> u32 {
+        let n = (self.engage_ramp_s * sample_rate_hz).round();
+        // In range by validation (ENGAGE_RAMP_S × MAX_SAMPLE_RATE_HZ).
+        n.clamp(0.0, f64::from(u32::MAX)) as u32
+    }
 }
 
 /// `output.fixed_point`: the fixed-point realisation and its step check (`crate::fixed`).
@@ -652,8 +671,9 @@ pub struct FixedPointSpec {
     /// Full scale of each sensor signal (design order, the sensor's coordinate units: m or
     /// rad), > 0 and finite (default 1 each). A single JSON number applies to every sensor.
     pub sensor_full_scale: Vec<f64>,
-    /// Full scale of each actuator drive (design order, N or N·m), > 0 and finite (default 1
-    /// each); the fixed-point drives saturate there.
+    /// Full scale of each actuator drive (design order, N or N·m), > 0 and finite (default:
+    /// the actuator's `output.actuator_limits` entry where given, else 1); the fixed-point
+    /// drives saturate there.
     pub actuator_full_scale: Vec<f64>,
 }
 

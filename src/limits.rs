@@ -44,6 +44,18 @@ pub const DEFAULT_STEP_FRACTION: f64 = 0.5;
 /// Default full scale of every sensor and actuator signal, in the design's units (m, rad,
 /// N, N·m): the interface signals are relative to it.
 pub const DEFAULT_FULL_SCALE: f64 = 1.0;
+/// Default engage ramp (`output.engage_ramp_s`): 0 s, the outputs switch at once (foton
+/// switching type 21, as before the field existed).
+pub const DEFAULT_ENGAGE_RAMP_S: f64 = 0.0;
+/// The suspension-point impulse of the engage, saturation and trip simulations
+/// (`analysis::engage`) is scaled so that the target's peak displacement over the first
+/// 10 s, loop open, is this: 10 µm, the swing of a suspension after a local disturbance.
+pub const ENGAGE_SWING_M: f64 = 1e-5;
+/// Loop open (outputs off) before the engage, and length of the watchdog trip, in the
+/// engage and trip simulations: 10 s.
+pub const OUTPUTS_OFF_S: f64 = 10.0;
+/// The saturation simulation clamps the drive for at least this long: 1 s.
+pub const SATURATION_MIN_S: f64 = 1.0;
 
 // ---------------------------------------------------------------------------------------
 // Resource limits and input ranges.
@@ -143,6 +155,14 @@ impl Range {
         x >= self.min && x <= self.max
     }
 }
+
+/// `output.engage_ramp_s`: 0 (switch at once) to 100 s.
+pub const ENGAGE_RAMP_S: Range = Range {
+    min: 0.0,
+    max: 100.0,
+    unit: " s",
+    why: "at most 100 s; 0 switches at once",
+};
 
 /// `stages[i].mass_kg`: 1 g to 10 t (aLIGO's heaviest stage is 40 kg).
 pub const MASS_KG: Range = Range {

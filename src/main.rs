@@ -662,17 +662,29 @@ fn analyze(
         mc.push(s);
     }
     let robustness = modalgen::analysis::robustness::assess(&g)?;
+    let engage =
+        (g.closed_loop_spectral_radius() < 1.0).then(|| modalgen::analysis::engage::analyse(&g));
     if json {
         let mut v = report::to_json(&a, &mc);
         v["robustness"] = modalgen::analysis::robustness::gate_json(&robustness);
         v["tolerances"] = modalgen::analysis::robustness::tolerances_json(&robustness);
         v["worst_case"] = modalgen::analysis::robustness::worst_case_json(&robustness);
+        for (key, value) in engage.iter().flat_map(|e| e.json()) {
+            v[key] = value;
+        }
         print_value(&v)
     } else {
         say(&format!(
-            "{}{}",
+            "{}{}{}",
             report::to_text(&a, &mc),
-            modalgen::analysis::robustness::markdown(&g, &robustness)
+            modalgen::analysis::robustness::markdown(&g, &robustness),
+            engage.map_or(String::new(), |e| format!(
+                "\nEngage, saturation and trips:\n\n{}",
+                e.markdown(
+                    modalgen::limits::SETTLING_REQUIREMENT_S,
+                    "(design units: N, N·m)"
+                )
+            ))
         ))
     }
 }

@@ -127,6 +127,8 @@ pub fn generate(design: &Design, options: Options) -> Result<Generated, Error> {
         mode_count: modes.len(),
         drive,
         banks: bank_list,
+        actuator_limits: design.output.actuator_limits.clone(),
+        engage_ramp_samples: design.output.engage_ramp_samples(design.sample_rate_hz),
     };
     let acl = realise::closed_loop(&estimator.model, &controller);
     let closed_loop_poles =

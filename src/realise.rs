@@ -22,6 +22,11 @@ pub struct Controller {
     /// `u = drive · f` (actuators × modes); includes the minus sign.
     pub drive: DMatrix<f64>,
     pub banks: Vec<Bank>,
+    /// Per actuator, the clamp |u_l| ≤ limit applied after the drive matrix
+    /// (`output.actuator_limits`); `None`: no clamp.
+    pub actuator_limits: Option<Vec<f64>>,
+    /// Length of the engage ramp in samples (`output.engage_ramp_s` · fs); 0: at once.
+    pub engage_ramp_samples: u32,
 }
 
 type CMatrix = DMatrix<Complex64>;
@@ -245,6 +250,30 @@ pub fn closed_loop_poles(a_minus_identity: &DMatrix<f64>) -> Result<Vec<Complex6
         .collect();
     numerics::sort_complex(&mut poles);
     Ok(poles)
+}
+
+/// Spectral radius of the controller with its outputs off and its estimator fed the drive
+/// really applied (u_applied = 0, `simulate::RtController::update`): then nothing feeds
+/// back inside the controller (η̂ is the delayed sum of estimator-bank outputs driven by y
+/// alone, and the controller banks only read η̂), so it is a feed-forward network of its
+/// banks and its poles are the poles of every modal-controller and estimator section:
+/// the roots of `z² + a1 z + a2`, whose largest modulus is `√a2` for a complex pair and
+/// `(|a1| + √(a1² − 4a2)) / 2` for real roots. Classic banks are not part of the controller.
+pub fn outputs_off_spectral_radius(controller: &Controller) -> f64 {
+    controller
+        .banks
+        .iter()
+        .filter(|b| b.role != Role::Classic)
+        .flat_map(|b| &b.cascade.sections)
+        .map(|s| {
+            let disc = s.a1 * s.a1 - 4.0 * s.a2;
+            if disc < 0.0 {
+                s.a2.sqrt()
+            } else {
+                0.5 * (s.a1.abs() + disc.sqrt())
+            }
+        })
+        .fold(0.0f64, f64::max)
 }
 
 /// The controller on its own, loop open (y = 0): the state-space estimator driven by its own

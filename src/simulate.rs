@@ -18,14 +18,24 @@
 //!    `f[out_b] = f[out_b] + bank_b(η̂[in_b])`.
 //! 2. `e_i = 0`; for each estimator_sensor bank: `e[out_b] = e[out_b] + bank_b(y[in_b])`.
 //! 3. For each actuator l: `acc = 0`, then for each mode i in order `acc = acc + D[l][i]·f[i]`;
-//!    `u[l] = acc` (D = the drive matrix, sign included).
-//! 4. For each estimator_drive bank: `e[out_b] = e[out_b] + bank_b(u[in_b])`.
-//! 5. `η̂ = e` (the one-sample delay); output u.
+//!    `u[l] = acc` (D = the drive matrix, sign included); then the clamp
+//!    `u[l] = min(max(u[l], −L_l), L_l)` when the design has `output.actuator_limits`; then
+//!    the engage gain: the engage counter c moves one step towards its target (n when
+//!    engaged, 0 when disengaged; n = max(ramp samples, 1)) and `u[l] = u[l] · (c / n)`, the
+//!    quotient computed in f64 every sample (exactly 1.0 when engaged, so then u is unchanged
+//!    bit for bit). This is `output(y)`.
+//! 4. `update(u_applied)`: for each estimator_drive bank
+//!    `e[out_b] = e[out_b] + bank_b(u_applied[in_b])`, with u_applied the drive that really
+//!    reached the actuators (the caller passes u back when nothing else intervened).
+//! 5. `η̂ = e` (the one-sample delay).
 //!
-//! This is the order of docs/wiring.md#per-sample: f, then u, then η̂[k+1], with the sensor
-//! banks run before the drive sum: they are independent of u, so no result changes, and the
-//! emitted C has read all of `y` before it writes `u` (a caller may pass the same array for
-//! both). Every sum starts from `0.0` and adds left to right; there is no fused
+//! `step(y)` is `output(y)` then `update(u)`. The sensor banks of step 2 run in `update`, on
+//! the y stored by `output`: they are independent of u and of the controller banks, so
+//! where they run changes no result; `output` reads all of `y` before it writes `u` (in C a
+//! caller may pass the same array for both). Feeding the drive banks the applied drive is
+//! what keeps the controller stable while its loop is open: with u_applied = 0 the estimator
+//! banks are the plain observer `x̂' = (A − LC) x̂ + L y` and the controller banks are driven
+//! by its stable estimates (docs/wiring.md, "The controller on its own"). Every sum starts from `0.0` and adds left to right; there is no fused
 //! multiply-add (Rust never contracts; the C must be compiled with `-ffp-contract=off`,
 //! GCC's default in ISO C mode). Classic banks (role `classic`) are not part of this
 //! controller: they are the separate baseline that runs in the foton filter file.
@@ -74,6 +84,10 @@ pub struct Layout {
     pub biquads: Vec<Biquad>,
     /// `u = drive · f`, row-major (actuators × modes), sign included.
     pub drive: Vec<Vec<f64>>,
+    /// Per actuator, the clamp |u_l| ≤ L_l after the drive matrix; `None`: no clamp.
+    pub actuator_limits: Option<Vec<f64>>,
+    /// Engage ramp length in samples (0: at once).
+    pub engage_ramp_samples: u32,
 }
 
 impl Layout {
@@ -118,7 +132,14 @@ impl Layout {
                 .row_iter()
                 .map(|r| r.iter().copied().collect())
                 .collect(),
+            actuator_limits: c.actuator_limits.clone(),
+            engage_ramp_samples: c.engage_ramp_samples,
         }
+    }
+
+    /// The engage counter's full value n = max(ramp samples, 1): the gain is c / n.
+    pub fn engage_steps(&self) -> u32 {
+        self.engage_ramp_samples.max(1)
     }
 
     pub fn section_count(&self) -> usize {
@@ -148,6 +169,11 @@ pub struct RtController {
     sections: Vec<[f64; 2]>,
     /// The delayed modal estimates η̂[k].
     eta: Vec<f64>,
+    /// The sensors of this sample, stored by `output` for `update`.
+    y: Vec<f64>,
+    /// The engage counter c (gain c / n) and whether it moves towards n (engaged) or 0.
+    engage_count: u32,
+    engaged: bool,
     /// Scratch: modal forces and the next estimates.
     f: Vec<f64>,
     eta_next: Vec<f64>,
@@ -158,11 +184,15 @@ impl RtController {
         RtController::from_layout(Layout::new(c))
     }
 
+    /// At rest and engaged (gain 1), as after the emitted `init`.
     pub fn from_layout(layout: Layout) -> RtController {
         let n = layout.mode_count;
         RtController {
             sections: vec![[0.0; 2]; layout.section_count()],
             eta: vec![0.0; n],
+            y: vec![0.0; layout.sensor_count],
+            engage_count: layout.engage_steps(),
+            engaged: true,
             f: vec![0.0; n],
             eta_next: vec![0.0; n],
             layout,
@@ -173,10 +203,28 @@ impl RtController {
         &self.layout
     }
 
-    /// All state to zero (the emitted `init` / `reset`).
+    /// All state to zero, engaged at gain 1 (the emitted `init` / `reset`).
     pub fn reset(&mut self) {
         self.sections.fill([0.0; 2]);
         self.eta.fill(0.0);
+        self.y.fill(0.0);
+        self.engage_count = self.layout.engage_steps();
+        self.engaged = true;
+    }
+
+    /// Start ramping the engage gain towards 1 (from where it is).
+    pub fn engage(&mut self) {
+        self.engaged = true;
+    }
+
+    /// Start ramping the engage gain towards 0 (from where it is).
+    pub fn disengage(&mut self) {
+        self.engaged = false;
+    }
+
+    /// The engage gain the last `output` applied (1 after reset).
+    pub fn engage_gain(&self) -> f64 {
+        f64::from(self.engage_count) / f64::from(self.layout.engage_steps())
     }
 
     /// One sample: sensors `y` (design order) → drives u (design order).
@@ -189,31 +237,30 @@ impl RtController {
         u
     }
 
-    /// [`RtController::step`] into a caller's buffer (for benchmarks: no allocation).
+    /// [`RtController::step`] into a caller's buffer (for benchmarks: no allocation):
+    /// [`RtController::output_into`] then [`RtController::update`] with the same drive.
     ///
     /// # Panics
     /// If `y` or `u` has the wrong length.
     pub fn step_into(&mut self, y: &[f64], u: &mut [f64]) {
+        self.output_into(y, u);
+        self.update(u);
+    }
+
+    /// First phase of a sample (module doc, steps 1 and 3): the drives u from the delayed
+    /// estimates, clamped to the limits and scaled by the engage gain; stores `y` for
+    /// [`RtController::update`].
+    ///
+    /// # Panics
+    /// If `y` or `u` has the wrong length.
+    pub fn output_into(&mut self, y: &[f64], u: &mut [f64]) {
         let l = &self.layout;
         assert_eq!(y.len(), l.sensor_count, "one value per sensor");
         assert_eq!(u.len(), l.actuator_count, "one value per actuator");
-        let run = |bank: &LayoutBank, sections: &mut [[f64; 2]], x: f64| {
-            let mut v = x * bank.gain;
-            for (q, s) in l.biquads[bank.sections.clone()]
-                .iter()
-                .zip(&mut sections[bank.sections.clone()])
-            {
-                v = q.step(s, v);
-            }
-            v
-        };
+        self.y.copy_from_slice(y);
         self.f.fill(0.0);
         for bank in &l.banks[l.controller_banks.clone()] {
-            self.f[bank.output] += run(bank, &mut self.sections, self.eta[bank.input]);
-        }
-        self.eta_next.fill(0.0);
-        for bank in &l.banks[l.sensor_banks.clone()] {
-            self.eta_next[bank.output] += run(bank, &mut self.sections, y[bank.input]);
+            self.f[bank.output] += run_bank(l, bank, &mut self.sections, self.eta[bank.input]);
         }
         for (u_l, row) in u.iter_mut().zip(&l.drive) {
             let mut acc = 0.0;
@@ -222,10 +269,51 @@ impl RtController {
             }
             *u_l = acc;
         }
+        if let Some(limits) = &l.actuator_limits {
+            for (u_l, &lim) in u.iter_mut().zip(limits) {
+                *u_l = clamp(*u_l, lim);
+            }
+        }
+        let n = l.engage_steps();
+        if self.engaged {
+            self.engage_count = (self.engage_count + 1).min(n);
+        } else {
+            self.engage_count = self.engage_count.saturating_sub(1);
+        }
+        let gain = f64::from(self.engage_count) / f64::from(n);
+        for u_l in u.iter_mut() {
+            *u_l *= gain;
+        }
+    }
+
+    /// Second phase (module doc, steps 2, 4 and 5): the estimator banks fed with the sensors
+    /// stored by [`RtController::output_into`] and the drive really applied, then the
+    /// one-sample delay.
+    ///
+    /// # Panics
+    /// If `u_applied` has the wrong length.
+    pub fn update(&mut self, u_applied: &[f64]) {
+        let l = &self.layout;
+        assert_eq!(u_applied.len(), l.actuator_count, "one value per actuator");
+        self.eta_next.fill(0.0);
+        for bank in &l.banks[l.sensor_banks.clone()] {
+            self.eta_next[bank.output] += run_bank(l, bank, &mut self.sections, self.y[bank.input]);
+        }
         for bank in &l.banks[l.drive_banks.clone()] {
-            self.eta_next[bank.output] += run(bank, &mut self.sections, u[bank.input]);
+            self.eta_next[bank.output] +=
+                run_bank(l, bank, &mut self.sections, u_applied[bank.input]);
         }
         std::mem::swap(&mut self.eta, &mut self.eta_next);
+    }
+
+    /// The whole state, for boundedness checks: max |value| over the section states and the
+    /// delayed estimates.
+    pub fn state_magnitude(&self) -> f64 {
+        self.sections
+            .iter()
+            .flatten()
+            .chain(&self.eta)
+            .fold(0.0f64, |m, v| m.max(v.abs()))
     }
 
     /// Run `y` (samples × sensors, row-major) from the current state; returns samples ×
@@ -237,6 +325,31 @@ impl RtController {
             self.step_into(yk, uk);
         }
         out
+    }
+}
+
+/// One sample of `bank` on input `x` (`v = x · gain`, then its sections); advances the
+/// bank's sections.
+fn run_bank(l: &Layout, bank: &LayoutBank, sections: &mut [[f64; 2]], x: f64) -> f64 {
+    let mut v = x * bank.gain;
+    for (q, s) in l.biquads[bank.sections.clone()]
+        .iter()
+        .zip(&mut sections[bank.sections.clone()])
+    {
+        v = q.step(s, v);
+    }
+    v
+}
+
+/// `x` clamped to `[−limit, limit]` by two comparisons, as the emitted code does (a NaN stays
+/// NaN).
+fn clamp(x: f64, limit: f64) -> f64 {
+    if x > limit {
+        limit
+    } else if x < -limit {
+        -limit
+    } else {
+        x
     }
 }
 

@@ -7,10 +7,15 @@
  * Per sample, with eta the delayed modal estimates (the order of modalgen's reference
  * model, simulate.rs; every sum starts from 0.0 and adds in table order):
  *   1. f[i]    = sum of mode i's controller banks, fed with eta[i];
- *   2. next[i] = sum of mode i's estimator banks fed with a sensor y[j];
- *   3. u[l]    = sum over modes i of drive[l][i] * f[i];
- *   4. next[i] = next[i] + mode i's estimator banks fed with a drive u[l];
- *   5. eta     = next (the one-sample delay).
+ *   2. next[i] = sum of mode i's estimator banks fed with a sensor y[j] (stored);
+ *   3. u[l]    = sum over modes i of drive[l][i] * f[i], clamped to the actuator limits
+ *               (when the design has them), times the engage gain c / N: this is
+ *               {{ m.name }}_output (which runs 1 and 3 and stores y);
+ *   4. next[i] = next[i] + mode i's estimator banks fed with the applied drive u_applied[l];
+ *   5. eta     = next (the one-sample delay): {{ m.name }}_update runs 2, 4 and 5.
+ * The engage counter c moves one step towards N = max(ramp samples, 1) (engaged) or 0
+ * (disengaged) before each output; the gain c / N is exactly 1 when engaged, so then
+ * {{ m.name }}_step gives the same bits as without the gain.
  * A bank computes v = x * gain, then for each of its sections, with state (w, u):
  *   w' = v + a11*w + a12*u;  v = v + c1*w + c2*u;  u' = w + u.
  */
@@ -57,6 +62,12 @@ static const double {{ m.name }}_drive[{{ upper }}_N_ACTUATORS][{{ upper }}_N_MO
 {% for r in m.drive %}    { {{ r.values }} }, /* {{ r.comment }} */
 {% endfor %}};
 
+/* The engage counter's full value N = max(ramp samples, 1); the gain is c / N. */
+#define {{ upper }}_ENGAGE_STEPS {{ m.engage_steps }}u
+{% if m.actuator_limits.is_some() %}
+/* |u[l]| <= limit[l] (design units). */
+static const double {{ m.name }}_limit[{{ upper }}_N_ACTUATORS] = {{ upper }}_ACTUATOR_LIMITS;
+{% endif %}
 void {{ m.name }}_init({{ m.name }}_state *s)
 {
     unsigned int k;
@@ -67,6 +78,21 @@ void {{ m.name }}_init({{ m.name }}_state *s)
     for (k = 0u; k < {{ upper }}_N_MODES; k++) {
         s->eta[k] = 0.0;
     }
+    for (k = 0u; k < {{ upper }}_N_SENSORS; k++) {
+        s->y[k] = 0.0;
+    }
+    s->engage_count = {{ upper }}_ENGAGE_STEPS;
+    s->engaged = 1;
+}
+
+void {{ m.name }}_engage({{ m.name }}_state *s)
+{
+    s->engaged = 1;
+}
+
+void {{ m.name }}_disengage({{ m.name }}_state *s)
+{
+    s->engaged = 0;
 }
 
 /* One sample of bank b on input x; advances the bank's sections. */
@@ -87,38 +113,74 @@ static double {{ m.name }}_run_bank(const {{ m.name }}_bank *b, double section[]
     return v;
 }
 
-void {{ m.name }}_step({{ m.name }}_state *s, const double y[{{ upper }}_N_SENSORS], double u[{{ upper }}_N_ACTUATORS])
+void {{ m.name }}_output({{ m.name }}_state *s, const double y[{{ upper }}_N_SENSORS], double u[{{ upper }}_N_ACTUATORS])
 {
     double f[{{ upper }}_N_MODES];
-    double next[{{ upper }}_N_MODES];
-    unsigned int b, i, l;
+    double gain;
+    unsigned int b, i, j, l;
 
+    for (j = 0u; j < {{ upper }}_N_SENSORS; j++) {
+        s->y[j] = y[j];
+    }
     for (i = 0u; i < {{ upper }}_N_MODES; i++) {
         f[i] = 0.0;
-        next[i] = 0.0;
     }
     for (b = 0u; b < {{ upper }}_END_CONTROLLER_BANKS; b++) {
         const {{ m.name }}_bank *bank = &{{ m.name }}_banks[b];
         f[bank->output] += {{ m.name }}_run_bank(bank, s->section, s->eta[bank->input]);
-    }
-    for (b = {{ upper }}_END_CONTROLLER_BANKS; b < {{ upper }}_END_SENSOR_BANKS; b++) {
-        const {{ m.name }}_bank *bank = &{{ m.name }}_banks[b];
-        next[bank->output] += {{ m.name }}_run_bank(bank, s->section, y[bank->input]);
     }
     for (l = 0u; l < {{ upper }}_N_ACTUATORS; l++) {
         double acc = 0.0;
         for (i = 0u; i < {{ upper }}_N_MODES; i++) {
             acc += {{ m.name }}_drive[l][i] * f[i];
         }
+{%- if m.actuator_limits.is_some() %}
+        if (acc > {{ m.name }}_limit[l]) {
+            acc = {{ m.name }}_limit[l];
+        } else if (acc < -{{ m.name }}_limit[l]) {
+            acc = -{{ m.name }}_limit[l];
+        }
+{%- endif %}
         u[l] = acc;
+    }
+    if (s->engaged) {
+        if (s->engage_count < {{ upper }}_ENGAGE_STEPS) {
+            s->engage_count += 1u;
+        }
+    } else if (s->engage_count > 0u) {
+        s->engage_count -= 1u;
+    }
+    gain = (double)s->engage_count / {{ m.engage_steps_literal }};
+    for (l = 0u; l < {{ upper }}_N_ACTUATORS; l++) {
+        u[l] *= gain;
+    }
+}
+
+void {{ m.name }}_update({{ m.name }}_state *s, const double u_applied[{{ upper }}_N_ACTUATORS])
+{
+    double next[{{ upper }}_N_MODES];
+    unsigned int b, i;
+
+    for (i = 0u; i < {{ upper }}_N_MODES; i++) {
+        next[i] = 0.0;
+    }
+    for (b = {{ upper }}_END_CONTROLLER_BANKS; b < {{ upper }}_END_SENSOR_BANKS; b++) {
+        const {{ m.name }}_bank *bank = &{{ m.name }}_banks[b];
+        next[bank->output] += {{ m.name }}_run_bank(bank, s->section, s->y[bank->input]);
     }
     for (b = {{ upper }}_END_SENSOR_BANKS; b < {{ upper }}_N_BANKS; b++) {
         const {{ m.name }}_bank *bank = &{{ m.name }}_banks[b];
-        next[bank->output] += {{ m.name }}_run_bank(bank, s->section, u[bank->input]);
+        next[bank->output] += {{ m.name }}_run_bank(bank, s->section, u_applied[bank->input]);
     }
     for (i = 0u; i < {{ upper }}_N_MODES; i++) {
         s->eta[i] = next[i];
     }
+}
+
+void {{ m.name }}_step({{ m.name }}_state *s, const double y[{{ upper }}_N_SENSORS], double u[{{ upper }}_N_ACTUATORS])
+{
+    {{ m.name }}_output(s, y, u);
+    {{ m.name }}_update(s, u);
 }
 {% if let Some(fx) = m.fixed %}
 /* ------------------------------------------------------------------------------------
@@ -262,7 +324,35 @@ void {{ m.name }}_init_fixed({{ m.name }}_fixed_state *s)
     for (k = 0u; k < {{ upper }}_N_MODES; k++) {
         s->eta[k] = 0;
     }
+    for (k = 0u; k < {{ upper }}_N_SENSORS; k++) {
+        s->y[k] = 0;
+    }
     s->saturations = 0u;
+    s->engage_count = {{ upper }}_ENGAGE_STEPS;
+    s->engaged = 1;
+}
+
+void {{ m.name }}_engage_fixed({{ m.name }}_fixed_state *s)
+{
+    s->engaged = 1;
+}
+
+void {{ m.name }}_disengage_fixed({{ m.name }}_fixed_state *s)
+{
+    s->engaged = 0;
+}
+
+/* round(u * c / n), half away from zero, exact in 128 bits; u itself when c >= n. */
+static int32_t {{ m.name }}_engage_scaled(int32_t u, uint32_t c, uint32_t n)
+{
+    {{ m.name }}_i128 mag;
+    {{ m.name }}_i128 q;
+    if (c >= n) {
+        return u;
+    }
+    mag = u < 0 ? -({{ m.name }}_i128)u : ({{ m.name }}_i128)u;
+    q = (2 * mag * ({{ m.name }}_i128)c + ({{ m.name }}_i128)n) / (2 * ({{ m.name }}_i128)n);
+    return (int32_t)(u < 0 ? -q : q);
 }
 
 /* One sample of fixed-point bank b on input x (counts); returns the output counts
@@ -288,20 +378,17 @@ static {{ m.name }}_i128 {{ m.name }}_run_bank_fixed(const {{ m.name }}_fixed_ba
     return {{ m.name }}_round_shift(({{ m.name }}_i128)out, b->dest_r);
 }
 
-void {{ m.name }}_step_fixed({{ m.name }}_fixed_state *s, const int32_t y[{{ upper }}_N_SENSORS], int32_t u[{{ upper }}_N_ACTUATORS])
+void {{ m.name }}_output_fixed({{ m.name }}_fixed_state *s, const int32_t y[{{ upper }}_N_SENSORS], int32_t u[{{ upper }}_N_ACTUATORS])
 {
-    int32_t yc[{{ upper }}_N_SENSORS];
     int32_t f[{{ upper }}_N_MODES];
     {{ m.name }}_i128 acc[{{ upper }}_N_MODES];
-    {{ m.name }}_i128 next[{{ upper }}_N_MODES];
     unsigned int b, i, j, l;
 
     for (j = 0u; j < {{ upper }}_N_SENSORS; j++) {
-        yc[j] = {{ m.name }}_sat_to(({{ m.name }}_i128)y[j], {{ m.name }}_sensor_limit[j], &s->saturations);
+        s->y[j] = {{ m.name }}_sat_to(({{ m.name }}_i128)y[j], {{ m.name }}_sensor_limit[j], &s->saturations);
     }
     for (i = 0u; i < {{ upper }}_N_MODES; i++) {
         acc[i] = 0;
-        next[i] = 0;
     }
     for (b = 0u; b < {{ upper }}_END_CONTROLLER_BANKS; b++) {
         const {{ m.name }}_fixed_bank *bank = &{{ m.name }}_fixed_banks[b];
@@ -310,10 +397,6 @@ void {{ m.name }}_step_fixed({{ m.name }}_fixed_state *s, const int32_t y[{{ upp
     for (i = 0u; i < {{ upper }}_N_MODES; i++) {
         f[i] = {{ m.name }}_sat_to(acc[i], INT32_MAX, &s->saturations);
     }
-    for (b = {{ upper }}_END_CONTROLLER_BANKS; b < {{ upper }}_END_SENSOR_BANKS; b++) {
-        const {{ m.name }}_fixed_bank *bank = &{{ m.name }}_fixed_banks[b];
-        next[bank->output] = {{ m.name }}_add(next[bank->output], {{ m.name }}_run_bank_fixed(bank, s->section, yc[bank->input], &s->saturations));
-    }
     for (l = 0u; l < {{ upper }}_N_ACTUATORS; l++) {
         {{ m.name }}_i128 sum = 0;
         for (i = 0u; i < {{ upper }}_N_MODES; i++) {
@@ -321,12 +404,42 @@ void {{ m.name }}_step_fixed({{ m.name }}_fixed_state *s, const int32_t y[{{ upp
         }
         u[l] = {{ m.name }}_sat_to(sum, {{ m.name }}_actuator_limit[l], &s->saturations);
     }
+    if (s->engaged) {
+        if (s->engage_count < {{ upper }}_ENGAGE_STEPS) {
+            s->engage_count += 1u;
+        }
+    } else if (s->engage_count > 0u) {
+        s->engage_count -= 1u;
+    }
+    for (l = 0u; l < {{ upper }}_N_ACTUATORS; l++) {
+        u[l] = {{ m.name }}_engage_scaled(u[l], s->engage_count, {{ upper }}_ENGAGE_STEPS);
+    }
+}
+
+void {{ m.name }}_update_fixed({{ m.name }}_fixed_state *s, const int32_t u_applied[{{ upper }}_N_ACTUATORS])
+{
+    {{ m.name }}_i128 next[{{ upper }}_N_MODES];
+    unsigned int b, i;
+
+    for (i = 0u; i < {{ upper }}_N_MODES; i++) {
+        next[i] = 0;
+    }
+    for (b = {{ upper }}_END_CONTROLLER_BANKS; b < {{ upper }}_END_SENSOR_BANKS; b++) {
+        const {{ m.name }}_fixed_bank *bank = &{{ m.name }}_fixed_banks[b];
+        next[bank->output] = {{ m.name }}_add(next[bank->output], {{ m.name }}_run_bank_fixed(bank, s->section, s->y[bank->input], &s->saturations));
+    }
     for (b = {{ upper }}_END_SENSOR_BANKS; b < {{ upper }}_N_BANKS; b++) {
         const {{ m.name }}_fixed_bank *bank = &{{ m.name }}_fixed_banks[b];
-        next[bank->output] = {{ m.name }}_add(next[bank->output], {{ m.name }}_run_bank_fixed(bank, s->section, u[bank->input], &s->saturations));
+        next[bank->output] = {{ m.name }}_add(next[bank->output], {{ m.name }}_run_bank_fixed(bank, s->section, u_applied[bank->input], &s->saturations));
     }
     for (i = 0u; i < {{ upper }}_N_MODES; i++) {
         s->eta[i] = {{ m.name }}_sat_to(next[i], INT32_MAX, &s->saturations);
     }
+}
+
+void {{ m.name }}_step_fixed({{ m.name }}_fixed_state *s, const int32_t y[{{ upper }}_N_SENSORS], int32_t u[{{ upper }}_N_ACTUATORS])
+{
+    {{ m.name }}_output_fixed(s, y, u);
+    {{ m.name }}_update_fixed(s, u);
 }
 {% endif %}

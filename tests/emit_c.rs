@@ -56,11 +56,13 @@ fn shipped_designs() -> Vec<String> {
     names
 }
 
-/// The harness: `harness INPUT` reads samples × N_SENSORS native doubles, prints each
-/// sample's drives as `%016llx` bit patterns. Before the run it steps 1000 samples of junk
+/// The harness: `harness INPUT [phases]` reads samples × N_SENSORS native doubles, prints
+/// each sample's drives as `%016llx` bit patterns; with `phases` it runs the two-phase
+/// schedule of `common::phases_float` instead of `step`. Before the run it steps 1000 samples of junk
 /// and calls init again, so a reset that forgets any state shows as a mismatch.
 fn harness_source(name: &str) -> String {
     let upper = name.to_uppercase();
+    let (dis, eng) = (common::PHASE_DISENGAGE_AT, common::PHASE_ENGAGE_AT);
     format!(
         r#"#include <stdint.h>
 #include <stdio.h>
@@ -74,10 +76,12 @@ int main(int argc, char **argv)
     double u[{upper}_N_ACTUATORS];
     FILE *in;
     unsigned int k, j;
-    if (argc != 2 || (in = fopen(argv[1], "rb")) == NULL) {{
-        fprintf(stderr, "usage: harness INPUT\n");
+    int phases;
+    if (argc < 2 || argc > 3 || (in = fopen(argv[1], "rb")) == NULL) {{
+        fprintf(stderr, "usage: harness INPUT [phases]\n");
         return 2;
     }}
+    phases = argc == 3 && strcmp(argv[2], "phases") == 0;
     {name}_init(&s);
     for (k = 0u; k < 1000u; k++) {{
         for (j = 0u; j < {upper}_N_SENSORS; j++) {{
@@ -86,8 +90,25 @@ int main(int argc, char **argv)
         {name}_step(&s, y, u);
     }}
     {name}_init(&s);
+    k = 0u;
     while (fread(y, sizeof y[0], {upper}_N_SENSORS, in) == {upper}_N_SENSORS) {{
-        {name}_step(&s, y, u);
+        if (phases) {{
+            double applied[{upper}_N_ACTUATORS];
+            if (k == {dis}u) {{
+                {name}_disengage(&s);
+            }}
+            if (k == {eng}u) {{
+                {name}_engage(&s);
+            }}
+            {name}_output(&s, y, u);
+            for (j = 0u; j < {upper}_N_ACTUATORS; j++) {{
+                applied[j] = k % 3u == 0u ? 0.5 * u[j] : u[j];
+            }}
+            {name}_update(&s, applied);
+        }} else {{
+            {name}_step(&s, y, u);
+        }}
+        k++;
         for (j = 0u; j < {upper}_N_ACTUATORS; j++) {{
             uint64_t bits;
             memcpy(&bits, &u[j], sizeof bits);
@@ -225,13 +246,25 @@ fn check_design(name: &str) {
                 );
             }
         }
+        // The two-phase API through engage, disengage and a drive fed back that differs
+        // from the output.
+        let want_phases = common::phases_float(&g, &y);
+        for exe in [&optimised, &sanitized] {
+            let got = parse_bits(&run(Command::new(exe).arg(&input).arg("phases")));
+            if let Some((k, l, a, b)) = first_mismatch(&got, &want_phases, nu) {
+                panic!(
+                    "{name} {label} phases ({}): sample {k}, actuator {l}: C {a:e}, model {b:e}",
+                    exe.display()
+                );
+            }
+        }
         let peak = want
             .iter()
             .map(|b| f64::from_bits(*b).abs())
             .fold(0.0, f64::max);
         println!(
             "{name}: C -O2 and -O1 sanitized = model, bit for bit, {SAMPLES} samples of {label} \
-             (max |u| = {peak:.3e})"
+             (max |u| = {peak:.3e}), by step and by the two-phase schedule"
         );
     }
 }

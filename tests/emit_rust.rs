@@ -70,6 +70,7 @@ fn wrapper_source(name: &str) -> String {
 /// `reset` first, so a reset that forgets any state shows as a mismatch; the controller
 /// comes from a `const` (so `new` must be a `const fn`).
 fn harness_source(name: &str) -> String {
+    let (dis, eng) = (common::PHASE_DISENGAGE_AT, common::PHASE_ENGAGE_AT);
     format!(
         r#"use std::io::Write;
 
@@ -92,14 +93,33 @@ fn main() {{
         c.step(&y);
     }}
     c.reset();
+    let phases = std::env::args().nth(2).is_some_and(|a| a == "phases");
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
-    for sample in bytes.chunks_exact(8 * N_SENSORS) {{
+    for (k, sample) in bytes.chunks_exact(8 * N_SENSORS).enumerate() {{
         let mut y = [0.0; N_SENSORS];
         for (v, b) in y.iter_mut().zip(sample.chunks_exact(8)) {{
             *v = f64::from_ne_bytes(b.try_into().unwrap());
         }}
-        let u = c.step(&y);
+        let u = if phases {{
+            if k == {dis} {{
+                c.disengage();
+            }}
+            if k == {eng} {{
+                c.engage();
+            }}
+            let u = c.output(&y);
+            let mut applied = u;
+            if k % 3 == 0 {{
+                for v in &mut applied {{
+                    *v *= 0.5;
+                }}
+            }}
+            c.update(&applied);
+            u
+        }} else {{
+            c.step(&y)
+        }};
         let line: Vec<String> = u.iter().map(|v| format!("{{:016x}}", v.to_bits())).collect();
         writeln!(out, "{{}}", line.join(" ")).unwrap();
     }}
@@ -198,15 +218,23 @@ fn check_design(name: &str) {
             .iter()
             .map(|x| x.to_bits())
             .collect();
-        for exe in &exes {
-            let got: Vec<u64> = run(Command::new(exe).arg(&input))
+        let want_phases = common::phases_float(&g, &y);
+        for (exe, phases) in exes.iter().flat_map(|e| [(e, false), (e, true)]) {
+            let mut cmd = Command::new(exe);
+            cmd.arg(&input);
+            if phases {
+                cmd.arg("phases");
+            }
+            let want = if phases { &want_phases } else { &want };
+            let got: Vec<u64> = run(&mut cmd)
                 .split_ascii_whitespace()
                 .map(|w| u64::from_str_radix(w, 16).unwrap())
                 .collect();
             assert_eq!(got.len(), want.len(), "{name} {label}: output length");
-            if let Some(i) = got.iter().zip(&want).position(|(a, b)| a != b) {
+            if let Some(i) = got.iter().zip(want.iter()).position(|(a, b)| a != b) {
                 panic!(
-                    "{name} {label} ({}): sample {}, actuator {}: Rust {:e}, model {:e}",
+                    "{name} {label} ({}, phases {phases}): sample {}, actuator {}: Rust {:e}, \
+                     model {:e}",
                     exe.display(),
                     i / nu,
                     i % nu,

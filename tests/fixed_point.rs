@@ -321,8 +321,14 @@ mod bit_exact {
         String::from_utf8(out.stdout).unwrap()
     }
 
+    /// `harness INPUT [phases]`: with a second argument, the two-phase schedule of
+    /// `common::phases_fixed` instead of `step`.
     fn c_harness(name: &str) -> String {
         let upper = name.to_uppercase();
+        let (dis, eng) = (
+            super::common::PHASE_DISENGAGE_AT,
+            super::common::PHASE_ENGAGE_AT,
+        );
         format!(
             r#"#include <stdint.h>
 #include <stdio.h>
@@ -335,7 +341,7 @@ int main(int argc, char **argv)
     int32_t u[{upper}_N_ACTUATORS];
     FILE *in;
     unsigned int k, j;
-    if (argc != 2 || (in = fopen(argv[1], "rb")) == NULL) {{
+    if (argc < 2 || argc > 3 || (in = fopen(argv[1], "rb")) == NULL) {{
         return 2;
     }}
     {name}_init_fixed(&s);
@@ -346,8 +352,25 @@ int main(int argc, char **argv)
         {name}_step_fixed(&s, y, u);
     }}
     {name}_init_fixed(&s);
+    k = 0u;
     while (fread(y, sizeof y[0], {upper}_N_SENSORS, in) == {upper}_N_SENSORS) {{
-        {name}_step_fixed(&s, y, u);
+        if (argc == 3) {{
+            int32_t applied[{upper}_N_ACTUATORS];
+            if (k == {dis}u) {{
+                {name}_disengage_fixed(&s);
+            }}
+            if (k == {eng}u) {{
+                {name}_engage_fixed(&s);
+            }}
+            {name}_output_fixed(&s, y, u);
+            for (j = 0u; j < {upper}_N_ACTUATORS; j++) {{
+                applied[j] = k % 3u == 0u ? u[j] / 2 : u[j];
+            }}
+            {name}_update_fixed(&s, applied);
+        }} else {{
+            {name}_step_fixed(&s, y, u);
+        }}
+        k++;
         for (j = 0u; j < {upper}_N_ACTUATORS; j++) {{
             printf("%ld%c", (long)u[j], j + 1u < {upper}_N_ACTUATORS ? ' ' : '\n');
         }}
@@ -361,6 +384,10 @@ int main(int argc, char **argv)
     }
 
     fn rust_harness(name: &str) -> String {
+        let (dis, eng) = (
+            super::common::PHASE_DISENGAGE_AT,
+            super::common::PHASE_ENGAGE_AT,
+        );
         format!(
             r#"#[path = "{name}.rs"]
 #[allow(dead_code)]
@@ -378,14 +405,33 @@ fn main() {{
         c.step(&y);
     }}
     c.reset();
+    let phases = std::env::args().nth(2).is_some();
     let out = std::io::stdout();
     let mut out = std::io::BufWriter::new(out.lock());
-    for chunk in bytes.chunks_exact(4 * ctl::N_SENSORS) {{
+    for (k, chunk) in bytes.chunks_exact(4 * ctl::N_SENSORS).enumerate() {{
         let mut y = [0i32; ctl::N_SENSORS];
         for (j, v) in y.iter_mut().enumerate() {{
             *v = i32::from_ne_bytes(chunk[4 * j..4 * j + 4].try_into().unwrap());
         }}
-        let u = c.step(&y);
+        let u = if phases {{
+            if k == {dis} {{
+                c.disengage();
+            }}
+            if k == {eng} {{
+                c.engage();
+            }}
+            let u = c.output(&y);
+            let mut applied = u;
+            if k % 3 == 0 {{
+                for v in &mut applied {{
+                    *v /= 2;
+                }}
+            }}
+            c.update(&applied);
+            u
+        }} else {{
+            c.step(&y)
+        }};
         let line: Vec<String> = u.iter().map(|v| v.to_string()).collect();
         writeln!(out, "{{}}", line.join(" ")).unwrap();
     }}
@@ -480,8 +526,16 @@ fn main() {{
             want.push_str(&format!("saturations {}\n", st.saturations));
             let got_c = run(Command::new(&c_exe).arg(&input));
             let got_rs = run(Command::new(&rs_exe).arg(&input));
-            for (lang, got) in [("C", &got_c), ("Rust", &got_rs)] {
-                if *got != want {
+            let want_phases = super::common::phases_fixed(&fc, &y);
+            let phases_c = run(Command::new(&c_exe).arg(&input).arg("phases"));
+            let phases_rs = run(Command::new(&rs_exe).arg(&input).arg("phases"));
+            for (lang, got, want) in [
+                ("C", &got_c, &want),
+                ("Rust", &got_rs, &want),
+                ("C phases", &phases_c, &want_phases),
+                ("Rust phases", &phases_rs, &want_phases),
+            ] {
+                if got != want {
                     let line = got
                         .lines()
                         .zip(want.lines())

@@ -7,10 +7,15 @@
  * Per sample, with eta the delayed modal estimates (the order of modalgen's reference
  * model, simulate.rs; every sum starts from 0.0 and adds in table order):
  *   1. f[i]    = sum of mode i's controller banks, fed with eta[i];
- *   2. next[i] = sum of mode i's estimator banks fed with a sensor y[j];
- *   3. u[l]    = sum over modes i of drive[l][i] * f[i];
- *   4. next[i] = next[i] + mode i's estimator banks fed with a drive u[l];
- *   5. eta     = next (the one-sample delay).
+ *   2. next[i] = sum of mode i's estimator banks fed with a sensor y[j] (stored);
+ *   3. u[l]    = sum over modes i of drive[l][i] * f[i], clamped to the actuator limits
+ *               (when the design has them), times the engage gain c / N: this is
+ *               triple_x_output (which runs 1 and 3 and stores y);
+ *   4. next[i] = next[i] + mode i's estimator banks fed with the applied drive u_applied[l];
+ *   5. eta     = next (the one-sample delay): triple_x_update runs 2, 4 and 5.
+ * The engage counter c moves one step towards N = max(ramp samples, 1) (engaged) or 0
+ * (disengaged) before each output; the gain c / N is exactly 1 when engaged, so then
+ * triple_x_step gives the same bits as without the gain.
  * A bank computes v = x * gain, then for each of its sections, with state (w, u):
  *   w' = v + a11*w + a12*u;  v = v + c1*w + c2*u;  u' = w + u.
  */
@@ -105,6 +110,9 @@ static const double triple_x_drive[TRIPLE_X_N_ACTUATORS][TRIPLE_X_N_MODES] = {
     { -7.020302370505879e-2, -2.1849775284533185e-1, -5.297769349429442e-1 }, /* M1_X */
 };
 
+/* The engage counter's full value N = max(ramp samples, 1); the gain is c / N. */
+#define TRIPLE_X_ENGAGE_STEPS 1u
+
 void triple_x_init(triple_x_state *s)
 {
     unsigned int k;
@@ -115,6 +123,21 @@ void triple_x_init(triple_x_state *s)
     for (k = 0u; k < TRIPLE_X_N_MODES; k++) {
         s->eta[k] = 0.0;
     }
+    for (k = 0u; k < TRIPLE_X_N_SENSORS; k++) {
+        s->y[k] = 0.0;
+    }
+    s->engage_count = TRIPLE_X_ENGAGE_STEPS;
+    s->engaged = 1;
+}
+
+void triple_x_engage(triple_x_state *s)
+{
+    s->engaged = 1;
+}
+
+void triple_x_disengage(triple_x_state *s)
+{
+    s->engaged = 0;
 }
 
 /* One sample of bank b on input x; advances the bank's sections. */
@@ -135,23 +158,21 @@ static double triple_x_run_bank(const triple_x_bank *b, double section[][2], dou
     return v;
 }
 
-void triple_x_step(triple_x_state *s, const double y[TRIPLE_X_N_SENSORS], double u[TRIPLE_X_N_ACTUATORS])
+void triple_x_output(triple_x_state *s, const double y[TRIPLE_X_N_SENSORS], double u[TRIPLE_X_N_ACTUATORS])
 {
     double f[TRIPLE_X_N_MODES];
-    double next[TRIPLE_X_N_MODES];
-    unsigned int b, i, l;
+    double gain;
+    unsigned int b, i, j, l;
 
+    for (j = 0u; j < TRIPLE_X_N_SENSORS; j++) {
+        s->y[j] = y[j];
+    }
     for (i = 0u; i < TRIPLE_X_N_MODES; i++) {
         f[i] = 0.0;
-        next[i] = 0.0;
     }
     for (b = 0u; b < TRIPLE_X_END_CONTROLLER_BANKS; b++) {
         const triple_x_bank *bank = &triple_x_banks[b];
         f[bank->output] += triple_x_run_bank(bank, s->section, s->eta[bank->input]);
-    }
-    for (b = TRIPLE_X_END_CONTROLLER_BANKS; b < TRIPLE_X_END_SENSOR_BANKS; b++) {
-        const triple_x_bank *bank = &triple_x_banks[b];
-        next[bank->output] += triple_x_run_bank(bank, s->section, y[bank->input]);
     }
     for (l = 0u; l < TRIPLE_X_N_ACTUATORS; l++) {
         double acc = 0.0;
@@ -160,13 +181,44 @@ void triple_x_step(triple_x_state *s, const double y[TRIPLE_X_N_SENSORS], double
         }
         u[l] = acc;
     }
+    if (s->engaged) {
+        if (s->engage_count < TRIPLE_X_ENGAGE_STEPS) {
+            s->engage_count += 1u;
+        }
+    } else if (s->engage_count > 0u) {
+        s->engage_count -= 1u;
+    }
+    gain = (double)s->engage_count / 1e0;
+    for (l = 0u; l < TRIPLE_X_N_ACTUATORS; l++) {
+        u[l] *= gain;
+    }
+}
+
+void triple_x_update(triple_x_state *s, const double u_applied[TRIPLE_X_N_ACTUATORS])
+{
+    double next[TRIPLE_X_N_MODES];
+    unsigned int b, i;
+
+    for (i = 0u; i < TRIPLE_X_N_MODES; i++) {
+        next[i] = 0.0;
+    }
+    for (b = TRIPLE_X_END_CONTROLLER_BANKS; b < TRIPLE_X_END_SENSOR_BANKS; b++) {
+        const triple_x_bank *bank = &triple_x_banks[b];
+        next[bank->output] += triple_x_run_bank(bank, s->section, s->y[bank->input]);
+    }
     for (b = TRIPLE_X_END_SENSOR_BANKS; b < TRIPLE_X_N_BANKS; b++) {
         const triple_x_bank *bank = &triple_x_banks[b];
-        next[bank->output] += triple_x_run_bank(bank, s->section, u[bank->input]);
+        next[bank->output] += triple_x_run_bank(bank, s->section, u_applied[bank->input]);
     }
     for (i = 0u; i < TRIPLE_X_N_MODES; i++) {
         s->eta[i] = next[i];
     }
+}
+
+void triple_x_step(triple_x_state *s, const double y[TRIPLE_X_N_SENSORS], double u[TRIPLE_X_N_ACTUATORS])
+{
+    triple_x_output(s, y, u);
+    triple_x_update(s, u);
 }
 
 /* ------------------------------------------------------------------------------------
@@ -358,7 +410,35 @@ void triple_x_init_fixed(triple_x_fixed_state *s)
     for (k = 0u; k < TRIPLE_X_N_MODES; k++) {
         s->eta[k] = 0;
     }
+    for (k = 0u; k < TRIPLE_X_N_SENSORS; k++) {
+        s->y[k] = 0;
+    }
     s->saturations = 0u;
+    s->engage_count = TRIPLE_X_ENGAGE_STEPS;
+    s->engaged = 1;
+}
+
+void triple_x_engage_fixed(triple_x_fixed_state *s)
+{
+    s->engaged = 1;
+}
+
+void triple_x_disengage_fixed(triple_x_fixed_state *s)
+{
+    s->engaged = 0;
+}
+
+/* round(u * c / n), half away from zero, exact in 128 bits; u itself when c >= n. */
+static int32_t triple_x_engage_scaled(int32_t u, uint32_t c, uint32_t n)
+{
+    triple_x_i128 mag;
+    triple_x_i128 q;
+    if (c >= n) {
+        return u;
+    }
+    mag = u < 0 ? -(triple_x_i128)u : (triple_x_i128)u;
+    q = (2 * mag * (triple_x_i128)c + (triple_x_i128)n) / (2 * (triple_x_i128)n);
+    return (int32_t)(u < 0 ? -q : q);
 }
 
 /* One sample of fixed-point bank b on input x (counts); returns the output counts
@@ -384,20 +464,17 @@ static triple_x_i128 triple_x_run_bank_fixed(const triple_x_fixed_bank *b, int64
     return triple_x_round_shift((triple_x_i128)out, b->dest_r);
 }
 
-void triple_x_step_fixed(triple_x_fixed_state *s, const int32_t y[TRIPLE_X_N_SENSORS], int32_t u[TRIPLE_X_N_ACTUATORS])
+void triple_x_output_fixed(triple_x_fixed_state *s, const int32_t y[TRIPLE_X_N_SENSORS], int32_t u[TRIPLE_X_N_ACTUATORS])
 {
-    int32_t yc[TRIPLE_X_N_SENSORS];
     int32_t f[TRIPLE_X_N_MODES];
     triple_x_i128 acc[TRIPLE_X_N_MODES];
-    triple_x_i128 next[TRIPLE_X_N_MODES];
     unsigned int b, i, j, l;
 
     for (j = 0u; j < TRIPLE_X_N_SENSORS; j++) {
-        yc[j] = triple_x_sat_to((triple_x_i128)y[j], triple_x_sensor_limit[j], &s->saturations);
+        s->y[j] = triple_x_sat_to((triple_x_i128)y[j], triple_x_sensor_limit[j], &s->saturations);
     }
     for (i = 0u; i < TRIPLE_X_N_MODES; i++) {
         acc[i] = 0;
-        next[i] = 0;
     }
     for (b = 0u; b < TRIPLE_X_END_CONTROLLER_BANKS; b++) {
         const triple_x_fixed_bank *bank = &triple_x_fixed_banks[b];
@@ -406,10 +483,6 @@ void triple_x_step_fixed(triple_x_fixed_state *s, const int32_t y[TRIPLE_X_N_SEN
     for (i = 0u; i < TRIPLE_X_N_MODES; i++) {
         f[i] = triple_x_sat_to(acc[i], INT32_MAX, &s->saturations);
     }
-    for (b = TRIPLE_X_END_CONTROLLER_BANKS; b < TRIPLE_X_END_SENSOR_BANKS; b++) {
-        const triple_x_fixed_bank *bank = &triple_x_fixed_banks[b];
-        next[bank->output] = triple_x_add(next[bank->output], triple_x_run_bank_fixed(bank, s->section, yc[bank->input], &s->saturations));
-    }
     for (l = 0u; l < TRIPLE_X_N_ACTUATORS; l++) {
         triple_x_i128 sum = 0;
         for (i = 0u; i < TRIPLE_X_N_MODES; i++) {
@@ -417,11 +490,41 @@ void triple_x_step_fixed(triple_x_fixed_state *s, const int32_t y[TRIPLE_X_N_SEN
         }
         u[l] = triple_x_sat_to(sum, triple_x_actuator_limit[l], &s->saturations);
     }
+    if (s->engaged) {
+        if (s->engage_count < TRIPLE_X_ENGAGE_STEPS) {
+            s->engage_count += 1u;
+        }
+    } else if (s->engage_count > 0u) {
+        s->engage_count -= 1u;
+    }
+    for (l = 0u; l < TRIPLE_X_N_ACTUATORS; l++) {
+        u[l] = triple_x_engage_scaled(u[l], s->engage_count, TRIPLE_X_ENGAGE_STEPS);
+    }
+}
+
+void triple_x_update_fixed(triple_x_fixed_state *s, const int32_t u_applied[TRIPLE_X_N_ACTUATORS])
+{
+    triple_x_i128 next[TRIPLE_X_N_MODES];
+    unsigned int b, i;
+
+    for (i = 0u; i < TRIPLE_X_N_MODES; i++) {
+        next[i] = 0;
+    }
+    for (b = TRIPLE_X_END_CONTROLLER_BANKS; b < TRIPLE_X_END_SENSOR_BANKS; b++) {
+        const triple_x_fixed_bank *bank = &triple_x_fixed_banks[b];
+        next[bank->output] = triple_x_add(next[bank->output], triple_x_run_bank_fixed(bank, s->section, s->y[bank->input], &s->saturations));
+    }
     for (b = TRIPLE_X_END_SENSOR_BANKS; b < TRIPLE_X_N_BANKS; b++) {
         const triple_x_fixed_bank *bank = &triple_x_fixed_banks[b];
-        next[bank->output] = triple_x_add(next[bank->output], triple_x_run_bank_fixed(bank, s->section, u[bank->input], &s->saturations));
+        next[bank->output] = triple_x_add(next[bank->output], triple_x_run_bank_fixed(bank, s->section, u_applied[bank->input], &s->saturations));
     }
     for (i = 0u; i < TRIPLE_X_N_MODES; i++) {
         s->eta[i] = triple_x_sat_to(next[i], INT32_MAX, &s->saturations);
     }
+}
+
+void triple_x_step_fixed(triple_x_fixed_state *s, const int32_t y[TRIPLE_X_N_SENSORS], int32_t u[TRIPLE_X_N_ACTUATORS])
+{
+    triple_x_output_fixed(s, y, u);
+    triple_x_update_fixed(s, u);
 }

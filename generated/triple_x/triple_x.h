@@ -7,19 +7,30 @@
  * cascade of second-order sections in the RCG biquad form (modalgen's docs/conventions.md;
  * how the pieces are wired and the order of operations: docs/wiring.md).
  *
- * Per sample: triple_x_step(s, y, u) reads the sensors y and writes the actuator
- * drives u; u depends on y only up to the previous sample (the estimator's one-sample
- * delay). y is read completely before u is written, so both may be the same array. The
- * state lives in the caller's triple_x_state and the coefficients are constants, so
- * several controllers can run independently.
+ * Per sample, in two phases: triple_x_output(s, y, u) reads the sensors y and writes
+ * the drives u (from the delayed estimates: u depends on y only up to the previous
+ * sample), clamped to TRIPLE_X_ACTUATOR_LIMITS where the design has them and scaled by
+ * the engage gain; then, once the drive has gone out, triple_x_update(s, u_applied)
+ * feeds the estimator with this sample's sensors and the drive really applied (after any
+ * limiter, output switch or watchdog downstream; pass u back when nothing intervened).
+ * triple_x_step(s, y, u) is both with u_applied = u. y is read completely before u
+ * is written, so both may be the same array. The state lives in the caller's
+ * triple_x_state and the coefficients are constants, so several controllers can run
+ * independently.
  *
- * An observer-based controller may be unstable on its own (loop open) even when the
- * closed loop is stable (docs/wiring.md, "The controller on its own"); the reset is
- * triple_x_init.
- * This controller is stable on its own (loop open: spectral radius 0.999987398380), so
- * its state stays bounded while the loop is open; still call the reset whenever the loop
- * is opened (outputs off, saturation, a watchdog trip), so that it starts again from
- * rest.
+ * Engage: after triple_x_init the controller is engaged (gain 1); triple_x_disengage
+ * ramps the gain linearly to 0 and triple_x_engage back to 1, over
+ * TRIPLE_X_ENGAGE_RAMP_SAMPLES samples (at once when 0). While disengaged keep calling
+ * both phases: fed the applied drive (0), the estimator is a plain observer and stays
+ * stable, so the controller is ready when it is engaged again (docs/wiring.md, "The
+ * controller on its own").
+ *
+ * The controller on its own (loop open):
+ * Fed its own computed drive (step, or update(u) with u = output) it is stable (spectral
+ * radius 0.999987398380). Fed the drive really applied (update(u_applied), u_applied = 0
+ * with the outputs off) it is stable (spectral radius 0.999978169041): wire u_applied
+ * from after the limiter and the watchdog, and keep both phases running while the loop
+ * is open.
  *
  * The outputs are bit-identical to modalgen's reference model (simulate::RtController) if
  * doubles are IEEE 754 binary64 evaluated in double (FLT_EVAL_METHOD 0, e.g. SSE2 or
@@ -47,6 +58,9 @@ extern "C" {
 #define TRIPLE_X_N_BANKS 9
 #define TRIPLE_X_N_SECTIONS 21
 
+/* Engage ramp length in samples (0: the gain switches at once). */
+#define TRIPLE_X_ENGAGE_RAMP_SAMPLES 0u
+
 /* Sensor order (y): index by name, and name by index. */
 #define TRIPLE_X_SENSOR_M1_X 0
 #define TRIPLE_X_SENSOR_0 "M1_X"
@@ -63,6 +77,11 @@ typedef struct {
     double section[TRIPLE_X_N_SECTIONS][2];
     /* The delayed modal estimates: eta[i] is mode i+1's estimate for this sample. */
     double eta[TRIPLE_X_N_MODES];
+    /* The sensors of this sample, stored by triple_x_output for triple_x_update. */
+    double y[TRIPLE_X_N_SENSORS];
+    /* Engage counter c (the gain is c / max(ramp, 1)) and its direction (1: engaging). */
+    unsigned long engage_count;
+    int engaged;
 } triple_x_state;
 
 /* Fixed-point controller (32-bit coefficients, see triple_x.c): sensors and
@@ -85,18 +104,47 @@ typedef struct {
     int32_t eta[TRIPLE_X_N_MODES];
     /* Saturated stores since the last init (non-zero: the output was clipped somewhere). */
     uint64_t saturations;
+    /* The clamped sensor counts of this sample (stored by triple_x_output_fixed). */
+    int32_t y[TRIPLE_X_N_SENSORS];
+    /* Engage counter and direction, as in triple_x_state. */
+    uint32_t engage_count;
+    int engaged;
 } triple_x_fixed_state;
 
-/* Zero all fixed-point state and the saturation counter. */
+/* Zero all fixed-point state and the saturation counter; engaged (gain 1). */
 void triple_x_init_fixed(triple_x_fixed_state *s);
 
-/* One fixed-point sample: sensor counts y -> drive counts u (integer only). */
+/* Ramp the fixed-point engage gain towards 1 / towards 0 (from where it is). */
+void triple_x_engage_fixed(triple_x_fixed_state *s);
+void triple_x_disengage_fixed(triple_x_fixed_state *s);
+
+/* First phase: sensor counts y -> drive counts u (saturated at the limits, engage gain
+ * applied). */
+void triple_x_output_fixed(triple_x_fixed_state *s, const int32_t y[TRIPLE_X_N_SENSORS], int32_t u[TRIPLE_X_N_ACTUATORS]);
+
+/* Second phase: the estimator fed with this sample's sensors and the drive counts really
+ * applied, then the one-sample delay. */
+void triple_x_update_fixed(triple_x_fixed_state *s, const int32_t u_applied[TRIPLE_X_N_ACTUATORS]);
+
+/* One fixed-point sample: output then update with the same drive (integer only). */
 void triple_x_step_fixed(triple_x_fixed_state *s, const int32_t y[TRIPLE_X_N_SENSORS], int32_t u[TRIPLE_X_N_ACTUATORS]);
 
-/* Zero all state (also resets a running controller). */
+/* Zero all state (also resets a running controller); engaged (gain 1). */
 void triple_x_init(triple_x_state *s);
 
-/* One sample: sensors y (sensor order above) -> actuator drives u (actuator order). */
+/* Ramp the engage gain towards 1 / towards 0 (from where it is). */
+void triple_x_engage(triple_x_state *s);
+void triple_x_disengage(triple_x_state *s);
+
+/* First phase: sensors y (sensor order above) -> actuator drives u (actuator order),
+ * clamped and scaled by the engage gain. */
+void triple_x_output(triple_x_state *s, const double y[TRIPLE_X_N_SENSORS], double u[TRIPLE_X_N_ACTUATORS]);
+
+/* Second phase: the estimator fed with this sample's sensors and the drive really applied
+ * (u_applied, actuator order), then the one-sample delay. */
+void triple_x_update(triple_x_state *s, const double u_applied[TRIPLE_X_N_ACTUATORS]);
+
+/* One sample: triple_x_output, then triple_x_update with the same drive. */
 void triple_x_step(triple_x_state *s, const double y[TRIPLE_X_N_SENSORS], double u[TRIPLE_X_N_ACTUATORS]);
 
 #ifdef __cplusplus

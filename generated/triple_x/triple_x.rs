@@ -8,21 +8,39 @@
 // code: no std, no alloc, no unsafe, no dependencies. Use it with `mod triple_x;`,
 // `#[path]` or `include!`.
 //
-// An observer-based controller may be unstable on its own (loop open) even when the closed
-// loop is stable (docs/wiring.md, "The controller on its own"); the reset is `reset()`.
-// This controller is stable on its own (loop open: spectral radius 0.999987398380), so
-// its state stays bounded while the loop is open; still call the reset whenever the loop
-// is opened (outputs off, saturation, a watchdog trip), so that it starts again from
-// rest.
+// Per sample, in two phases: `output(&y)` computes the drives from the delayed estimates
+// (u depends on y only up to the previous sample), clamped to `ACTUATOR_LIMITS` where the
+// design has them and scaled by the engage gain; then, once the drive has gone out,
+// `update(&u_applied)` feeds the estimator with this sample's sensors and the drive really
+// applied (after any limiter, output switch or watchdog downstream; pass u back when nothing
+// intervened). `step(&y)` is both with u_applied = u.
+//
+// Engage: `new()` is engaged (gain 1); `disengage()` ramps the gain linearly to 0 and
+// `engage()` back to 1, over `ENGAGE_RAMP_SAMPLES` samples (at once when 0). While
+// disengaged keep calling both phases: fed the applied drive (0), the estimator is a plain
+// observer and stays stable, so the controller is ready when it is engaged again
+// (docs/wiring.md, "The controller on its own").
+//
+// The controller on its own (loop open):
+// Fed its own computed drive (step, or update(u) with u = output) it is stable (spectral
+// radius 0.999987398380). Fed the drive really applied (update(u_applied), u_applied = 0
+// with the outputs off) it is stable (spectral radius 0.999978169041): wire u_applied
+// from after the limiter and the watchdog, and keep both phases running while the loop
+// is open.
 //
 // Per sample, with eta the delayed modal estimates (the order of modalgen's reference model,
 // simulate.rs; every sum starts from 0.0 and adds in table order), bit-identical to that
 // model and to the emitted C:
 //   1. f[i]    = sum of mode i's controller banks, fed with eta[i];
-//   2. next[i] = sum of mode i's estimator banks fed with a sensor y[j];
-//   3. u[l]    = sum over modes i of DRIVE[l][i] * f[i];
-//   4. next[i] = next[i] + mode i's estimator banks fed with a drive u[l];
-//   5. eta     = next (the one-sample delay), so u depends on y up to the previous sample.
+//   2. next[i] = sum of mode i's estimator banks fed with a sensor y[j] (stored);
+//   3. u[l]    = sum over modes i of DRIVE[l][i] * f[i], clamped to the actuator limits
+//               (when the design has them), times the engage gain c / N: this is `output`
+//               (which runs 1 and 3 and stores y);
+//   4. next[i] = next[i] + mode i's estimator banks fed with the applied drive u_applied[l];
+//   5. eta     = next (the one-sample delay): `update` runs 2, 4 and 5.
+// The engage counter c moves one step towards N = max(ramp samples, 1) (engaged) or 0
+// (disengaged) before each output; the gain c / N is exactly 1 when engaged, so then `step`
+// gives the same bits as without the gain.
 // A bank computes v = x * gain, then for each of its sections, with state (w, u):
 //   w' = v + a11*w + a12*u;  v = v + c1*w + c2*u;  u' = w + u.
 
@@ -46,6 +64,10 @@ pub const N_MODES: usize = 3;
 pub const N_BANKS: usize = 9;
 /// Number of second-order sections, all banks together.
 pub const N_SECTIONS: usize = 21;
+/// Engage ramp length in samples (0: the gain switches at once).
+pub const ENGAGE_RAMP_SAMPLES: u32 = 0;
+/// The engage counter's full value max(ramp samples, 1); the gain is count / this.
+const ENGAGE_STEPS: u32 = 1;
 
 /// Sensor names in the order of `y`.
 pub const SENSORS: [&str; N_SENSORS] = ["M1_X"];
@@ -175,32 +197,62 @@ pub struct Controller {
     sections: [[f64; 2]; N_SECTIONS],
     /// The delayed modal estimates: `eta[i]` is mode i+1's estimate for this sample.
     eta: [f64; N_MODES],
+    /// The sensors of this sample, stored by `output` for `update`.
+    y: [f64; N_SENSORS],
+    /// Engage counter c (the gain is c / `ENGAGE_STEPS`) and its direction.
+    engage_count: u32,
+    engaged: bool,
 }
 
 impl Controller {
-    /// A controller at rest (all state zero).
+    /// A controller at rest (all state zero), engaged (gain 1).
     #[must_use]
     pub const fn new() -> Self {
         Self {
             sections: [[0.0; 2]; N_SECTIONS],
             eta: [0.0; N_MODES],
+            y: [0.0; N_SENSORS],
+            engage_count: ENGAGE_STEPS,
+            engaged: true,
         }
     }
 
-    /// Back to rest (all state zero).
+    /// Back to rest (all state zero), engaged (gain 1).
     pub fn reset(&mut self) {
         *self = Self::new();
     }
 
-    /// One sample: sensors `y` (order `SENSORS`) -> actuator drives (order `ACTUATORS`).
+    /// Ramp the engage gain towards 1 (from where it is).
+    pub fn engage(&mut self) {
+        self.engaged = true;
+    }
+
+    /// Ramp the engage gain towards 0 (from where it is).
+    pub fn disengage(&mut self) {
+        self.engaged = false;
+    }
+
+    /// The engage gain the last `output` applied (1 after `new`).
+    #[must_use]
+    pub fn engage_gain(&self) -> f64 {
+        f64::from(self.engage_count) / f64::from(ENGAGE_STEPS)
+    }
+
+    /// One sample: sensors `y` (order `SENSORS`) -> actuator drives (order `ACTUATORS`):
+    /// `output`, then `update` with the same drive.
     pub fn step(&mut self, y: &[f64; N_SENSORS]) -> [f64; N_ACTUATORS] {
+        let u = self.output(y);
+        self.update(&u);
+        u
+    }
+
+    /// First phase: the drives from the delayed estimates, clamped and scaled by the engage
+    /// gain; stores `y` for `update`.
+    pub fn output(&mut self, y: &[f64; N_SENSORS]) -> [f64; N_ACTUATORS] {
+        self.y = *y;
         let mut f = [0.0; N_MODES];
         for bank in &BANKS[..END_CONTROLLER_BANKS] {
             f[bank.output] += run_bank(bank, &mut self.sections, self.eta[bank.input]);
-        }
-        let mut next = [0.0; N_MODES];
-        for bank in &BANKS[END_CONTROLLER_BANKS..END_SENSOR_BANKS] {
-            next[bank.output] += run_bank(bank, &mut self.sections, y[bank.input]);
         }
         let mut u = [0.0; N_ACTUATORS];
         for (u_l, row) in u.iter_mut().zip(&DRIVE) {
@@ -210,11 +262,31 @@ impl Controller {
             }
             *u_l = acc;
         }
+        if self.engaged {
+            if self.engage_count < ENGAGE_STEPS {
+                self.engage_count += 1;
+            }
+        } else if self.engage_count > 0 {
+            self.engage_count -= 1;
+        }
+        let gain = self.engage_gain();
+        for u_l in &mut u {
+            *u_l *= gain;
+        }
+        u
+    }
+
+    /// Second phase: the estimator fed with this sample's sensors and the drive really
+    /// applied (`u_applied`, order `ACTUATORS`), then the one-sample delay.
+    pub fn update(&mut self, u_applied: &[f64; N_ACTUATORS]) {
+        let mut next = [0.0; N_MODES];
+        for bank in &BANKS[END_CONTROLLER_BANKS..END_SENSOR_BANKS] {
+            next[bank.output] += run_bank(bank, &mut self.sections, self.y[bank.input]);
+        }
         for bank in &BANKS[END_SENSOR_BANKS..] {
-            next[bank.output] += run_bank(bank, &mut self.sections, u[bank.input]);
+            next[bank.output] += run_bank(bank, &mut self.sections, u_applied[bank.input]);
         }
         self.eta = next;
-        u
     }
 }
 
@@ -424,20 +496,28 @@ pub struct ControllerFixed {
     /// The delayed modal estimates (counts).
     eta: [i32; N_MODES],
     saturations: u64,
+    /// The clamped sensor counts of this sample, stored by `output` for `update`.
+    y: [i32; N_SENSORS],
+    /// Engage counter and direction, as in `Controller`.
+    engage_count: u32,
+    engaged: bool,
 }
 
 impl ControllerFixed {
-    /// A controller at rest.
+    /// A controller at rest, engaged (gain 1).
     #[must_use]
     pub const fn new() -> Self {
         Self {
             sections: [[0; 2]; N_SECTIONS],
             eta: [0; N_MODES],
             saturations: 0,
+            y: [0; N_SENSORS],
+            engage_count: ENGAGE_STEPS,
+            engaged: true,
         }
     }
 
-    /// Back to rest (state and saturation counter zero).
+    /// Back to rest (state and saturation counter zero), engaged.
     pub fn reset(&mut self) {
         *self = Self::new();
     }
@@ -448,11 +528,29 @@ impl ControllerFixed {
         self.saturations
     }
 
-    /// One sample: sensor counts -> drive counts (integer only).
+    /// Ramp the engage gain towards 1 (from where it is).
+    pub fn engage(&mut self) {
+        self.engaged = true;
+    }
+
+    /// Ramp the engage gain towards 0 (from where it is).
+    pub fn disengage(&mut self) {
+        self.engaged = false;
+    }
+
+    /// One sample: sensor counts -> drive counts (integer only): `output`, then `update`
+    /// with the same drive.
     pub fn step(&mut self, y: &[i32; N_SENSORS]) -> [i32; N_ACTUATORS] {
+        let u = self.output(y);
+        self.update(&u);
+        u
+    }
+
+    /// First phase: sensor counts -> drive counts, saturated at the limits, engage gain
+    /// applied; stores the clamped sensors for `update`.
+    pub fn output(&mut self, y: &[i32; N_SENSORS]) -> [i32; N_ACTUATORS] {
         let sat = &mut self.saturations;
-        let mut yc = [0i32; N_SENSORS];
-        for ((c, &v), &lim) in yc.iter_mut().zip(y).zip(&FIXED_SENSOR_LIMITS) {
+        for ((c, &v), &lim) in self.y.iter_mut().zip(y).zip(&FIXED_SENSOR_LIMITS) {
             *c = sat_to(i128::from(v), lim, sat);
         }
         let mut acc = [0i128; N_MODES];
@@ -464,11 +562,6 @@ impl ControllerFixed {
         for (f_i, &a) in f.iter_mut().zip(&acc) {
             *f_i = sat_to(a, i32::MAX, sat);
         }
-        let mut next = [0i128; N_MODES];
-        for bank in &FIXED_BANKS[END_CONTROLLER_BANKS..END_SENSOR_BANKS] {
-            let o = run_bank_fixed(bank, &mut self.sections, yc[bank.input], sat);
-            next[bank.output] = next[bank.output].saturating_add(o);
-        }
         let mut u = [0i32; N_ACTUATORS];
         for ((u_l, row), &lim) in u.iter_mut().zip(&FIXED_DRIVE).zip(&FIXED_ACTUATOR_LIMITS) {
             let mut sum = 0i128;
@@ -477,15 +570,47 @@ impl ControllerFixed {
             }
             *u_l = sat_to(sum, lim, sat);
         }
+        if self.engaged {
+            if self.engage_count < ENGAGE_STEPS {
+                self.engage_count += 1;
+            }
+        } else if self.engage_count > 0 {
+            self.engage_count -= 1;
+        }
+        for u_l in &mut u {
+            *u_l = engage_scaled(*u_l, self.engage_count, ENGAGE_STEPS);
+        }
+        u
+    }
+
+    /// Second phase: the estimator fed with this sample's sensors and the drive counts
+    /// really applied, then the one-sample delay.
+    pub fn update(&mut self, u_applied: &[i32; N_ACTUATORS]) {
+        let sat = &mut self.saturations;
+        let mut next = [0i128; N_MODES];
+        for bank in &FIXED_BANKS[END_CONTROLLER_BANKS..END_SENSOR_BANKS] {
+            let o = run_bank_fixed(bank, &mut self.sections, self.y[bank.input], sat);
+            next[bank.output] = next[bank.output].saturating_add(o);
+        }
         for bank in &FIXED_BANKS[END_SENSOR_BANKS..] {
-            let o = run_bank_fixed(bank, &mut self.sections, u[bank.input], sat);
+            let o = run_bank_fixed(bank, &mut self.sections, u_applied[bank.input], sat);
             next[bank.output] = next[bank.output].saturating_add(o);
         }
         for (e, &n) in self.eta.iter_mut().zip(&next) {
             *e = sat_to(n, i32::MAX, sat);
         }
-        u
     }
+}
+
+/// `round(u * c / n)`, half away from zero, exact in i128; `u` itself when `c >= n`.
+fn engage_scaled(u: i32, c: u32, n: u32) -> i32 {
+    if c >= n {
+        return u;
+    }
+    let mag = i128::from(u).abs();
+    let q = (2 * mag * i128::from(c) + i128::from(n)) / (2 * i128::from(n));
+    // q <= |u| because c < n.
+    i32::try_from(if u < 0 { -q } else { q }).unwrap_or(0)
 }
 
 impl Default for ControllerFixed {

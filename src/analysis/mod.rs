@@ -15,6 +15,7 @@
 //! controllers run their emitted SOS cascades. The drive u[k] is applied at kT.
 
 pub mod closed_loop;
+pub mod engage;
 pub mod mismatch;
 pub mod montecarlo;
 pub mod noise;

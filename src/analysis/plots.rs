@@ -16,6 +16,10 @@
 //!   Fig. 19 (sensor noise at the target at 20 Hz against R2, one line per R1) and Fig. 20
 //!   (worst settling time against R1, one line per R2, with the 10 s requirement).
 //!
+//! * `engage.svg`, `saturation.svg`, `trip.svg` (`engage_plots`, from
+//!   `engage::EngageAnalysis`): target and drives against time in the engage, saturation
+//!   and trip runs.
+//!
 //! Every plot is byte-deterministic: the SVG back end writes integer pixel coordinates, and
 //! the data come from sequential computations (Monte-Carlo sums in trial order).
 
@@ -507,6 +511,11 @@ pub fn title(file: &str) -> &'static str {
         "bode_estimator.svg" => "Bode plots of the estimator banks",
         "sweep_noise.svg" => "Sensor noise at 20 Hz against R2 per R1 (paper Fig. 19)",
         "sweep_settling.svg" => "Worst settling time against R1 per R2 (paper Fig. 20)",
+        "engage.svg" => "Engage after 10 s with the outputs off",
+        "saturation.svg" => {
+            "Saturating impulse: the estimator fed the applied vs the computed drive"
+        }
+        "trip.svg" => "Watchdog trip for 10 s, then engage",
         _ => "plot",
     }
 }
@@ -821,4 +830,204 @@ pub fn plots(g: &Generated) -> Result<Vec<(String, String)>, Error> {
         add("montecarlo_poles.svg", montecarlo_poles(g, 0.2, 100, 1))?;
     }
     Ok(v)
+}
+
+/// One line of a time-series panel: label, points, colour, dashed.
+type TimeLine = (String, Vec<(f64, f64)>, RGBColor, bool);
+
+/// Two stacked panels against time: the target (µm or µrad) and the drives, with vertical
+/// marks at the events.
+fn time_panels(
+    title: &str,
+    target_unit: &str,
+    drive_unit: &str,
+    top: &[TimeLine],
+    bottom: &[TimeLine],
+    events: &[(f64, &str)],
+) -> Result<String, Error> {
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (900, 700)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let root = root.titled(title, ("sans-serif", 20)).map_err(plot_err)?;
+        let panels = root.split_evenly((2, 1));
+        for (area, (lines, y_desc)) in panels.iter().zip([
+            (top, format!("target ({target_unit})")),
+            (bottom, format!("drive ({drive_unit})")),
+        ]) {
+            let t_max = lines
+                .iter()
+                .flat_map(|l| l.1.last().map(|p| p.0))
+                .fold(1.0f64, f64::max);
+            let y_max = lines
+                .iter()
+                .flat_map(|l| l.1.iter().map(|p| p.1.abs()))
+                .filter(|v| v.is_finite())
+                .fold(0.0f64, f64::max);
+            let y_max = if y_max > 0.0 { 1.1 * y_max } else { 1.0 };
+            let mut chart = ChartBuilder::on(area)
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(80)
+                .build_cartesian_2d(0.0..t_max, -y_max..y_max)
+                .map_err(plot_err)?;
+            chart
+                .configure_mesh()
+                .x_desc("time (s)")
+                .y_desc(y_desc)
+                .y_label_formatter(&|v| {
+                    if v.abs() < 1e-9 * y_max {
+                        "0".to_string()
+                    } else if (0.01..1000.0).contains(&y_max) {
+                        format!("{v:.1}")
+                    } else {
+                        format!("{v:.1e}")
+                    }
+                })
+                .draw()
+                .map_err(plot_err)?;
+            for (label, points, colour, dashed) in lines {
+                let c = *colour;
+                let clipped = points
+                    .iter()
+                    .map(|&(t, v)| (t, v.clamp(-y_max, y_max)))
+                    .collect::<Vec<_>>();
+                let series = if *dashed {
+                    chart.draw_series(DashedLineSeries::new(clipped, 6, 4, c.stroke_width(1)))
+                } else {
+                    chart.draw_series(LineSeries::new(clipped, c.stroke_width(1)))
+                };
+                series
+                    .map_err(plot_err)?
+                    .label(label.clone())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                    });
+            }
+            for &(t, label) in events {
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        vec![(t, -y_max), (t, y_max)],
+                        3,
+                        3,
+                        BLACK.stroke_width(1),
+                    ))
+                    .map_err(plot_err)?;
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        label.to_string(),
+                        (t, 0.92 * y_max),
+                        ("sans-serif", 13),
+                    )))
+                    .map_err(plot_err)?;
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::LowerRight)
+                .background_style(WHITE.mix(0.9))
+                .border_style(BLACK)
+                .draw()
+                .map_err(plot_err)?;
+        }
+        root.present().map_err(plot_err)?;
+    }
+    Ok(out)
+}
+
+/// `engage.svg`, `saturation.svg`, `trip.svg`: the runs of `analysis::engage`.
+pub fn engage_plots(
+    g: &Generated,
+    e: &super::engage::EngageAnalysis,
+) -> Result<Vec<(String, String)>, Error> {
+    use super::engage::{TRIP_AT_S, Trace};
+    let micro = 1e6;
+    let target = |tr: &Trace| -> Vec<(f64, f64)> {
+        tr.time_s
+            .iter()
+            .zip(&tr.target)
+            .map(|(&t, &z)| (t, micro * z))
+            .collect()
+    };
+    let drives = |tr: &Trace, dashed: bool, suffix: &str| -> Vec<TimeLine> {
+        tr.drive
+            .iter()
+            .zip(&g.design.actuators)
+            .enumerate()
+            .map(|(l, (d, a))| {
+                (
+                    format!("{}{suffix}", a.name),
+                    tr.time_s.iter().copied().zip(d.iter().copied()).collect(),
+                    COLOURS[l % COLOURS.len()],
+                    dashed,
+                )
+            })
+            .collect()
+    };
+    let z_unit = if target_unit(g).starts_with("rad") {
+        "µrad"
+    } else {
+        "µm"
+    };
+    let u_unit = "design units: N, N·m";
+    let off = crate::limits::OUTPUTS_OFF_S;
+    let name = &g.design.name;
+    let engage = time_panels(
+        &format!("{name}: engage after 10 s with the outputs off"),
+        z_unit,
+        u_unit,
+        &[("target".into(), target(&e.engage.trace), COLOURS[0], false)],
+        &drives(&e.engage.trace, false, ""),
+        &[(off, "engage()")],
+    )?;
+    let s = &e.saturation;
+    let mut sat_drives = drives(&s.applied, false, " (applied fed)");
+    sat_drives.extend(drives(&s.computed, true, " (computed fed)"));
+    let saturation = time_panels(
+        &format!("{name}: saturating impulse, estimator fed the applied vs the computed drive"),
+        z_unit,
+        u_unit,
+        &[
+            (
+                "applied drive fed".into(),
+                target(&s.applied),
+                COLOURS[0],
+                false,
+            ),
+            (
+                "computed drive fed".into(),
+                target(&s.computed),
+                COLOURS[1],
+                true,
+            ),
+        ],
+        &sat_drives,
+        &[],
+    )?;
+    let tr = &e.trip;
+    let trip = time_panels(
+        &format!("{name}: watchdog trip for 10 s, then engage()"),
+        z_unit,
+        u_unit,
+        &[
+            (
+                "applied drive fed (disengaged)".into(),
+                target(&tr.trace),
+                COLOURS[0],
+                false,
+            ),
+            (
+                "computed drive fed".into(),
+                target(&tr.trace_computed),
+                COLOURS[1],
+                true,
+            ),
+        ],
+        &drives(&tr.trace, false, ""),
+        &[(TRIP_AT_S, "trip"), (TRIP_AT_S + off, "engage()")],
+    )?;
+    Ok(vec![
+        ("engage.svg".to_string(), engage),
+        ("saturation.svg".to_string(), saturation),
+        ("trip.svg".to_string(), trip),
+    ])
 }

@@ -362,6 +362,8 @@ pub struct Headline {
     pub modal_margins: Option<Vec<(f64, f64)>>,
     /// The robustness gate, tolerances and worst case (`analysis::robustness`).
     pub robustness: super::robustness::Assessment,
+    /// Engage, saturation and trip runs (`analysis::engage`); `None` for an unstable loop.
+    pub engage: Option<super::engage::EngageAnalysis>,
 }
 
 /// The frequencies of the classic margin: 400 log-spaced points, 0.05–100 Hz.
@@ -463,6 +465,7 @@ pub fn headline(
         classic_margins: classic_margins(g),
         modal_margins: modal_margins(g),
         robustness,
+        engage: (g.closed_loop_spectral_radius() < 1.0).then(|| super::engage::analyse(g)),
     })
 }
 
@@ -482,6 +485,23 @@ fn verdict(s: &Settling) -> &'static str {
 
 /// The report.md section of the headline figures (Markdown), with links to `plots`
 /// (`(file name, title)`, relative to report.md).
+/// The drives' units as report.md names them: N, N·m, or both.
+fn drive_units(g: &Generated) -> &'static str {
+    if matches!(g.design.plant, crate::design::PlantSpec::Matrices(_)) {
+        return "(design units)";
+    }
+    let rotational =
+        |a: &crate::design::Channel| g.design.coordinates[a.coordinate].ends_with(".pitch");
+    match (
+        g.design.actuators.iter().any(rotational),
+        g.design.actuators.iter().all(rotational),
+    ) {
+        (false, _) => "N",
+        (true, true) => "N·m",
+        (true, false) => "N or N·m",
+    }
+}
+
 pub fn headline_markdown(g: &Generated, h: &Headline, plots: &[(String, String)]) -> String {
     use std::fmt::Write;
     let mut r = String::new();
@@ -635,6 +655,10 @@ pub fn headline_markdown(g: &Generated, h: &Headline, plots: &[(String, String)]
         }
     }
     r += &super::robustness::markdown(g, &h.robustness);
+    if let Some(e) = &h.engage {
+        let _ = writeln!(r, "\n## Engage, saturation and trips\n");
+        r += &e.markdown(crate::limits::SETTLING_REQUIREMENT_S, drive_units(g));
+    }
     if !plots.is_empty() {
         let _ = writeln!(r, "\n**Plots** (`plots/`, SVG):\n");
         for (file, title) in plots {

@@ -210,6 +210,18 @@ pub fn verdict(
                 .into(),
         ),
     });
+    if let Some(e) = &headline.engage {
+        requirements.push(Requirement {
+            name: "engage, saturation and trip".into(),
+            met: e.met(req),
+            finding: e.finding(),
+            remedy: Some(
+                "see report.md \"Engage, saturation and trips\": shorten output.engage_ramp_s, \
+                 raise output.actuator_limits, or raise the gains of the slow modes"
+                    .into(),
+            ),
+        });
+    }
     let (met, finding) = match step {
         StepCheck::Done(report) => (
             report.check().is_ok(),
@@ -230,9 +242,10 @@ pub fn verdict(
     let mut warnings = Vec::new();
     if controller_alone_radius >= 1.0 {
         warnings.push(format!(
-            "the controller is unstable on its own (loop open, spectral radius \
-             {controller_alone_radius:.9}): stop or reset it whenever the loop opens \
-             (docs/wiring.md#the-controller-on-its-own)"
+            "the controller fed its own computed drive is unstable on its own (loop open, \
+             spectral radius {controller_alone_radius:.9}): feed its estimator the drive \
+             really applied (update(u_applied), wired after the limiter and the watchdog) or \
+             reset it whenever the loop opens (docs/wiring.md#the-controller-on-its-own)"
         ));
     }
     for (name, ms) in [

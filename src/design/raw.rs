@@ -152,6 +152,9 @@ pub(super) struct RawClassic {
 pub(super) struct RawOutput {
     pub module_prefix: Option<String>,
     pub sections_per_bank: Option<u64>,
+    /// One number for every actuator, or one per actuator.
+    pub actuator_limits: Option<StateWeight>,
+    pub engage_ramp_s: Option<f64>,
     pub fixed_point: Option<RawFixedPoint>,
 }
 

@@ -967,9 +967,15 @@ impl Checker<'_> {
         sensors: usize,
         actuators: usize,
     ) -> Result<OutputSpec, DesignError> {
-        let (module_prefix, sections, fixed_point) = match o {
-            Some(o) => (o.module_prefix, o.sections_per_bank, o.fixed_point),
-            None => (None, None, None),
+        let (module_prefix, sections, limits, ramp, fixed_point) = match o {
+            Some(o) => (
+                o.module_prefix,
+                o.sections_per_bank,
+                o.actuator_limits,
+                o.engage_ramp_s,
+                o.fixed_point,
+            ),
+            None => (None, None, None, None, None),
         };
         let module_prefix = match module_prefix {
             Some(p) => {
@@ -1008,10 +1014,48 @@ impl Checker<'_> {
                 ),
             ));
         }
-        let fixed_point = self.fixed_point(fixed_point, sensors, actuators)?;
+        let actuator_limits = match limits {
+            Some(l) => Some(self.full_scales(
+                "output.actuator_limits",
+                Some(l),
+                actuators,
+                "actuator",
+                limits::DEFAULT_FULL_SCALE,
+            )?),
+            None => None,
+        };
+        let engage_ramp_s = match ramp {
+            Some(t) => self.in_range("output.engage_ramp_s", t, &limits::ENGAGE_RAMP_S)?,
+            None => limits::DEFAULT_ENGAGE_RAMP_S,
+        };
+        let fixed_point =
+            self.fixed_point(fixed_point, sensors, actuators, actuator_limits.as_deref())?;
+        if let Some(limits) = &actuator_limits {
+            for (l, (&limit, &full)) in limits
+                .iter()
+                .zip(&fixed_point.actuator_full_scale)
+                .enumerate()
+            {
+                if limit > full {
+                    return Err(self.err(
+                        format!("output.actuator_limits[{l}]"),
+                        format!(
+                            "must be at most the actuator's fixed-point full scale \
+                             (output.fixed_point.actuator_full_scale[{l}] = {}): the \
+                             fixed-point drive saturates at its full scale first; raise the \
+                             full scale or lower the limit, found {}",
+                            num(full),
+                            num(limit)
+                        ),
+                    ));
+                }
+            }
+        }
         Ok(OutputSpec {
             module_prefix,
             sections_per_bank: usize::try_from(sections_per_bank).unwrap_or(10),
+            actuator_limits,
+            engage_ramp_s,
             fixed_point,
         })
     }
@@ -1022,6 +1066,7 @@ impl Checker<'_> {
         f: Option<RawFixedPoint>,
         sensors: usize,
         actuators: usize,
+        actuator_limits: Option<&[f64]>,
     ) -> Result<FixedPointSpec, DesignError> {
         use crate::limits::{
             DEFAULT_COEFFICIENT_BITS, DEFAULT_FULL_SCALE, DEFAULT_STEP_FRACTION,
@@ -1072,13 +1117,18 @@ impl Checker<'_> {
             "sensor",
             DEFAULT_FULL_SCALE,
         )?;
-        let actuator_full_scale = self.full_scales(
-            "output.fixed_point.actuator_full_scale",
-            f.actuator_full_scale,
-            actuators,
-            "actuator",
-            DEFAULT_FULL_SCALE,
-        )?;
+        let actuator_full_scale = match (f.actuator_full_scale, actuator_limits) {
+            // Omitted with limits given: full scale at the limit, so that the fixed-point
+            // drive uses its whole range up to where the controller clamps anyway.
+            (None, Some(limits)) => limits.to_vec(),
+            (given, _) => self.full_scales(
+                "output.fixed_point.actuator_full_scale",
+                given,
+                actuators,
+                "actuator",
+                DEFAULT_FULL_SCALE,
+            )?,
+        };
         Ok(FixedPointSpec {
             coefficient_bits: u32::try_from(coefficient_bits).unwrap_or(u32::MAX),
             step_tolerance,

@@ -111,6 +111,13 @@ pub(crate) struct CodeModel {
     pub sections: Vec<SectionRow>,
     /// One per actuator: the row of the drive matrix and the actuator's name.
     pub drive: Vec<Row>,
+    /// `output.actuator_limits` as literals joined by ", " (design order), when given.
+    pub actuator_limits: Option<String>,
+    /// Engage ramp in samples, and the counter's full value max(ramp, 1) as an integer and
+    /// as a floating literal (the gain is count / that).
+    pub engage_ramp_samples: u32,
+    pub engage_steps: u32,
+    pub engage_steps_literal: String,
     /// The fixed-point controller (`fixed::FixedController`), when emitted.
     pub fixed: Option<FixedCode>,
 }
@@ -277,23 +284,27 @@ fn open_loop_lines(g: &Generated) -> Vec<String> {
     let radius = crate::realise::closed_loop_poles(&alone)
         .map(|p| crate::numerics::spectral_radius(&p))
         .unwrap_or(f64::NAN);
-    let text = if radius < 1.0 {
+    let off = crate::realise::outputs_off_spectral_radius(&g.controller);
+    let fed_computed = if radius < 1.0 {
         format!(
-            "This controller is stable on its own (loop open: spectral radius {radius:.12}), \
-             so its state stays bounded while the loop is open; still call the reset whenever \
-             the loop is opened (outputs off, saturation, a watchdog trip), so that it starts \
-             again from rest."
+            "Fed its own computed drive (step, or update(u) with u = output) it is stable \
+             (spectral radius {radius:.12})."
         )
     } else {
         let growth = g.design.sample_rate_hz * radius.ln();
         format!(
-            "This controller is UNSTABLE on its own (loop open: spectral radius {radius:.12}; \
-             its state grows by a factor e every {:.3} s while the loop is open). Call the \
-             reset whenever the loop is opened (outputs off, saturation, a watchdog trip) and \
-             start again from that zero state.",
+            "Fed its own computed drive (step, or update(u) with u = output) it is UNSTABLE \
+             (spectral radius {radius:.12}; its state grows by a factor e every {:.3} s while \
+             the loop is open).",
             1.0 / growth
         )
     };
+    let text = format!(
+        "{fed_computed} Fed the drive really applied (update(u_applied), u_applied = 0 with \
+         the outputs off) it is {} (spectral radius {off:.12}): wire u_applied from after the \
+         limiter and the watchdog, and keep both phases running while the loop is open.",
+        if off < 1.0 { "stable" } else { "UNSTABLE" }
+    );
     let mut lines = vec![String::new()];
     for word in text.split(' ') {
         let last = lines.last_mut().expect("one line");
@@ -432,6 +443,21 @@ impl CodeModel {
             banks,
             sections,
             drive,
+            actuator_limits: match &layout.actuator_limits {
+                Some(limits) => Some(
+                    limits
+                        .iter()
+                        .map(|&v| lit(v, &|| "an actuator limit".into()))
+                        .collect::<Result<Vec<_>, _>>()?
+                        .join(", "),
+                ),
+                None => None,
+            },
+            engage_ramp_samples: layout.engage_ramp_samples,
+            engage_steps: layout.engage_steps(),
+            engage_steps_literal: lit(f64::from(layout.engage_steps()), &|| {
+                "the engage steps".into()
+            })?,
         })
     }
 }

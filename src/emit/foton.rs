@@ -10,7 +10,9 @@
 //!   banner, a modalgen comment line, its DESIGN line(s), the `###…###` separator, its
 //!   coefficient lines and a blank line;
 //! * the bank in section (FM) 0, switching type 21 (input always on, output switched
-//!   immediately, docs/foton-file.md#switching-fields), ramp 0, timeout 0; section name
+//!   immediately, docs/foton-file.md#switching-fields), ramp 0, timeout 0 — except the
+//!   modal-controller sections of a design with `output.engage_ramp_s` > 0: type 22 (output
+//!   ramped), ramp = the engage ramp in samples; section name
 //!   `EST_MODE<i>` (estimator banks), `CTRL_MODE<i>` (modal controllers) or `CLASSIC`;
 //! * DESIGN: the bank's zpk design string for continuous-origin banks (modal controllers,
 //!   classic filters); for estimator banks `sos(g,[a1;a2;b1;b2;…],"o")` with every number
@@ -61,6 +63,9 @@ use crate::sos::{Cascade, Sos};
 /// Switching type 21: input always on, output switched immediately
 /// (docs/foton-file.md#switching-fields).
 pub const SWITCHING_TYPE: u8 = 21;
+/// Switching type 22: input always on, output ramped over the section's `ramp` samples
+/// (the modal controllers of a design with an engage ramp).
+pub const RAMPED_SWITCHING_TYPE: u8 = 22;
 
 fn error(message: String) -> Error {
     Error::Stage {
@@ -130,7 +135,7 @@ pub fn filter_file(g: &Generated, design_path: &str) -> Result<FilterFile, Error
     let block_notice = format!("# {notice}; regenerate with: {regenerate}");
     let modules = banks
         .iter()
-        .map(|b| bank_block(b, &block_notice))
+        .map(|b| bank_block(b, &block_notice, g.controller.engage_ramp_samples))
         .collect::<Result<Vec<_>, _>>()?;
     Ok(FilterFile {
         header,
@@ -150,7 +155,14 @@ fn section_label(bank: &Bank) -> String {
     }
 }
 
-fn bank_block(bank: &Bank, notice: &str) -> Result<ModuleBlock, Error> {
+/// One bank's module. `ramp_samples` > 0 switches a modal controller's sections with that
+/// ramp (type 22); every other section switches at once (type 21).
+fn bank_block(bank: &Bank, notice: &str, ramp_samples: u32) -> Result<ModuleBlock, Error> {
+    let (switching, ramp) = if bank.role == Role::ModalController && ramp_samples > 0 {
+        (RAMPED_SWITCHING_TYPE, ramp_samples)
+    } else {
+        (SWITCHING_TYPE, 0)
+    };
     let name = &bank.name;
     if name.is_empty()
         || name.len() > MAX_MODULE_NAME_CHARS
@@ -209,8 +221,8 @@ fn bank_block(bank: &Bank, notice: &str) -> Result<ModuleBlock, Error> {
         coefficient_items.push(Item::Section(Section {
             module: name.clone(),
             index,
-            switching: SWITCHING_TYPE,
-            ramp: 0,
+            switching,
+            ramp,
             timeout: 0,
             name: section_name,
             gain,

@@ -86,12 +86,25 @@ struct CoefficientFile<'a> {
     modes: Vec<ModeInfo<'a>>,
     banks: Vec<BankInfo<'a>>,
     drive_matrix: DriveMatrix<'a>,
+    /// The clamp and the engage ramp the emitted controller applies after the drive matrix
+    /// (an extension of schema v1).
+    engage: EngageInfo<'a>,
     estimator: EstimatorInfo,
     fixed_point: fixed_report::FixedPointInfo<'a>,
     /// The robustness gate's figures (`analysis::robustness::gate_json`), when the
     /// generation ran the analysis.
     #[serde(skip_serializing_if = "Option::is_none")]
     robustness: Option<serde_json::Value>,
+}
+
+#[derive(Serialize)]
+struct EngageInfo<'a> {
+    /// Per actuator (design order); absent without `output.actuator_limits` (a `null`
+    /// would read as a non-finite number).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    actuator_limits: Option<&'a [f64]>,
+    ramp_s: f64,
+    ramp_samples: u32,
 }
 
 #[derive(Serialize)]
@@ -239,6 +252,11 @@ pub fn coefficients_json_with(
             rows: d.actuators.iter().map(|s| s.name.as_str()).collect(),
             columns: (0..nm).map(|i| format!("mode{}_force", i + 1)).collect(),
             values: rows(&g.controller.drive),
+        },
+        engage: EngageInfo {
+            actuator_limits: g.controller.actuator_limits.as_deref(),
+            ramp_s: d.output.engage_ramp_s,
+            ramp_samples: g.controller.engage_ramp_samples,
         },
         estimator: EstimatorInfo {
             form: "predictor",
@@ -543,6 +561,7 @@ fn report_markdown_with(
         }
     );
     let alone = checks.controller_alone_spectral_radius;
+    let off = checks.outputs_off_spectral_radius;
     let fs = d.sample_rate_hz;
     if alone.is_nan() {
         let _ = writeln!(
@@ -552,17 +571,24 @@ fn report_markdown_with(
     } else if alone >= 1.0 {
         let _ = writeln!(
             r,
-            "\nThe controller on its own (loop open, y = 0) is **unstable**: spectral radius \
-             {alone:.12} (its state grows by e every {:.3} s). Stop or reset it whenever the \
-             loop is opened (outputs off, saturation, a watchdog trip).",
+            "\nThe controller on its own (loop open, y = 0), fed its own computed drive, is \
+             **unstable**: spectral radius {alone:.12} (its state grows by e every {:.3} s).",
             1.0 / (alone.ln() * fs)
         );
     } else {
         let _ = writeln!(
             r,
-            "\nThe controller on its own (loop open, y = 0) is stable: spectral radius {alone:.12}."
+            "\nThe controller on its own (loop open, y = 0), fed its own computed drive, is \
+             stable: spectral radius {alone:.12}."
         );
     }
+    let _ = writeln!(
+        r,
+        "Fed the drive really applied (`update(u_applied)`, u_applied = 0 with the outputs off) \
+         it is {}: spectral radius {off:.12}. Wire the estimator drive banks from the drive \
+         after the limiter and the watchdog (see \"Engage, saturation and trips\").",
+        if off < 1.0 { "stable" } else { "**unstable**" }
+    );
     let _ = writeln!(r, "\n## Banks\n");
     let _ = writeln!(
         r,

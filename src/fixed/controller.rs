@@ -15,8 +15,14 @@ use super::*;
 /// Per sample: 1. `f_i = sat(Σ round(bank output → force_exp))` over the modal controller
 /// banks fed with η̂; 2. `acc_i = Σ round(bank output → eta_exp)` over the sensor banks;
 /// 3. `u_l = sat(Σ_i round(D_li · f_i → actuator_exp))`, D with B-bit mantissas;
-/// 4. `acc_i += Σ round(bank output → eta_exp)` over the drive banks; 5. `η̂ = sat(acc)`.
-/// Sums are in i128 (saturating, never reached); each term is rounded once.
+/// then the engage gain c/n on the saturated drive (`u_l = round(u_l · c / n)`, half away
+/// from zero, exact in i64; skipped when c = n), c moving one step towards its target as in
+/// `simulate::RtController`: this is `output`; 4. (`update(u_applied)`) the sensor banks on
+/// the clamped sensors stored by `output`, `acc_i = Σ round(bank output → eta_exp)`, then
+/// `acc_i += Σ round(bank output → eta_exp)` over the drive banks fed with the applied
+/// drive; 5. `η̂ = sat(acc)`. Sums are in i128 (saturating, never reached); each term is
+/// rounded once. The drive limit in counts is the design's `output.actuator_limits` where
+/// given (at most the full scale), else the full scale.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FixedController {
     pub coefficient_bits: u32,
@@ -43,6 +49,8 @@ pub struct FixedController {
     pub force_full_scale: Vec<f64>,
     pub actuator_exp: Vec<i32>,
     pub actuator_limit: Vec<i32>,
+    /// Engage ramp length in samples (0: at once); the gain is c / max(ramp, 1).
+    pub engage_ramp_samples: u32,
     /// `u = D f`: per actuator, per mode, the quantised entry and its term f_i → u_l.
     pub drive: Vec<Vec<(Coef, Term)>>,
     pub state_slots: usize,
@@ -55,6 +63,11 @@ pub struct FixedState {
     pub eta: Vec<i32>,
     /// How many stores saturated since the last reset (a flag when non-zero).
     pub saturations: u64,
+    /// The clamped sensor counts of this sample, stored by `output` for `update`.
+    pub y: Vec<i32>,
+    /// The engage counter c (gain c / n) and whether it moves towards n or 0.
+    pub engage_count: u32,
+    pub engaged: bool,
 }
 
 pub(super) fn limit_counts(full_scale: f64, e: i32) -> i32 {
@@ -125,9 +138,18 @@ impl FixedController {
             actuator_limit: cfg
                 .actuator_full_scale
                 .iter()
+                .enumerate()
                 .zip(&actuator_exp)
-                .map(|(&f, &e)| limit_counts(f, e))
+                .map(|((l, &f), &e)| {
+                    let limit = g
+                        .controller
+                        .actuator_limits
+                        .as_ref()
+                        .map_or(f, |lims| lims[l].min(f));
+                    limit_counts(limit, e)
+                })
                 .collect(),
+            engage_ramp_samples: g.controller.engage_ramp_samples,
             banks,
             wiring,
             to_destination,
@@ -145,13 +167,21 @@ impl FixedController {
         }
     }
 
-    /// A state at rest.
+    /// A state at rest, engaged at gain 1 (the emitted `init_fixed` / `reset`).
     pub fn new_state(&self) -> FixedState {
         FixedState {
             sections: vec![[0; 2]; self.state_slots],
             eta: vec![0; self.mode_count],
             saturations: 0,
+            y: vec![0; self.sensor_count],
+            engage_count: self.engage_steps(),
+            engaged: true,
         }
+    }
+
+    /// The engage counter's full value n = max(ramp samples, 1).
+    pub fn engage_steps(&self) -> u32 {
+        self.engage_ramp_samples.max(1)
     }
 
     pub(super) fn run_bank(&self, k: usize, st: &mut FixedState, x: i32) -> i128 {
@@ -162,21 +192,30 @@ impl FixedController {
         self.to_destination[k].apply(i64::from(y))
     }
 
-    /// One sample: sensor counts `y` → drive counts `u`. Integer only, no allocation.
+    /// One sample: sensor counts `y` → drive counts `u`: [`FixedController::output_into`]
+    /// then [`FixedController::update`] with the same drive. Integer only, no allocation.
     ///
     /// # Panics
     /// If `y` or `u` has the wrong length, or the controller has more than 64 modes.
     pub fn step_into(&self, st: &mut FixedState, y: &[i32], u: &mut [i32]) {
+        self.output_into(st, y, u);
+        self.update(st, u);
+    }
+
+    /// First phase: sensors clamped and stored, modal forces from the delayed estimates,
+    /// drives saturated at their limit and scaled by the engage gain.
+    ///
+    /// # Panics
+    /// If `y` or `u` has the wrong length, or the controller has more than 64 modes.
+    pub fn output_into(&self, st: &mut FixedState, y: &[i32], u: &mut [i32]) {
         assert_eq!(y.len(), self.sensor_count);
         assert_eq!(u.len(), self.actuator_count);
-        const MAX_MODES: usize = 64;
         assert!(
             self.mode_count <= MAX_MODES && self.sensor_count <= MAX_MODES,
             "at most {MAX_MODES} modes and sensors"
         );
-        let mut yc = [0i32; MAX_MODES];
-        for ((c, &y_j), &lim) in yc.iter_mut().zip(y).zip(&self.sensor_limit) {
-            *c = sat_to(i128::from(y_j), lim, &mut st.saturations);
+        for (j, &y_j) in y.iter().enumerate() {
+            st.y[j] = sat_to(i128::from(y_j), self.sensor_limit[j], &mut st.saturations);
         }
         let mut acc = [0i128; MAX_MODES];
         // Indices come from the layout (checked by `Layout::new`).
@@ -189,11 +228,6 @@ impl FixedController {
         for (f_i, &a) in f.iter_mut().zip(&acc).take(self.mode_count) {
             *f_i = sat_to(a, i32::MAX, &mut st.saturations);
         }
-        let mut next = [0i128; MAX_MODES];
-        for k in self.sensor_banks.clone() {
-            let (input, output, _) = self.wiring[k];
-            next[output] = next[output].saturating_add(self.run_bank(k, st, yc[input]));
-        }
         for (l, (u_l, row)) in u.iter_mut().zip(&self.drive).enumerate() {
             let mut sum = 0i128;
             for ((_, t), &f_i) in row.iter().zip(&f) {
@@ -201,14 +235,55 @@ impl FixedController {
             }
             *u_l = sat_to(sum, self.actuator_limit[l], &mut st.saturations);
         }
+        let n = self.engage_steps();
+        st.engage_count = if st.engaged {
+            (st.engage_count + 1).min(n)
+        } else {
+            st.engage_count.saturating_sub(1)
+        };
+        for u_l in u.iter_mut() {
+            *u_l = engage_scaled(*u_l, st.engage_count, n);
+        }
+    }
+
+    /// Second phase: the sensor banks on the stored sensors, the drive banks on the drive
+    /// really applied, then the one-sample delay.
+    ///
+    /// # Panics
+    /// If `u_applied` has the wrong length.
+    pub fn update(&self, st: &mut FixedState, u_applied: &[i32]) {
+        assert_eq!(u_applied.len(), self.actuator_count);
+        let mut next = [0i128; MAX_MODES];
+        for k in self.sensor_banks.clone() {
+            let (input, output, _) = self.wiring[k];
+            let x = st.y[input];
+            next[output] = next[output].saturating_add(self.run_bank(k, st, x));
+        }
         for k in self.drive_banks.clone() {
             let (input, output, _) = self.wiring[k];
-            next[output] = next[output].saturating_add(self.run_bank(k, st, u[input]));
+            next[output] = next[output].saturating_add(self.run_bank(k, st, u_applied[input]));
         }
         for (e, &n) in st.eta.iter_mut().zip(&next) {
             *e = sat_to(n, i32::MAX, &mut st.saturations);
         }
     }
+}
+
+/// Most modes and sensors the allocation-free fixed-point step handles.
+const MAX_MODES: usize = 64;
+
+/// `round(u · c / n)`, half away from zero, exact: `(2|u|c + n) div 2n` with the sign of u,
+/// in 128 bits (|u| ≤ 2³¹, c < n < 2³²: no overflow); `u` itself when c ≥ n.
+pub(crate) fn engage_scaled(u: i32, c: u32, n: u32) -> i32 {
+    if c >= n {
+        return u;
+    }
+    let num = 2 * u128::from(u.unsigned_abs()) * u128::from(c) + u128::from(n);
+    let q = num / (2 * u128::from(n));
+    // q ≤ |u| < 2³¹ + 1 because c < n.
+    let q = i64::try_from(q).unwrap_or(0);
+    let v = if u < 0 { -q } else { q };
+    i32::try_from(v).unwrap_or(0)
 }
 
 /// One sensor → actuator pair of the whole-controller check.
@@ -218,7 +293,7 @@ pub struct PairStep {
     pub actuator: String,
     /// The sensor step applied (design units): `step_fraction` of the sensor's full scale,
     /// reduced where needed so that no drive and no sensor signal of the f64 loop exceeds
-    /// `step_fraction` of its full scale (the fixed-point signals saturate at full scale;
+    /// `step_fraction` of its full scale (of its limit, for a drive with one) (the fixed-point signals saturate at full scale;
     /// the f64 design does not).
     pub step: f64,
     /// max |u_fixed − u_f64| / max |u_f64|.
@@ -292,12 +367,30 @@ pub fn controller_step_with(
         }
     };
     let d = &g.design;
+    // A drive never exceeds its limit where the design has one (both controllers clamp
+    // there): the step is kept within step_fraction of it, so the check compares the linear
+    // loops and no clamp or saturation acts.
+    let drive_range: Vec<f64> = cfg
+        .actuator_full_scale
+        .iter()
+        .enumerate()
+        .map(|(l, &f)| {
+            g.controller
+                .actuator_limits
+                .as_ref()
+                .map_or(f, |lims| lims[l].min(f))
+        })
+        .collect();
     (0..ny)
         .into_par_iter()
         .flat_map_iter(|j| {
             // 1. The f64 loop with a step of step_fraction × full scale, drives stored.
             let a0 = cfg.step_fraction * cfg.sensor_full_scale[j];
-            let mut rt = crate::simulate::RtController::new(&g.controller);
+            // Unclamped: the drives of this pass scale the step (a linear loop), so no
+            // clamp may act in it.
+            let mut layout = crate::simulate::Layout::new(&g.controller);
+            layout.actuator_limits = None;
+            let mut rt = crate::simulate::RtController::from_layout(layout);
             let mut xa = vec![0.0; n];
             let mut ya = vec![0.0; ny];
             let mut ua = vec![0.0; samples * nu];
@@ -324,7 +417,7 @@ pub fn controller_step_with(
             let mut factor = 1.0f64;
             for (p, &fs) in peak
                 .iter()
-                .zip(&cfg.actuator_full_scale)
+                .zip(&drive_range)
                 .chain(y_peak.iter().zip(&cfg.sensor_full_scale))
             {
                 if *p > 0.0 {

@@ -49,3 +49,63 @@ pub fn parse(text: &str) -> Design {
 pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
+
+/// The two-phase schedule every compiled harness runs in its `phases` mode, against the
+/// model: `disengage()` before sample `PHASE_DISENGAGE_AT`, `engage()` before
+/// `PHASE_ENGAGE_AT` (the shipped designs' 2 s ramps are then partly run, both ways), and
+/// on every third sample the estimator is fed half the drive (`0.5 * u` in floating point,
+/// `u / 2` truncated in counts) as if a limiter downstream had cut it.
+pub const PHASE_DISENGAGE_AT: usize = 200;
+pub const PHASE_ENGAGE_AT: usize = 40_000;
+
+/// The float model through the schedule: each sample's drives as bit patterns.
+pub fn phases_float(g: &Generated, y: &[f64]) -> Vec<u64> {
+    let mut c = modalgen::simulate::RtController::new(&g.controller);
+    let (ny, nu) = (g.controller.sensor_count, g.controller.actuator_count);
+    let mut u = vec![0.0; nu];
+    let mut out = Vec::with_capacity(y.len() / ny * nu);
+    for (k, yk) in y.chunks_exact(ny).enumerate() {
+        if k == PHASE_DISENGAGE_AT {
+            c.disengage();
+        }
+        if k == PHASE_ENGAGE_AT {
+            c.engage();
+        }
+        c.output_into(yk, &mut u);
+        let applied: Vec<f64> = u
+            .iter()
+            .map(|&v| if k % 3 == 0 { 0.5 * v } else { v })
+            .collect();
+        c.update(&applied);
+        out.extend(u.iter().map(|v| v.to_bits()));
+    }
+    out
+}
+
+/// The fixed-point model through the schedule: the harness's text (one line of counts per
+/// sample, then `saturations N`).
+pub fn phases_fixed(fc: &modalgen::fixed::FixedController, y: &[i32]) -> String {
+    let (ny, nu) = (fc.sensor_count, fc.actuator_count);
+    let mut st = fc.new_state();
+    let mut u = vec![0i32; nu];
+    let mut text = String::new();
+    for (k, yk) in y.chunks_exact(ny).enumerate() {
+        if k == PHASE_DISENGAGE_AT {
+            st.engaged = false;
+        }
+        if k == PHASE_ENGAGE_AT {
+            st.engaged = true;
+        }
+        fc.output_into(&mut st, yk, &mut u);
+        let applied: Vec<i32> = u
+            .iter()
+            .map(|&v| if k % 3 == 0 { v / 2 } else { v })
+            .collect();
+        fc.update(&mut st, &applied);
+        let line: Vec<String> = u.iter().map(|v| v.to_string()).collect();
+        text.push_str(&line.join(" "));
+        text.push('\n');
+    }
+    text.push_str(&format!("saturations {}\n", st.saturations));
+    text
+}
