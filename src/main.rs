@@ -46,7 +46,9 @@ enum Tool {
     },
     /// Closed-loop analysis of a design (docs/method.md#analysis-definitions): sensor-noise
     /// and ground transmission to the target, noise at the target, settling times, per-mode
-    /// contributions, the classic baseline, and optionally Monte-Carlo robustness.
+    /// contributions, the classic baseline, the robustness assessment, the engage, saturation
+    /// and trip runs (docs/wiring.md#engage-saturation-and-trips), and optionally Monte-Carlo
+    /// robustness at more spreads.
     Analyze {
         design: PathBuf,
         /// Machine-readable report (schema modalgen/analysis/v1).

@@ -447,8 +447,8 @@ fn report_and_json_carry_the_step_check_of_every_bank_and_pair() {
         (Some("M1_X"), Some(true))
     );
     assert!(report.contains("| M1_X → M1_X |"), "{report}");
-    // The existing top-level fields are unchanged; fixed_point, then the robustness gate's
-    // figures, come last.
+    // The existing top-level fields are unchanged; fixed_point, the robustness gate's
+    // figures and the engage block (clamp and ramp) come last.
     let keys: Vec<&str> = json
         .as_object()
         .unwrap()
@@ -470,7 +470,8 @@ fn report_and_json_carry_the_step_check_of_every_bank_and_pair() {
             "drive_matrix",
             "estimator",
             "fixed_point",
-            "robustness"
+            "robustness",
+            "engage"
         ]
     );
 }

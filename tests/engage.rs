@@ -303,3 +303,38 @@ fn controller_sections_switch_with_the_engage_ramp_and_parse_back() {
         println!("{name}: {seen} sections, controller ramp {ramp} samples");
     }
 }
+
+#[test]
+fn analyze_json_reports_the_engage_saturation_and_trip_runs() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_modalgen"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "analyze",
+            "designs/triple_x.json",
+            "--json",
+            "--trials",
+            "10",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let a = engage::analyse(&common::generate("triple_x"));
+    let num = |x: &serde_json::Value| x.as_f64();
+    assert_eq!(num(&v["engage"]["settling_s"]), a.engage.settling_s);
+    assert_eq!(num(&v["engage"]["peak_drive"]), Some(a.engage.peak_drive));
+    assert_eq!(
+        num(&v["saturation"]["recovery_s_applied"]),
+        a.saturation.recovery_s_applied
+    );
+    assert_eq!(
+        num(&v["saturation"]["recovery_s_computed"]),
+        a.saturation.recovery_s_computed
+    );
+    assert_eq!(num(&v["trip"]["settling_s"]), a.trip.settling_s);
+    assert!(a.engage.settling_s.is_some() && a.trip.settling_s.is_some());
+}

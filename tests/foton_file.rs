@@ -835,7 +835,15 @@ fn rendered_files_have_foton_layout_and_read_back_exactly() {
                     .count(),
                 1
             );
-            assert_eq!((s.switching, s.ramp, s.timeout), (21, 0, 0));
+            // Type 21 (input always on, output at once), except the modal controllers of a
+            // design with an engage ramp: type 22, ramped over round(engage_ramp_s · fs).
+            let ramp = (g.design.output.engage_ramp_s * fs).round() as u32;
+            let want = if bank.role == modalgen::banks::Role::ModalController && ramp > 0 {
+                (22, ramp, 0)
+            } else {
+                (21, 0, 0)
+            };
+            assert_eq!((s.switching, s.ramp, s.timeout), want, "{}", bank.name);
             let label = match bank.role {
                 modalgen::banks::Role::ModalController => "CTRL_MODE",
                 modalgen::banks::Role::Classic => "CLASSIC",

@@ -31,6 +31,8 @@ mod cli;
 mod emit_c;
 #[path = "emit_rust.rs"]
 mod emit_rust;
+#[path = "engage.rs"]
+mod engage;
 #[path = "estimator.rs"]
 mod estimator;
 #[path = "fixed_point.rs"]

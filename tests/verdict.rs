@@ -55,6 +55,11 @@ fn a_slow_design_is_written_with_its_failures_on_stderr_and_refused_with_strict(
         stderr.contains("requirement not met: settling within 10 s: too slow"),
         "{stderr}"
     );
+    // Engaged after 10 s with the outputs off, it does not settle within 10 s either.
+    assert!(
+        stderr.contains("requirement not met: engage, saturation and trip: settles"),
+        "{stderr}"
+    );
     assert!(
         stderr.contains("requirement not met: fixed-point step check"),
         "{stderr}"
@@ -85,7 +90,7 @@ fn a_slow_design_is_written_with_its_failures_on_stderr_and_refused_with_strict(
     assert!(!o.status.success());
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(
-        stderr.contains("--strict: 2 requirement(s) not met"),
+        stderr.contains("--strict: 3 requirement(s) not met"),
         "{stderr}"
     );
     assert!(!strict_out.exists());

@@ -86,15 +86,15 @@ struct CoefficientFile<'a> {
     modes: Vec<ModeInfo<'a>>,
     banks: Vec<BankInfo<'a>>,
     drive_matrix: DriveMatrix<'a>,
-    /// The clamp and the engage ramp the emitted controller applies after the drive matrix
-    /// (an extension of schema v1).
-    engage: EngageInfo<'a>,
     estimator: EstimatorInfo,
     fixed_point: fixed_report::FixedPointInfo<'a>,
     /// The robustness gate's figures (`analysis::robustness::gate_json`), when the
     /// generation ran the analysis.
     #[serde(skip_serializing_if = "Option::is_none")]
     robustness: Option<serde_json::Value>,
+    /// The clamp and the engage ramp the emitted controller applies after the drive matrix
+    /// (an extension of schema v1, after the existing fields).
+    engage: EngageInfo<'a>,
 }
 
 #[derive(Serialize)]
