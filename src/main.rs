@@ -259,8 +259,8 @@ struct Cli {
     #[arg(long)]
     allow_fragile: bool,
     /// Fail (exit 1, nothing written) when any requirement of report.md's verdict is not
-    /// met: closed loop stable, settling within 10 s, robustness gate, fixed-point step
-    /// check run and passed.
+    /// met: closed loop stable, settling within 10 s, robustness gate, engage/saturation/trip,
+    /// fixed-point step check run and passed.
     #[arg(long)]
     strict: bool,
 }
@@ -680,13 +680,14 @@ fn analyze(
             "{}{}{}",
             report::to_text(&a, &mc),
             modalgen::analysis::robustness::markdown(&g, &robustness),
-            engage.map_or(String::new(), |e| format!(
-                "\nEngage, saturation and trips:\n\n{}",
-                e.markdown(
-                    modalgen::limits::SETTLING_REQUIREMENT_S,
-                    "(design units: N, N·m)"
+            engage.map_or(String::new(), |e| {
+                let names: Vec<&str> = g.design.actuators.iter().map(|a| a.name.as_str()).collect();
+                let units = vec!["(design units)"; names.len()];
+                format!(
+                    "\nEngage, saturation and trips:\n\n{}",
+                    e.markdown(modalgen::limits::SETTLING_REQUIREMENT_S, &names, &units)
                 )
-            ))
+            })
         ))
     }
 }

@@ -306,6 +306,11 @@ impl RtController {
         std::mem::swap(&mut self.eta, &mut self.eta_next);
     }
 
+    /// max |η̂_i| over the delayed modal estimates (what the controller banks act on).
+    pub fn estimate_magnitude(&self) -> f64 {
+        self.eta.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+    }
+
     /// The whole state, for boundedness checks: max |value| over the section states and the
     /// delayed estimates.
     pub fn state_magnitude(&self) -> f64 {

@@ -205,10 +205,10 @@ fn analyse(name: &str) -> engage::EngageAnalysis {
     let a = engage::analyse(&g);
     let s = &a.saturation;
     println!(
-        "{name}: engage settles {:?} s after the engage (ramp {} s), peak drive {:.3e}; \
+        "{name}: engage settles {:?} s after the engage (ramp {} s), peak drive {:.3?}; \
          saturation: impulse ×{:.1}, clamped {:.2} s, recovery applied {:?} s, computed {:?} \
-         s (diverged: {}); trip: settles {:?} s after the re-engage, state growth {:.3} \
-         (computed drive fed: {:?} s, growth {:.3}); window {:.1} s; {:.2} s",
+         s (diverged: {}); trip: settles {:?} s after the re-engage, estimate growth {:.3}; \
+         no disengage, applied / computed fed: {:?} s, growth {:.3?}; window {:.1} s; {:.2} s",
         a.engage.settling_s,
         a.ramp_s,
         a.engage.peak_drive,
@@ -218,9 +218,9 @@ fn analyse(name: &str) -> engage::EngageAnalysis {
         s.recovery_s_computed,
         s.computed_diverged,
         a.trip.settling_s,
-        a.trip.state_growth,
-        a.trip.settling_s_computed,
-        a.trip.state_growth_computed,
+        a.trip.estimate_growth,
+        a.trip.settling_s_no_ramp,
+        a.trip.estimate_growth_no_ramp,
         a.window_s,
         t0.elapsed().as_secs_f64()
     );
@@ -237,7 +237,7 @@ fn saturation_recovers_with_the_applied_drive_on_every_shipped_design() {
             s.recovery_s_applied.is_some(),
             "{name}: did not recover with the applied drive"
         );
-        assert!(a.trip.state_growth.is_finite() && a.trip.state_growth < 10.0);
+        assert!(a.trip.estimate_growth.is_finite() && a.trip.estimate_growth < 10.0);
         let allowance = a.settling_allowance_s(10.0);
         for (what, t) in [("engage", a.engage.settling_s), ("trip", a.trip.settling_s)] {
             let t = t.unwrap_or_else(|| panic!("{name}: not settled after the {what}"));
@@ -259,15 +259,19 @@ fn the_computed_drive_fed_back_does_worse_where_the_controller_is_unstable_alone
         None => {}
         Some(computed) => assert!(computed > applied, "{computed} vs {applied}"),
     }
-    // Tripped for 10 s (5 growth times of 1.9 s): fed the computed drive, the controller's
-    // state grows by about e⁵; fed the applied drive (0), it stays at its level.
-    assert!(a.trip.state_growth < 3.0, "{}", a.trip.state_growth);
+    // Tripped for 10 s (5 growth times of 1.9 s) without a disengage: fed the computed drive,
+    // the estimates run away from the plant; fed the applied drive (0), they follow it.
+    let [applied_growth, computed_growth] = a.trip.estimate_growth_no_ramp;
+    assert!(applied_growth < 3.0, "{applied_growth}");
     assert!(
-        a.trip.state_growth_computed > 10.0 * a.trip.state_growth,
-        "{} vs {}",
-        a.trip.state_growth_computed,
-        a.trip.state_growth
+        computed_growth > 10.0 * applied_growth,
+        "{computed_growth} vs {applied_growth}"
     );
+    let [applied_settle, computed_settle] = a.trip.settling_s_no_ramp;
+    let applied_settle = applied_settle.expect("settles after the trip, applied drive fed");
+    if let Some(c) = computed_settle {
+        assert!(c > applied_settle, "{c} vs {applied_settle}");
+    }
 }
 
 #[test]
@@ -326,7 +330,10 @@ fn analyze_json_reports_the_engage_saturation_and_trip_runs() {
     let a = engage::analyse(&common::generate("triple_x"));
     let num = |x: &serde_json::Value| x.as_f64();
     assert_eq!(num(&v["engage"]["settling_s"]), a.engage.settling_s);
-    assert_eq!(num(&v["engage"]["peak_drive"]), Some(a.engage.peak_drive));
+    assert_eq!(
+        num(&v["engage"]["peak_drive"]),
+        a.engage.peak_drive.iter().copied().reduce(f64::max)
+    );
     assert_eq!(
         num(&v["saturation"]["recovery_s_applied"]),
         a.saturation.recovery_s_applied

@@ -23,31 +23,36 @@
 //! * **Saturation**: engaged throughout; u_p = clamp(u) at the actuator limits (the
 //!   design's `output.actuator_limits`, else the fixed-point full scales, where the
 //!   fixed-point drive saturates); the impulse is doubled (from the 10 µm swing) until the
-//!   drive is at a limit over a span of at least `SATURATION_MIN_S` (1 s; at most 30
-//!   doublings). Two variants: u_fed = u_p (the applied drive, the wiring modalgen asks
+//!   drive is at a limit on and off over a span of at least `SATURATION_MIN_S` (1 s, from
+//!   the first to the last clamped sample; at most 30 doublings). Two variants: u_fed = u_p (the applied drive, the wiring modalgen asks
 //!   for) and u_fed = u (the computed drive, unclamped, as a front end that feeds the
-//!   controller's own output back). Result per variant: the recovery time, from the
-//!   impulse to the last sample with |z| ≥ 10 % of the run's peak |z|; `None` if still above
+//!   controller's own output back, i.e. a limiter downstream tighter than the controller's
+//!   own clamp). Result per variant: the recovery time, from the impulse to the last sample
+//!   with |z| ≥ 10 % of the applied-drive run's peak |z| (one threshold for both); `None` if still above
 //!   at the end of the 100 s window or if the run diverged (a non-finite value, or |z| above
 //!   10⁶ × the clamped run's peak).
 //! * **Trip**: engaged from t = 0; at `TRIP_AT_S` (2 s) a watchdog forces the drive to 0
 //!   (u_p = 0, u_fed = 0) and the front end calls `disengage()`; 10 s later it calls
 //!   `engage()` and the drive passes again (u_p = u_fed = u). Result: the settling time after
-//!   the re-engage (as for the engage) and the largest |state| of the controller during the
-//!   trip relative to its value at the trip (bounded: no runaway). For comparison the same
-//!   trip with the estimator fed the computed drive and no disengage (the controller keeps
-//!   running engaged behind a DAC forced to 0, as a front end that feeds its own output
-//!   back): u_p = 0, u_fed = u during the trip.
+//!   the re-engage (as for the engage) and the growth of the estimates during the trip
+//!   (largest max |η̂_i| over the trip / its value just before: bounded, no runaway). For
+//!   comparison the same trip without `disengage()`/`engage()` (the drive reconnected at once
+//!   after 10 s), the estimator fed the applied drive (0) or the computed drive (u_fed = u,
+//!   as a front end that feeds the controller's own output back behind a DAC forced to 0):
+//!   the two differ only in what the estimator is fed, and are measured against the same
+//!   threshold (10 % of the applied-fed run's peak).
 //!
-//! Every run lasts a window W after its last event (the impulse, the engage, the
-//! re-engage): W = 6 τ, τ = −1/(fs ln ρ) the time constant of the slowest closed-loop pole
-//! (ρ the closed-loop spectral radius), at least `MIN_WINDOW_S` (20 s) and at most
-//! `SETTLING_WINDOW_S` (100 s, the window of the settling times). By the end of 6 τ the
-//! linear loop's slowest mode has decayed by e⁻⁶ ≈ 0.25 % relative to the state at the last
-//! event, 40 times below the 10 % threshold, so a shorter window than the settling times'
-//! 100 s finds the same last crossing at a fraction of the cost (`tests/engage.rs` prints the
-//! times); a response still above 10 % at the window's end is "not settled".
-
+//! Every run lasts the engage ramp and then a window W after its last event (the impulse,
+//! the engage, the re-engage): W = 6 τ, τ = −1/(fs ln ρ) the time constant of the slowest
+//! closed-loop pole (ρ the closed-loop spectral radius), at least `MIN_WINDOW_S` (20 s) and
+//! at most `SETTLING_WINDOW_S` (100 s, the window of the settling times). This is a
+//! heuristic, not a bound: 6 τ after the loop reaches full gain its slowest mode has decayed
+//! by e⁻⁶ ≈ 0.25 %, but a non-normal transient or modes cancelling in z could still bring
+//! |z| back above 10 % of its peak later. As a guard, a last crossing of the threshold in the
+//! last quarter of the window counts as "not settled" (`None`), so a response still near the
+//! threshold at the end is never reported as settled. The runs cost a fraction of the
+//! settling times' 100 s window (`tests/engage.rs` prints the times).
+//!
 use crate::limits::{
     ENGAGE_SWING_M, OUTPUTS_OFF_S, SATURATION_MIN_S, SETTLING_FRACTION, SETTLING_WINDOW_S,
 };
@@ -82,8 +87,8 @@ pub struct Trace {
 pub struct EngageRun {
     /// From the engage to settled; `None`: not settled within the window.
     pub settling_s: Option<f64>,
-    /// Largest |u_l| after the engage, over the actuators (design units).
-    pub peak_drive: f64,
+    /// Largest |u_l| after the engage, per actuator (design units).
+    pub peak_drive: Vec<f64>,
     pub trace: Trace,
 }
 
@@ -113,12 +118,15 @@ pub struct SaturationRun {
 pub struct TripRun {
     /// From the re-engage to settled; `None`: not settled within the window.
     pub settling_s: Option<f64>,
-    /// Largest controller |state| during the trip / its |state| at the trip.
-    pub state_growth: f64,
-    /// The same with the estimator fed the computed drive during the trip (no disengage).
-    pub settling_s_computed: Option<f64>,
-    pub state_growth_computed: f64,
+    /// Largest max |η̂_i| during the trip / its value just before the trip.
+    pub estimate_growth: f64,
+    /// The same trip without `disengage()`/`engage()` (the drive reconnected at once), the
+    /// estimator fed the applied drive (0) or the computed drive: settling after the
+    /// reconnection and the estimate's growth, each.
+    pub settling_s_no_ramp: [Option<f64>; 2],
+    pub estimate_growth_no_ramp: [f64; 2],
     pub trace: Trace,
+    /// The no-disengage trip with the computed drive fed back.
     pub trace_computed: Trace,
 }
 
@@ -239,11 +247,11 @@ struct Run {
     target_abs: Vec<f64>,
     /// Per sample, whether some drive was at its limit.
     clamped: Vec<bool>,
-    /// Largest |u_l| from `peak_from` on.
-    peak_drive: f64,
+    /// Largest |u_l| per actuator from `peak_from` on.
+    peak_drive: Vec<f64>,
     diverged: bool,
     trace: Trace,
-    /// Largest controller |state| in the trip window and at the trip's start.
+    /// Largest max |η̂_i| over the trip and its value just before the trip.
     trip_state: (f64, f64),
 }
 
@@ -288,7 +296,7 @@ fn run(g: &Generated, spec: &RunSpec) -> Run {
         drive: vec![Vec::new(); nu],
         ..Trace::default()
     };
-    let mut peak_drive = 0.0f64;
+    let mut peak_drive = vec![0.0f64; nu];
     let mut diverged = false;
     let mut trip_state = (0.0f64, f64::NAN);
     for k in 0..prelude + samples {
@@ -300,6 +308,13 @@ fn run(g: &Generated, spec: &RunSpec) -> Run {
             Some(true) => rt.engage(),
             Some(false) => rt.disengage(),
             None => {}
+        }
+        if matches!(feed, Feed::Tripped | Feed::TrippedComputed) {
+            let m = rt.estimate_magnitude();
+            if trip_state.1.is_nan() {
+                trip_state.1 = m;
+            }
+            trip_state.0 = trip_state.0.max(m);
         }
         let z = plant.sense();
         rt.output_into(&plant.y, &mut u);
@@ -322,20 +337,15 @@ fn run(g: &Generated, spec: &RunSpec) -> Run {
             Feed::Computed | Feed::TrippedComputed => rt.update(&u),
             Feed::Applied | Feed::Tripped => rt.update(&up),
         }
-        if matches!(feed, Feed::Tripped | Feed::TrippedComputed) {
-            let m = rt.state_magnitude();
-            if trip_state.1.is_nan() {
-                trip_state.1 = m;
-            }
-            trip_state.0 = trip_state.0.max(m);
-        }
         plant.advance(&up);
         if k < prelude {
             continue;
         }
         let k = k - prelude;
         if k >= peak_from {
-            peak_drive = up.iter().fold(peak_drive, |m, v| m.max(v.abs()));
+            for (p, v) in peak_drive.iter_mut().zip(&up) {
+                *p = p.max(v.abs());
+            }
         }
         target_abs.push(z.abs());
         clamped.push(any);
@@ -361,13 +371,21 @@ fn run(g: &Generated, spec: &RunSpec) -> Run {
     }
 }
 
-/// Seconds from sample `from` to the last sample with |z| ≥ 10 % of the run's peak; `None`
-/// when that is the last sample (still moving at the window's end).
-fn settled_after(r: &Run, from: usize, fs: f64) -> Option<f64> {
-    let peak = r.target_abs.iter().fold(0.0f64, |m, &v| m.max(v));
-    let threshold = SETTLING_FRACTION * peak;
-    let last = r.target_abs.iter().rposition(|&v| v >= threshold)?;
-    if r.diverged || last + 1 >= r.target_abs.len() {
+/// The run's peak |z|.
+fn peak(r: &Run) -> f64 {
+    r.target_abs.iter().fold(0.0f64, |m, &v| m.max(v))
+}
+
+/// Seconds from sample `from` to the last sample with |z| ≥ 10 % of `reference_peak`;
+/// `None` if the run diverged or that sample lies in the last quarter of the window after
+/// `from` (too close to the end to call the response settled: module doc).
+fn settled_after(r: &Run, from: usize, fs: f64, reference_peak: f64) -> Option<f64> {
+    let threshold = SETTLING_FRACTION * reference_peak;
+    let Some(last) = r.target_abs.iter().rposition(|&v| v >= threshold) else {
+        return (!r.diverged).then_some(0.0);
+    };
+    let len = r.target_abs.len();
+    if r.diverged || 4 * (len - last) < len.saturating_sub(from) {
         return None;
     }
     Some(last.saturating_sub(from) as f64 / fs)
@@ -453,14 +471,14 @@ fn engage_run(g: &Generated, layout: &Layout, impulse: f64, window: usize) -> En
             layout,
             impulse,
             limits: None,
-            samples: off + window,
+            samples: off + layout.engage_ramp_samples as usize + window,
             peak_from: off,
             schedule: &schedule,
             diverge_at: f64::INFINITY,
         },
     );
     EngageRun {
-        settling_s: settled_after(&r, off, fs),
+        settling_s: settled_after(&r, off, fs, peak(&r)),
         peak_drive: r.peak_drive,
         trace: r.trace,
     }
@@ -470,17 +488,19 @@ fn trip_run(g: &Generated, layout: &Layout, impulse: f64, window: usize) -> Trip
     let fs = g.design.sample_rate_hz;
     let trip_at = (TRIP_AT_S * fs).round() as usize;
     let back = trip_at + (OUTPUTS_OFF_S * fs).round() as usize;
-    let once = |computed: bool| {
+    // feed during the trip; `ramped`: disengage() at the trip and engage() at its end.
+    let once = |tripped: Feed, ramped: bool| {
         let schedule = move |k: usize| {
             if (trip_at..back).contains(&k) {
-                if computed {
-                    (Feed::TrippedComputed, None)
-                } else {
-                    (Feed::Tripped, (k == trip_at).then_some(false))
-                }
+                (tripped, (ramped && k == trip_at).then_some(false))
             } else {
-                (Feed::Applied, (k == back && !computed).then_some(true))
+                (Feed::Applied, (ramped && k == back).then_some(true))
             }
+        };
+        let ramp = if ramped {
+            layout.engage_ramp_samples as usize
+        } else {
+            0
         };
         run(
             g,
@@ -489,7 +509,7 @@ fn trip_run(g: &Generated, layout: &Layout, impulse: f64, window: usize) -> Trip
                 layout,
                 impulse,
                 limits: None,
-                samples: back + window,
+                samples: back + ramp + window,
                 peak_from: back,
                 schedule: &schedule,
                 diverge_at: f64::INFINITY,
@@ -503,13 +523,19 @@ fn trip_run(g: &Generated, layout: &Layout, impulse: f64, window: usize) -> Trip
             1.0
         }
     };
-    let (applied, computed) = (once(false), once(true));
+    let recommended = once(Feed::Tripped, true);
+    let applied = once(Feed::Tripped, false);
+    let computed = once(Feed::TrippedComputed, false);
+    let reference = peak(&applied);
     TripRun {
-        settling_s: settled_after(&applied, back, fs),
-        state_growth: growth(&applied),
-        settling_s_computed: settled_after(&computed, back, fs),
-        state_growth_computed: growth(&computed),
-        trace: applied.trace,
+        settling_s: settled_after(&recommended, back, fs, peak(&recommended)),
+        estimate_growth: growth(&recommended),
+        settling_s_no_ramp: [
+            settled_after(&applied, back, fs, reference),
+            settled_after(&computed, back, fs, reference),
+        ],
+        estimate_growth_no_ramp: [growth(&applied), growth(&computed)],
+        trace: recommended.trace,
         trace_computed: computed.trace,
     }
 }
@@ -556,8 +582,9 @@ fn saturation_run(g: &Generated, layout: &Layout, impulse: f64, window: usize) -
     let first = run(g, &spec(scale, search));
     if clamp_span(&first) < SATURATION_MIN_S {
         let min_limit = limits.iter().copied().fold(f64::INFINITY, f64::min);
-        if first.peak_drive > 0.0 && first.peak_drive < min_limit {
-            scale = 2.0 * min_limit / first.peak_drive;
+        let first_peak = first.peak_drive.iter().copied().fold(0.0f64, f64::max);
+        if first_peak > 0.0 && first_peak < min_limit {
+            scale = 2.0 * min_limit / first_peak;
         }
         for _ in 0..MAX_DOUBLINGS {
             if clamp_span(&run(g, &spec(scale, search))) >= SATURATION_MIN_S {
@@ -567,7 +594,7 @@ fn saturation_run(g: &Generated, layout: &Layout, impulse: f64, window: usize) -
         }
     }
     let applied = run(g, &spec(scale, window));
-    let peak = applied.target_abs.iter().fold(0.0f64, |m, &v| m.max(v));
+    let peak = peak(&applied);
     let computed = run(
         g,
         &RunSpec {
@@ -581,8 +608,8 @@ fn saturation_run(g: &Generated, layout: &Layout, impulse: f64, window: usize) -
         limits: limits.clone(),
         design_limits,
         impulse_scale: scale,
-        recovery_s_applied: settled_after(&applied, 0, fs),
-        recovery_s_computed: settled_after(&computed, 0, fs),
+        recovery_s_applied: settled_after(&applied, 0, fs, peak),
+        recovery_s_computed: settled_after(&computed, 0, fs, peak),
         computed_diverged: computed.diverged,
         applied: applied.trace,
         computed: computed.trace,
@@ -622,12 +649,14 @@ impl EngageAnalysis {
     pub fn json(&self) -> [(&'static str, serde_json::Value); 3] {
         use serde_json::json;
         let s = &self.saturation;
+        let t = &self.trip;
         [
             (
                 "engage",
                 json!({
                     "settling_s": self.engage.settling_s,
-                    "peak_drive": self.engage.peak_drive,
+                    "peak_drive": self.engage.peak_drive.iter().copied().fold(0.0f64, f64::max),
+                    "peak_drive_per_actuator": self.engage.peak_drive,
                     "ramp_s": self.ramp_s,
                     "window_s": self.window_s,
                 }),
@@ -638,7 +667,7 @@ impl EngageAnalysis {
                     "recovery_s_applied": s.recovery_s_applied,
                     "recovery_s_computed": s.recovery_s_computed,
                     "computed_diverged": s.computed_diverged,
-                    "clamped_s": s.clamped_s,
+                    "clamped_span_s": s.clamped_s,
                     "impulse_scale": s.impulse_scale,
                     "limits": s.limits,
                     "design_limits": s.design_limits,
@@ -647,53 +676,66 @@ impl EngageAnalysis {
             (
                 "trip",
                 json!({
-                    "settling_s": self.trip.settling_s,
-                    "state_growth": self.trip.state_growth,
-                    "settling_s_computed": self.trip.settling_s_computed,
-                    "state_growth_computed": self.trip.state_growth_computed,
+                    "settling_s": t.settling_s,
+                    "estimate_growth": t.estimate_growth,
+                    "no_ramp": {
+                        "settling_s_applied": t.settling_s_no_ramp[0],
+                        "settling_s_computed": t.settling_s_no_ramp[1],
+                        "estimate_growth_applied": t.estimate_growth_no_ramp[0],
+                        "estimate_growth_computed": t.estimate_growth_no_ramp[1],
+                    },
                 }),
             ),
         ]
     }
 
-    /// report.md's "Engage, saturation and trips" section (without its heading).
-    pub fn markdown(&self, requirement_s: f64, drive_units: &str) -> String {
+    /// report.md's "Engage, saturation and trips" section (without its heading); `names` and
+    /// `units` per actuator.
+    pub fn markdown(&self, requirement_s: f64, names: &[&str], units: &[&str]) -> String {
         let allowance = self.settling_allowance_s(requirement_s);
         let verdict = |t: Option<f64>| match t {
             Some(t) if t <= allowance => "met".to_string(),
             _ => format!("**NOT MET** (must settle within {allowance:.2} s)"),
         };
+        let per_actuator = |values: &[f64]| {
+            values
+                .iter()
+                .zip(names.iter().zip(units))
+                .map(|(v, (n, u))| format!("{n} {v:.3e} {u}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
         let s = &self.saturation;
-        let limits = s
-            .limits
-            .iter()
-            .map(|l| format!("{l:.3e}"))
-            .collect::<Vec<_>>()
-            .join(", ");
+        let t = &self.trip;
+        let never = "not within the window";
         let mut out = String::new();
         out.push_str(&format!(
             "The emitted controller (its reference model, bit-identical to the C and Rust) in \
              closed loop with the ZOH plant, both phases every sample (`output`, then \
              `update` with the drive really applied). The disturbance is a suspension-point \
-             impulse scaled to a 10 µm target swing (the loop is linear apart from the clamp, so \
-             only the ratio of the disturbance to the limits matters); engage ramp {:.3} s ({} samples); each run \
-             lasts {:.1} s after its last event (6 slowest closed-loop time constants, \
-             20–100 s); \"settles\" = the last time the target is at 10 % of the run's peak.\n\n",
+             impulse scaled to a 10 µm target swing (the loop is linear apart from the clamp, \
+             so only the ratio of the disturbance to the limits matters); engage ramp {:.3} s \
+             ({} samples); each run lasts the ramp and then {:.1} s after its last event (6 \
+             slowest closed-loop time constants, 20–100 s); \"settles\" = the last time the \
+             target is at 10 % of the run's peak (of the applied-drive run's peak for the \
+             comparisons), and not in the window's last quarter.\n\n",
             self.ramp_s, self.ramp_samples, self.window_s
         ));
         out.push_str("| run | what happens | result | verdict |\n|---|---|---|---|\n");
         out.push_str(&format!(
             "| engage | outputs off for 10 s while the suspension swings, then `engage()` | \
-             settles {} after the engage; peak drive {:.3e} {drive_units} | {} |\n",
-            seconds(self.engage.settling_s, "not within the window"),
-            self.engage.peak_drive,
+             settles {} after the engage; peak drive {} | {} |\n",
+            seconds(self.engage.settling_s, never),
+            per_actuator(&self.engage.peak_drive),
             verdict(self.engage.settling_s)
         ));
         out.push_str(&format!(
-            "| saturation | impulse ×{:.0}: a drive at its limit ({limits} {drive_units}, {}) \
-             over {:.2} s | estimator fed the applied drive: recovers {} after the impulse; fed \
-             the computed drive: {} | {} |\n",
+            "| saturation | impulse ×{:.0}: drives clamped at ±({}; {}) on and off over \
+             {:.2} s | estimator fed the applied drive: recovers {} after the impulse; fed the \
+             unclamped computed drive (a limiter downstream tighter than the controller's): {} \
+             | {} |\n",
             s.impulse_scale,
+            per_actuator(&s.limits),
             if s.design_limits {
                 "output.actuator_limits"
             } else {
@@ -713,26 +755,33 @@ impl EngageAnalysis {
             }
         ));
         out.push_str(&format!(
-            "| trip | engaged; at {TRIP_AT_S} s a watchdog forces the drive to 0 for 10 s \
-             (`disengage()`, estimator fed 0), then `engage()` | settles {} after the \
-             re-engage; controller state ×{:.2} during the trip (fed the computed drive \
-             instead, no disengage: settles {}, state ×{:.2}) | {} |\n",
-            seconds(self.trip.settling_s, "not within the window"),
-            self.trip.state_growth,
-            seconds(self.trip.settling_s_computed, "not within the window"),
-            self.trip.state_growth_computed,
-            verdict(self.trip.settling_s)
+            "| trip | engaged; at {TRIP_AT_S} s a watchdog forces the drive to 0 for 10 s and \
+             the front end calls `disengage()` (estimator fed 0), then `engage()` | settles {} \
+             after the re-engage; largest estimate ×{:.2} of its value at the trip | {} |\n",
+            seconds(t.settling_s, never),
+            t.estimate_growth,
+            verdict(t.settling_s)
+        ));
+        out.push_str(&format!(
+            "| trip, no disengage | the same trip, the drive reconnected at once after 10 s | \
+             estimator fed the applied drive (0): settles {} after the reconnection, estimate \
+             ×{:.2}; fed the computed drive: settles {}, estimate ×{:.2} | (comparison) |\n",
+            seconds(t.settling_s_no_ramp[0], never),
+            t.estimate_growth_no_ramp[0],
+            seconds(t.settling_s_no_ramp[1], never),
+            t.estimate_growth_no_ramp[1],
         ));
         out.push_str(
-            "\n**Wiring in the front end.** Feed the estimator drive banks (`EST_MODE<i>_DRV_<actuator>`) \
-             with the drive that really reaches the actuators — the DAC output after the limiter, \
-             the output switch and the watchdog — not with the controller's output, and keep \
-             every estimator bank running while the loop is open; a foton file cannot express \
-             this wiring. In the emitted C and Rust this is `update(u_applied)`. The \
-             modal-controller sections switch with the engage ramp (foton type 22 when the ramp \
-             is above 0); an RCG section that is off passes its input through, so engage and \
-             disengage the drive with the modules' output switch and gain ramp, not by \
-             switching FM1.\n",
+            "\n**Wiring in the front end.** Feed the estimator drive banks \
+             (`EST_MODE<i>_DRV_<actuator>`) with the drive that really reaches the actuators — \
+             the DAC output after the limiter, the output switch and the watchdog — not with \
+             the controller's output, and keep every estimator bank running while the loop is \
+             open; a foton file cannot express this wiring. In the emitted C and Rust this is \
+             `update(u_applied)`. Engage and disengage the drive with `engage()`/`disengage()` \
+             (in an RCG model: the modules' output switch and gain ramp, TRAMP = the engage \
+             ramp). The modal-controller sections switch with the engage ramp (foton type 22 \
+             when the ramp is above 0), which only smooths switching a controller filter in or \
+             out: an RCG section that is off passes its input through.\n",
         );
         out
     }

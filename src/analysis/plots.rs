@@ -979,6 +979,18 @@ pub fn engage_plots(
         &drives(&e.engage.trace, false, ""),
         &[(off, "engage()")],
     )?;
+    // The target of the applied-drive run (solid) against the computed-drive run (dashed).
+    let versus = |applied: &Trace, computed: &Trace, label: &str| -> Vec<TimeLine> {
+        vec![
+            (label.to_string(), target(applied), COLOURS[0], false),
+            (
+                "computed drive fed".into(),
+                target(computed),
+                COLOURS[1],
+                true,
+            ),
+        ]
+    };
     let s = &e.saturation;
     let mut sat_drives = drives(&s.applied, false, " (applied fed)");
     sat_drives.extend(drives(&s.computed, true, " (computed fed)"));
@@ -986,20 +998,7 @@ pub fn engage_plots(
         &format!("{name}: saturating impulse, estimator fed the applied vs the computed drive"),
         z_unit,
         u_unit,
-        &[
-            (
-                "applied drive fed".into(),
-                target(&s.applied),
-                COLOURS[0],
-                false,
-            ),
-            (
-                "computed drive fed".into(),
-                target(&s.computed),
-                COLOURS[1],
-                true,
-            ),
-        ],
+        &versus(&s.applied, &s.computed, "applied drive fed"),
         &sat_drives,
         &[],
     )?;
@@ -1008,20 +1007,11 @@ pub fn engage_plots(
         &format!("{name}: watchdog trip for 10 s, then engage()"),
         z_unit,
         u_unit,
-        &[
-            (
-                "applied drive fed (disengaged)".into(),
-                target(&tr.trace),
-                COLOURS[0],
-                false,
-            ),
-            (
-                "computed drive fed".into(),
-                target(&tr.trace_computed),
-                COLOURS[1],
-                true,
-            ),
-        ],
+        &versus(
+            &tr.trace,
+            &tr.trace_computed,
+            "applied drive fed (disengaged)",
+        ),
         &drives(&tr.trace, false, ""),
         &[(TRIP_AT_S, "trip"), (TRIP_AT_S + off, "engage()")],
     )?;

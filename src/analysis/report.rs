@@ -483,25 +483,26 @@ fn verdict(s: &Settling) -> &'static str {
     }
 }
 
-/// The report.md section of the headline figures (Markdown), with links to `plots`
-/// (`(file name, title)`, relative to report.md).
-/// The drives' units as report.md names them: N, N·m, or both.
-fn drive_units(g: &Generated) -> &'static str {
-    if matches!(g.design.plant, crate::design::PlantSpec::Matrices(_)) {
-        return "(design units)";
-    }
-    let rotational =
-        |a: &crate::design::Channel| g.design.coordinates[a.coordinate].ends_with(".pitch");
-    match (
-        g.design.actuators.iter().any(rotational),
-        g.design.actuators.iter().all(rotational),
-    ) {
-        (false, _) => "N",
-        (true, true) => "N·m",
-        (true, false) => "N or N·m",
-    }
+/// Each actuator's unit as report.md names it: N, N·m (a pitch coordinate), or "design
+/// units" for a `plant.matrices` design.
+fn drive_units(g: &Generated) -> Vec<&'static str> {
+    g.design
+        .actuators
+        .iter()
+        .map(|a| match g.design.plant {
+            crate::design::PlantSpec::Matrices(_) => "(design units)",
+            crate::design::PlantSpec::Pendulum(_)
+                if g.design.coordinates[a.coordinate].ends_with(".pitch") =>
+            {
+                "N·m"
+            }
+            crate::design::PlantSpec::Pendulum(_) => "N",
+        })
+        .collect()
 }
 
+/// The report.md section of the headline figures (Markdown), with links to `plots`
+/// (`(file name, title)`, relative to report.md).
 pub fn headline_markdown(g: &Generated, h: &Headline, plots: &[(String, String)]) -> String {
     use std::fmt::Write;
     let mut r = String::new();
@@ -657,7 +658,12 @@ pub fn headline_markdown(g: &Generated, h: &Headline, plots: &[(String, String)]
     r += &super::robustness::markdown(g, &h.robustness);
     if let Some(e) = &h.engage {
         let _ = writeln!(r, "\n## Engage, saturation and trips\n");
-        r += &e.markdown(crate::limits::SETTLING_REQUIREMENT_S, drive_units(g));
+        let names: Vec<&str> = g.design.actuators.iter().map(|a| a.name.as_str()).collect();
+        r += &e.markdown(
+            crate::limits::SETTLING_REQUIREMENT_S,
+            &names,
+            &drive_units(g),
+        );
     }
     if !plots.is_empty() {
         let _ = writeln!(r, "\n**Plots** (`plots/`, SVG):\n");

@@ -217,7 +217,8 @@ pub fn verdict(
             finding: e.finding(),
             remedy: Some(
                 "see report.md \"Engage, saturation and trips\": shorten output.engage_ramp_s, \
-                 raise output.actuator_limits, or raise the gains of the slow modes"
+                 raise output.actuator_limits (without them: output.fixed_point.\
+                 actuator_full_scale), or raise the gains of the slow modes"
                     .into(),
             ),
         });
@@ -244,8 +245,9 @@ pub fn verdict(
         warnings.push(format!(
             "the controller fed its own computed drive is unstable on its own (loop open, \
              spectral radius {controller_alone_radius:.9}): feed its estimator the drive \
-             really applied (update(u_applied), wired after the limiter and the watchdog) or \
-             reset it whenever the loop opens (docs/wiring.md#the-controller-on-its-own)"
+             really applied (update(u_applied), wired after the limiter and the watchdog), \
+             which keeps it stable while the loop is open \
+             (docs/wiring.md#engage-saturation-and-trips)"
         ));
     }
     for (name, ms) in [

@@ -125,6 +125,19 @@ pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Des
     let noise = raw.noise.map(|n| v.noise(n, &sensors)).transpose()?;
     let classic = v.classic(raw.classic.unwrap_or_default(), &sensors, &actuators)?;
     let output = v.output(raw.output, &raw.name, modes, sensors.len(), actuators.len())?;
+    let ramp_samples = output.engage_ramp_s * sample_rate_hz;
+    if ramp_samples > 0.0 && ramp_samples < 0.5 {
+        return Err(v.err(
+            "output.engage_ramp_s",
+            format!(
+                "rounds to 0 samples at {} Hz (the ramp is round(engage_ramp_s · fs) \
+                 samples): give 0 to switch at once, or at least {} s, found {}",
+                num(sample_rate_hz),
+                num(0.5 / sample_rate_hz),
+                num(output.engage_ramp_s)
+            ),
+        ));
+    }
     let tune = raw
         .tune
         .map(|t| v.tune(t, sensors.len(), sample_rate_hz))
