@@ -980,15 +980,10 @@ pub fn engage_plots(
         &[(off, "engage()")],
     )?;
     // The target of the applied-drive run (solid) against the computed-drive run (dashed).
-    let versus = |applied: &Trace, computed: &Trace, label: &str| -> Vec<TimeLine> {
+    let versus = |applied: &Trace, computed: &Trace, labels: [&str; 2]| -> Vec<TimeLine> {
         vec![
-            (label.to_string(), target(applied), COLOURS[0], false),
-            (
-                "computed drive fed".into(),
-                target(computed),
-                COLOURS[1],
-                true,
-            ),
+            (labels[0].to_string(), target(applied), COLOURS[0], false),
+            (labels[1].to_string(), target(computed), COLOURS[1], true),
         ]
     };
     let s = &e.saturation;
@@ -998,7 +993,11 @@ pub fn engage_plots(
         &format!("{name}: saturating impulse, estimator fed the applied vs the computed drive"),
         z_unit,
         u_unit,
-        &versus(&s.applied, &s.computed, "applied drive fed"),
+        &versus(
+            &s.applied,
+            &s.computed,
+            ["applied drive fed", "computed drive fed"],
+        ),
         &sat_drives,
         &[],
     )?;
@@ -1010,7 +1009,10 @@ pub fn engage_plots(
         &versus(
             &tr.trace,
             &tr.trace_computed,
-            "applied drive fed (disengaged)",
+            [
+                "disengage(), applied drive fed, engage()",
+                "no disengage, computed drive fed",
+            ],
         ),
         &drives(&tr.trace, false, ""),
         &[(TRIP_AT_S, "trip"), (TRIP_AT_S + off, "engage()")],
