@@ -36,6 +36,15 @@ fn c(v: f64) -> Complex64 {
 }
 
 impl Controller {
+    /// Where actuator `l`'s drive stops, given its fixed-point full scale: its
+    /// `actuator_limits` entry where the design has one (at most the full scale by
+    /// validation; the smaller of the two in any case), else the full scale.
+    pub fn drive_limit(&self, l: usize, full_scale: f64) -> f64 {
+        self.actuator_limits
+            .as_ref()
+            .map_or(full_scale, |lims| lims[l].min(full_scale))
+    }
+
     fn banks_of(&self, role: Role) -> impl Iterator<Item = &Bank> {
         self.banks.iter().filter(move |b| b.role == role)
     }

@@ -275,11 +275,7 @@ impl RtController {
             }
         }
         let n = l.engage_steps();
-        if self.engaged {
-            self.engage_count = (self.engage_count + 1).min(n);
-        } else {
-            self.engage_count = self.engage_count.saturating_sub(1);
-        }
+        self.engage_count = next_engage_count(self.engage_count, self.engaged, n);
         let gain = f64::from(self.engage_count) / f64::from(n);
         for u_l in u.iter_mut() {
             *u_l *= gain;
@@ -330,6 +326,15 @@ impl RtController {
             self.step_into(yk, uk);
         }
         out
+    }
+}
+
+/// The engage counter after one `output`: one step towards `steps` (engaged) or 0.
+pub fn next_engage_count(count: u32, engaged: bool, steps: u32) -> u32 {
+    if engaged {
+        (count + 1).min(steps)
+    } else {
+        count.saturating_sub(1)
     }
 }
 

@@ -140,14 +140,7 @@ impl FixedController {
                 .iter()
                 .enumerate()
                 .zip(&actuator_exp)
-                .map(|((l, &f), &e)| {
-                    let limit = g
-                        .controller
-                        .actuator_limits
-                        .as_ref()
-                        .map_or(f, |lims| lims[l].min(f));
-                    limit_counts(limit, e)
-                })
+                .map(|((l, &f), &e)| limit_counts(g.controller.drive_limit(l, f), e))
                 .collect(),
             engage_ramp_samples: g.controller.engage_ramp_samples,
             banks,
@@ -236,11 +229,7 @@ impl FixedController {
             *u_l = sat_to(sum, self.actuator_limit[l], &mut st.saturations);
         }
         let n = self.engage_steps();
-        st.engage_count = if st.engaged {
-            (st.engage_count + 1).min(n)
-        } else {
-            st.engage_count.saturating_sub(1)
-        };
+        st.engage_count = crate::simulate::next_engage_count(st.engage_count, st.engaged, n);
         for u_l in u.iter_mut() {
             *u_l = engage_scaled(*u_l, st.engage_count, n);
         }
@@ -374,12 +363,7 @@ pub fn controller_step_with(
         .actuator_full_scale
         .iter()
         .enumerate()
-        .map(|(l, &f)| {
-            g.controller
-                .actuator_limits
-                .as_ref()
-                .map_or(f, |lims| lims[l].min(f))
-        })
+        .map(|(l, &f)| g.controller.drive_limit(l, f))
         .collect();
     (0..ny)
         .into_par_iter()
