@@ -1,4 +1,4 @@
-/* {{ m.generated_by }}
+/* {{ m.generated_by_hash_below }}
  * {{ m.regenerate }} */
 
 /*

@@ -1,12 +1,15 @@
-// {{ m.generated_by }}
+// {{ m.generated_by_hash_below }}
 // {{ m.regenerate }}
 //
 // Real-time modal damping controller of design {{ m.name }}: modal controllers on the
 // delayed modal estimates, the drive matrix, and the estimator filter banks, every bank a
 // cascade of second-order sections in the RCG biquad form (modalgen's docs/conventions.md;
 // wiring and order of operations: docs/wiring.md). A self-contained module for `#![no_std]`
-// code: no std, no alloc, no unsafe, no dependencies. Use it with `mod {{ m.name }};`,
-// `#[path]` or `include!`.
+// code: no std, no alloc, no unsafe, no dependencies. Use it with `mod {{ m.name }};` or
+// `#[path = "…/{{ m.name }}.rs"] mod {{ m.name }};` (not `include!`: the file starts with an
+// inner attribute). A front end uses a part of the API (the float or the fixed-point
+// controller, not every constant), so the module allows dead code: the rest raises no
+// warnings.
 //
 // Per sample, in two phases: `output(&y)` computes the drives from the delayed estimates
 // (u depends on y only up to the previous sample), clamped to `ACTUATOR_LIMITS` where the
@@ -41,6 +44,8 @@
 // gives the same bits as without the gain.
 // A bank computes v = x * gain, then for each of its sections, with state (w, u):
 //   w' = v + a11*w + a12*u;  v = v + c1*w + c2*u;  u' = w + u.
+
+#![allow(dead_code)]
 
 /// Version of modalgen that generated this module.
 pub const GENERATOR_VERSION: &str = "{{ m.version }}";

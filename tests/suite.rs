@@ -55,8 +55,12 @@ mod limits;
 mod modes;
 #[path = "plant.rs"]
 mod plant;
+#[path = "plots.rs"]
+mod plots;
 #[path = "properties.rs"]
 mod properties;
+#[path = "review_diff.rs"]
+mod review_diff;
 #[path = "robustness.rs"]
 mod robustness;
 #[path = "safety.rs"]

@@ -30,6 +30,10 @@ use super::closed_loop;
 use super::noise;
 use crate::Error;
 use crate::pipeline::Generated;
+use legend::{COLOURS, Dash, Entry, Key, LineStyle, MARK, draw_line, with_legend};
+
+mod grid;
+mod legend;
 
 fn plot_err<E: std::fmt::Debug>(e: E) -> Error {
     Error::Stage {
@@ -71,29 +75,39 @@ fn positive_bounds<'a>(
     Ok((x0, x1, y0, y1))
 }
 
-const COLOURS: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-];
+/// A named series and how it is drawn.
+struct Series {
+    label: String,
+    points: Vec<(f64, f64)>,
+    style: LineStyle,
+}
 
-/// A log–log line chart of named series `(name, points)`.
+/// A labelled point drawn over a chart (a dot and its value).
+struct Marker {
+    at: (f64, f64),
+    text: String,
+    colour: RGBColor,
+}
+
+/// A log–log line chart of `series`, with `markers` (and a legend row each) on top.
 fn loglog(
     title: &str,
+    x_label: &str,
     y_label: &str,
-    series: &[(String, Vec<(f64, f64)>)],
+    series: &[Series],
+    markers: &[(Marker, String)],
 ) -> Result<String, Error> {
-    let (x0, x1, y0, y1) = positive_bounds(series.iter().flat_map(|(_, p)| p.iter()))?;
-    let mut out = String::new();
-    {
-        let root = SVGBackend::with_string(&mut out, (900, 600)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let mut chart = ChartBuilder::on(&root)
+    let (x0, x1, y0, y1) = positive_bounds(series.iter().flat_map(|s| s.points.iter()))?;
+    let mut entries: Vec<Entry> = series
+        .iter()
+        .map(|s| Entry::line(s.label.clone(), s.style))
+        .collect();
+    entries.extend(markers.iter().map(|(m, label)| Entry {
+        label: label.clone(),
+        key: Key::Dot(m.colour, 4),
+    }));
+    with_legend((900, 600), &entries, |area| {
+        let mut chart = ChartBuilder::on(area)
             .caption(title, ("sans-serif", 20))
             .margin(15)
             .x_label_area_size(45)
@@ -109,100 +123,133 @@ fn loglog(
             .map_err(plot_err)?;
         chart
             .configure_mesh()
-            .x_desc("frequency (Hz)")
+            .x_desc(x_label)
             .y_desc(y_label)
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .draw()
             .map_err(plot_err)?;
-        for (k, (name, p)) in series.iter().enumerate() {
-            let c = COLOURS[k % COLOURS.len()];
-            chart
-                .draw_series(LineSeries::new(
-                    p.iter().copied().filter(|(x, y)| *x > 0.0 && *y > 0.0),
-                    c.stroke_width(2),
-                ))
-                .map_err(plot_err)?
-                .label(name.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
+        for s in series {
+            let p = s.points.iter().copied();
+            draw_line(
+                &mut chart,
+                p.filter(|(x, y)| *x > 0.0 && *y > 0.0).collect(),
+                s.style,
+            )?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(plot_err)?;
-        root.present().map_err(plot_err)?;
-    }
-    Ok(out)
+        for (m, _) in markers {
+            chart
+                .draw_series([Circle::new(m.at, 4, m.colour.filled())])
+                .map_err(plot_err)?;
+            chart
+                .draw_series([Text::new(
+                    m.text.clone(),
+                    (m.at.0 * 1.05, m.at.1 * 3.0),
+                    ("sans-serif", 12),
+                )])
+                .map_err(plot_err)?;
+        }
+        Ok(())
+    })
+}
+
+/// Frequency grid of the response plots: 121 log-spaced points on 0.1–100 Hz and the
+/// resonances (the plant's modes and the closed-loop poles with ζ < 0.3), refined where a
+/// response changes fast ([`grid::refine`]).
+fn response_grid(
+    g: &Generated,
+    responses: impl Fn(f64) -> Result<Vec<f64>, Error>,
+) -> Result<Vec<(f64, Vec<f64>)>, Error> {
+    let fs = g.design.sample_rate_hz;
+    let mut resonances: Vec<f64> = (0..g.modes.len())
+        .map(|i| g.modes.frequency_hz(i))
+        .collect();
+    resonances.extend(g.closed_loop_poles.iter().filter_map(|z| {
+        // s = fs ln z: ζ = −Re s / |s|.
+        let s = z.ln() * fs;
+        (z.im > 0.0 && -s.re < 0.3 * s.norm()).then(|| s.im / std::f64::consts::TAU)
+    }));
+    grid::refine(&noise::log_grid(0.1, 100.0, 121), &resonances, responses)
 }
 
 /// Noise budget at the target, modal vs classic (paper Fig. 21): `noise::budget` of each
-/// loop's closed-loop transmissions (`LoopSystem::response`) on 0.1–100 Hz.
+/// loop's closed-loop transmissions (`LoopSystem::response`) on 0.1–100 Hz. Colour by
+/// contribution, modal solid and classic dashed; the headline (the sensor noise at
+/// 20 Hz) marked with its value.
 pub fn noise_budget(g: &Generated) -> Result<String, Error> {
-    struct Budget {
-        kind: closed_loop::LoopKind,
-        target_noise_asd: Vec<noise::TargetNoise>,
-    }
-    let grid = noise::log_grid(0.1, 100.0, 121);
-    let budget = |sys: &closed_loop::LoopSystem| -> Result<Budget, Error> {
-        let target_noise_asd = grid
-            .iter()
-            .map(|&f| {
-                let r = sys.response(f).ok_or_else(|| plot_err("singular loop"))?;
-                let tf: Vec<f64> = r.sensor.iter().map(|c| c.norm()).collect();
-                Ok(noise::budget(&g.design, f, &tf, r.ground.norm()))
-            })
-            .collect::<Result<Vec<_>, Error>>()?;
-        Ok(Budget {
-            kind: sys.kind,
-            target_noise_asd,
-        })
+    let modal = closed_loop::nominal_modal(g);
+    let classic = closed_loop::classic_loop(&g.estimator.model, g);
+    let loops: Vec<&closed_loop::LoopSystem> = std::iter::once(&modal).chain(&classic).collect();
+    let budget = |sys: &closed_loop::LoopSystem, f: f64| -> Result<noise::TargetNoise, Error> {
+        let r = sys.response(f).ok_or_else(|| plot_err("singular loop"))?;
+        let tf: Vec<f64> = r.sensor.iter().map(|c| c.norm()).collect();
+        Ok(noise::budget(&g.design, f, &tf, r.ground.norm()))
     };
-    let modal = budget(&closed_loop::nominal_modal(g))?;
-    let classic = closed_loop::classic_loop(&g.estimator.model, g)
-        .map(|s| budget(&s))
-        .transpose()?;
-    struct Pair {
-        modal: Budget,
-        classic: Option<Budget>,
-    }
-    let a = Pair { modal, classic };
+    // Per loop: total, each sensor, seismic.
+    let ny = g.design.sensors.len();
+    let per_loop = ny + 2;
+    let values = |n: noise::TargetNoise| {
+        std::iter::once(n.total)
+            .chain(n.sensors)
+            .chain([n.ground])
+            .collect::<Vec<f64>>()
+    };
+    let grid = response_grid(g, |f| {
+        let mut v = Vec::with_capacity(loops.len() * per_loop);
+        for sys in &loops {
+            v.extend(values(budget(sys, f)?));
+        }
+        Ok(v)
+    })?;
     let mut series = Vec::new();
-    for l in std::iter::once(&a.modal).chain(a.classic.as_ref()) {
-        let k = l.kind.as_str();
-        series.push((
-            format!("{k}: total"),
-            l.target_noise_asd
-                .iter()
-                .map(|n| (n.frequency_hz, n.total))
-                .collect(),
-        ));
-        for (j, s) in g.design.sensors.iter().enumerate() {
-            series.push((
-                format!("{k}: sensor {}", s.name),
-                l.target_noise_asd
+    for (k, sys) in loops.iter().enumerate() {
+        let name = sys.kind.as_str();
+        let dash = if k == 0 { Dash::Solid } else { Dash::Dashed };
+        let labels = std::iter::once("total".to_string())
+            .chain(
+                g.design
+                    .sensors
                     .iter()
-                    .map(|n| (n.frequency_hz, n.sensors[j]))
+                    .map(|s| format!("sensor {}", s.name)),
+            )
+            .chain(["seismic".to_string()]);
+        for (c, label) in labels.enumerate() {
+            series.push(Series {
+                label: format!("{name}: {label}"),
+                points: grid
+                    .iter()
+                    .map(|(f, v)| (*f, v[k * per_loop + c]))
                     .collect(),
+                style: LineStyle::new(COLOURS[c % COLOURS.len()], dash, 2),
+            });
+        }
+    }
+    let unit = target_unit(g);
+    let f_h = crate::limits::HEADLINE_FREQUENCY_HZ;
+    let mut markers = Vec::new();
+    for (k, sys) in loops.iter().enumerate() {
+        let n = budget(sys, f_h)?;
+        let sensors = n.sensors.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if sensors > 0.0 {
+            let name = sys.kind.as_str();
+            markers.push((
+                Marker {
+                    at: (f_h, sensors),
+                    text: format!("{name} {sensors:.3e}"),
+                    colour: [MARK, COLOURS[7]][k.min(1)],
+                },
+                format!("{name}: sensor noise at {f_h} Hz ({unit}/√Hz)"),
             ));
         }
-        series.push((
-            format!("{k}: seismic"),
-            l.target_noise_asd
-                .iter()
-                .map(|n| (n.frequency_hz, n.ground))
-                .collect(),
-        ));
     }
     loglog(
         &format!(
             "{}: noise at the target {}",
             g.design.name, g.design.coordinates[g.design.target]
         ),
-        &format!("ASD ({}/√Hz)", target_unit(g)),
+        "frequency (Hz)",
+        &format!("ASD ({unit}/√Hz)"),
         &series,
+        &markers,
     )
 }
 
@@ -217,43 +264,63 @@ fn target_unit(g: &Generated) -> &'static str {
     }
 }
 
-/// Per-mode contributions to the sensor-noise transmission (paper Fig. 10–11).
+/// Per-mode contributions to the sensor-noise transmission (paper Fig. 10–11): colour by
+/// mode (the total black), dash pattern by sensor.
 pub fn mode_transmission(g: &Generated) -> Result<String, Error> {
     let sys = closed_loop::nominal_modal(g);
-    let freqs = noise::log_grid(0.1, 100.0, 121);
     let nm = g.modes.len();
     let ny = g.design.sensors.len();
-    let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
-    for j in 0..ny {
-        series.push((format!("total, {}", g.design.sensors[j].name), Vec::new()));
-        for i in 0..nm {
-            series.push((
-                format!("mode {}, {}", i + 1, g.design.sensors[j].name),
-                Vec::new(),
-            ));
-        }
-    }
-    for &f in &freqs {
+    // Per frequency, per sensor j: the total, then mode i's contribution.
+    let grid = response_grid(g, |f| {
         let r = sys.response(f).ok_or_else(|| plot_err("singular loop"))?;
         let pz = closed_loop::plant_target_response(&g.estimator.model, f)
             .ok_or_else(|| plot_err("singular plant"))?;
         let force = r.force.as_ref().ok_or_else(|| plot_err("no forces"))?;
+        let mut v = Vec::with_capacity(ny * (nm + 1));
         for j in 0..ny {
-            series[j * (nm + 1)].1.push((f, r.sensor[j].norm()));
+            v.push(r.sensor[j].norm());
             for i in 0..nm {
-                let pd: num_complex::Complex64 = (0..pz.len())
+                let pd: Complex64 = (0..pz.len())
                     .map(|l| pz[l] * g.controller.drive[(l, i)])
                     .sum();
-                series[j * (nm + 1) + 1 + i]
-                    .1
-                    .push((f, (pd * force[(i, j)]).norm()));
+                v.push((pd * force[(i, j)]).norm());
             }
+        }
+        Ok(v)
+    })?;
+    let mut series = Vec::new();
+    for j in 0..ny {
+        let sensor = &g.design.sensors[j].name;
+        for i in 0..=nm {
+            let (label, style) = if i == 0 {
+                (
+                    format!("total, {sensor}"),
+                    LineStyle::new(MARK, legend::dash(j), 2),
+                )
+            } else {
+                // More modes than colours: the next round of modes takes further dashes.
+                let round = (i - 1) / COLOURS.len();
+                (
+                    format!("mode {i}, {sensor}"),
+                    LineStyle::grouped(i - 1, j + round * ny),
+                )
+            };
+            series.push(Series {
+                label,
+                points: grid
+                    .iter()
+                    .map(|(f, v)| (*f, v[j * (nm + 1) + i]))
+                    .collect(),
+                style,
+            });
         }
     }
     loglog(
         &format!("{}: sensor-noise transmission per mode", g.design.name),
+        "frequency (Hz)",
         "|z / v|",
         &series,
+        &[],
     )
 }
 
@@ -294,11 +361,32 @@ pub fn montecarlo_poles(
     let (x0, x1) = (x0 / 1.2, x1 * 1.2);
     let pad = 0.05 * (y1 - y0).max(1e-6);
     let (y0, y1) = (y0 - pad, y1 + pad);
-    let mut out = String::new();
-    {
-        let root = SVGBackend::with_string(&mut out, (900, 600)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let mut chart = ChartBuilder::on(&root)
+    let red = RGBColor(214, 39, 40);
+    let grey = RGBColor(170, 170, 170);
+    let orange = RGBColor(255, 127, 14);
+    let blue = RGBColor(31, 119, 180);
+    let boundary = LineStyle::new(MARK, Dash::Solid, 2);
+    let entries = [
+        Entry::line("stability boundary", boundary),
+        Entry {
+            label: "stable trials".into(),
+            key: Key::Dot(grey, 3),
+        },
+        Entry {
+            label: "unstable trials".into(),
+            key: Key::Dot(orange, 3),
+        },
+        Entry {
+            label: "their growing poles".into(),
+            key: Key::Dot(red, 5),
+        },
+        Entry {
+            label: "nominal".into(),
+            key: Key::Triangle(blue, 6),
+        },
+    ];
+    with_legend((900, 600), &entries, |area| {
+        let mut chart = ChartBuilder::on(area)
             .caption(
                 format!(
                     "{}: closed-loop poles, ±{} % mismatch ({} trials, seed {})",
@@ -328,52 +416,25 @@ pub fn montecarlo_poles(
             .y_desc("damping rate −Re s (1/s); below 0: growing")
             .draw()
             .map_err(plot_err)?;
-        let red = RGBColor(214, 39, 40);
-        chart
-            .draw_series(LineSeries::new(
-                [(x0, 0.0), (x1, 0.0)],
-                BLACK.stroke_width(2),
-            ))
-            .map_err(plot_err)?
-            .label("stability boundary")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-        let grey = RGBColor(170, 170, 170);
-        let orange = RGBColor(255, 127, 14);
-        let blue = RGBColor(31, 119, 180);
+        draw_line(&mut chart, vec![(x0, 0.0), (x1, 0.0)], boundary)?;
         chart
             .draw_series(stable.iter().map(|&p| Circle::new(p, 2, grey.filled())))
-            .map_err(plot_err)?
-            .label("stable trials")
-            .legend(move |(x, y)| Circle::new((x + 10, y), 3, grey.filled()));
+            .map_err(plot_err)?;
         chart
             .draw_series(unstable.iter().map(|&p| Circle::new(p, 2, orange.filled())))
-            .map_err(plot_err)?
-            .label("unstable trials")
-            .legend(move |(x, y)| Circle::new((x + 10, y), 3, orange.filled()));
+            .map_err(plot_err)?;
         chart
             .draw_series(growing.iter().map(|&p| Circle::new(p, 5, red.filled())))
-            .map_err(plot_err)?
-            .label("their growing poles")
-            .legend(move |(x, y)| Circle::new((x + 10, y), 5, red.filled()));
+            .map_err(plot_err)?;
         chart
             .draw_series(
                 nominal
                     .iter()
                     .map(|&p| TriangleMarker::new(p, 7, blue.filled())),
             )
-            .map_err(plot_err)?
-            .label("nominal")
-            .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 6, blue.filled()));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .draw()
             .map_err(plot_err)?;
-        root.present().map_err(plot_err)?;
-    }
-    Ok(out)
+        Ok(())
+    })
 }
 
 /// The frequency band (Hz) and the largest damping rate (1/s) of the pole map: the slow
@@ -441,11 +502,18 @@ pub fn impulse_responses(g: &Generated) -> Result<String, Error> {
             sys.c_target.clone(),
         ),
     ));
-    let mut out = String::new();
-    {
-        let root = SVGBackend::with_string(&mut out, (900, 600)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let mut chart = ChartBuilder::on(&root)
+    let styles: Vec<LineStyle> = (0..series.len()).map(LineStyle::nth).collect();
+    let band = LineStyle::new(MARK, Dash::Dotted, 1);
+    let requirement = LineStyle::new(MARK, Dash::Dashed, 2);
+    let mut entries: Vec<Entry> = series
+        .iter()
+        .zip(&styles)
+        .map(|((name, _), st)| Entry::line(name.clone(), *st))
+        .collect();
+    entries.push(Entry::line("±10 % of the peak", band));
+    entries.push(Entry::line("10 s requirement", requirement));
+    with_legend((900, 600), &entries, |area| {
+        let mut chart = ChartBuilder::on(area)
             .caption(
                 format!("{}: impulse responses (normalised)", g.design.name),
                 ("sans-serif", 20),
@@ -461,41 +529,18 @@ pub fn impulse_responses(g: &Generated) -> Result<String, Error> {
             .y_desc("response / peak")
             .draw()
             .map_err(plot_err)?;
-        for (k, (name, p)) in series.iter().enumerate() {
-            let c = COLOURS[k % COLOURS.len()];
-            chart
-                .draw_series(LineSeries::new(p.iter().copied(), c.stroke_width(1)))
-                .map_err(plot_err)?
-                .label(name.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
+        for ((_, p), st) in series.iter().zip(&styles) {
+            let mut st = *st;
+            st.width = 1;
+            draw_line(&mut chart, p.clone(), st)?;
         }
         for y in [-0.1, 0.1] {
-            chart
-                .draw_series(LineSeries::new(
-                    vec![(0.0, y), (30.0, y)],
-                    BLACK.stroke_width(1),
-                ))
-                .map_err(plot_err)?;
+            draw_line(&mut chart, vec![(0.0, y), (30.0, y)], band)?;
         }
-        chart
-            .draw_series(LineSeries::new(
-                vec![(10.0, -1.05), (10.0, 1.05)],
-                RED.stroke_width(1),
-            ))
-            .map_err(plot_err)?
-            .label("10 s requirement")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(plot_err)?;
-        root.present().map_err(plot_err)?;
-    }
-    Ok(out)
+        let t = crate::limits::SETTLING_REQUIREMENT_S;
+        draw_line(&mut chart, vec![(t, -1.05), (t, 1.05)], requirement)?;
+        Ok(())
+    })
 }
 
 /// The title of a plot file (for the links in report.md).
@@ -520,20 +565,24 @@ pub fn title(file: &str) -> &'static str {
     }
 }
 
+/// A named frequency response and how it is drawn.
+type Response = (String, Vec<(f64, Complex64)>, LineStyle);
+
 /// Magnitude and phase of named frequency responses, two panels (log f; log |H|, phase in
 /// degrees, wrapped to (−180°, 180°]).
-fn bode(title: &str, series: &[(String, Vec<(f64, Complex64)>)]) -> Result<String, Error> {
-    let mags: Vec<(String, Vec<(f64, f64)>)> = series
+fn bode(title: &str, series: &[Response]) -> Result<String, Error> {
+    let mags: Vec<Vec<(f64, f64)>> = series
         .iter()
-        .map(|(n, p)| (n.clone(), p.iter().map(|(f, h)| (*f, h.norm())).collect()))
+        .map(|(_, p, _)| p.iter().map(|(f, h)| (*f, h.norm())).collect())
         .collect();
-    let (x0, x1, y0, y1) = positive_bounds(mags.iter().flat_map(|(_, p)| p.iter()))?;
-    let mut out = String::new();
-    {
-        let root = SVGBackend::with_string(&mut out, (900, 800)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let root = root.titled(title, ("sans-serif", 20)).map_err(plot_err)?;
-        let (upper, lower) = root.split_vertically(430);
+    let (x0, x1, y0, y1) = positive_bounds(mags.iter().flatten())?;
+    let entries: Vec<Entry> = series
+        .iter()
+        .map(|(n, _, st)| Entry::line(n.clone(), *st))
+        .collect();
+    with_legend((900, 800), &entries, |area| {
+        let area = area.titled(title, ("sans-serif", 20)).map_err(plot_err)?;
+        let (upper, lower) = area.split_vertically(430);
         let mut mag = ChartBuilder::on(&upper)
             .margin(10)
             .x_label_area_size(30)
@@ -569,30 +618,46 @@ fn bode(title: &str, series: &[(String, Vec<(f64, Complex64)>)]) -> Result<Strin
             .y_desc("phase (°)")
             .draw()
             .map_err(plot_err)?;
-        for (k, ((name, m), (_, h))) in mags.iter().zip(series).enumerate() {
-            let c = COLOURS[k % COLOURS.len()];
-            mag.draw_series(LineSeries::new(
-                m.iter().copied().filter(|(x, y)| *x > 0.0 && *y > 0.0),
-                c.stroke_width(2),
-            ))
-            .map_err(plot_err)?
-            .label(name.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-            phase
-                .draw_series(LineSeries::new(
-                    h.iter().map(|(f, h)| (*f, h.arg().to_degrees())),
-                    c.stroke_width(1),
-                ))
-                .map_err(plot_err)?;
+        for (m, (_, h, st)) in mags.iter().zip(series) {
+            let m = m.iter().copied().filter(|(x, y)| *x > 0.0 && *y > 0.0);
+            draw_line(&mut mag, m.collect(), *st)?;
+            let mut thin = *st;
+            thin.width = 1;
+            let p = h.iter().map(|(f, h)| (*f, h.arg().to_degrees()));
+            draw_line(&mut phase, p.collect(), thin)?;
         }
-        mag.configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(plot_err)?;
-        root.present().map_err(plot_err)?;
+        Ok(())
+    })
+}
+
+/// How a bank's response is drawn: the estimator banks coloured by mode, dashed by channel
+/// (each sensor, then each drive); the modal controllers coloured by mode, solid; the
+/// classic filters dashed. Past 8 modes the colours repeat with further dash patterns.
+fn bank_style(
+    b: &crate::banks::Bank,
+    classic_index: usize,
+    sensors: usize,
+    actuators: usize,
+) -> LineStyle {
+    use crate::banks::Role;
+    let (mode, round) = (
+        b.output_index % COLOURS.len(),
+        b.output_index / COLOURS.len(),
+    );
+    match b.role {
+        Role::EstimatorSensor => {
+            LineStyle::grouped(mode, b.input_index + round * (sensors + actuators))
+        }
+        Role::EstimatorDrive => LineStyle::grouped(
+            mode,
+            sensors + b.input_index + round * (sensors + actuators),
+        ),
+        Role::ModalController => LineStyle::grouped(mode, 2 * round),
+        Role::Classic => LineStyle::grouped(
+            classic_index % COLOURS.len(),
+            1 + 2 * (classic_index / COLOURS.len()),
+        ),
     }
-    Ok(out)
 }
 
 /// Bode plots of the emitted banks with the given roles (their SOS cascades as the front end
@@ -604,11 +669,19 @@ pub fn bank_bode(
 ) -> Result<String, Error> {
     let fs = g.design.sample_rate_hz;
     let freqs = noise::log_grid(0.01, 0.45 * fs, 200);
-    let series: Vec<(String, Vec<(f64, Complex64)>)> = g
+    let (ny, nu) = (g.design.sensors.len(), g.design.actuators.len());
+    let banks = g
         .controller
         .banks
         .iter()
-        .filter(|b| roles.contains(&b.role))
+        .filter(|b| roles.contains(&b.role));
+    let classic_index = |b: &crate::banks::Bank| {
+        let before = g.controller.banks.iter().take_while(|c| c.name != b.name);
+        before
+            .filter(|c| c.role == crate::banks::Role::Classic)
+            .count()
+    };
+    let series: Vec<Response> = banks
         .map(|b| {
             (
                 b.name.clone(),
@@ -616,24 +689,26 @@ pub fn bank_bode(
                     .iter()
                     .map(|&f| (f, b.cascade.response(f, fs)))
                     .collect(),
+                bank_style(b, classic_index(b), ny, nu),
             )
         })
         .collect();
     bode(&format!("{}: {title}", g.design.name), &series)
 }
 
-/// A chart with a log x axis and a linear y axis of named series.
+/// A chart with a log x axis and a linear y axis of named series (each point marked), with
+/// an optional horizontal requirement line.
 fn semilogx(
     title: &str,
     x_label: &str,
     y_label: &str,
-    series: &[(String, Vec<(f64, f64)>)],
+    series: &[Series],
     mark_y: Option<(f64, &str)>,
 ) -> Result<String, Error> {
     let pts = || {
         series
             .iter()
-            .flat_map(|(_, p)| p.iter())
+            .flat_map(|s| s.points.iter())
             .filter(|(x, y)| *x > 0.0 && y.is_finite())
     };
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, 0.0f64, f64::MIN);
@@ -652,11 +727,16 @@ fn semilogx(
     if x0 == x1 {
         (x0, x1) = (x0 / 1.5, x1 * 1.5);
     }
-    let mut out = String::new();
-    {
-        let root = SVGBackend::with_string(&mut out, (900, 600)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let mut chart = ChartBuilder::on(&root)
+    let requirement = LineStyle::new(MARK, Dash::Dashed, 2);
+    let mut entries: Vec<Entry> = series
+        .iter()
+        .map(|s| Entry::line(s.label.clone(), s.style))
+        .collect();
+    if let Some((_, label)) = mark_y {
+        entries.push(Entry::line(label, requirement));
+    }
+    with_legend((900, 600), &entries, |area| {
+        let mut chart = ChartBuilder::on(area)
             .caption(title, ("sans-serif", 20))
             .margin(15)
             .x_label_area_size(45)
@@ -675,36 +755,24 @@ fn semilogx(
             .x_label_formatter(&|v| format!("{v:.2e}"))
             .draw()
             .map_err(plot_err)?;
-        for (k, (name, p)) in series.iter().enumerate() {
-            let c = COLOURS[k % COLOURS.len()];
-            let p: Vec<(f64, f64)> = p.iter().copied().filter(|(_, y)| y.is_finite()).collect();
-            chart
-                .draw_series(LineSeries::new(p.iter().copied(), c.stroke_width(2)))
-                .map_err(plot_err)?
-                .label(name.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
+        for s in series {
+            let p: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .copied()
+                .filter(|(_, y)| y.is_finite())
+                .collect();
+            let c = s.style.colour;
             chart
                 .draw_series(p.iter().map(|&q| Circle::new(q, 3, c.filled())))
                 .map_err(plot_err)?;
+            draw_line(&mut chart, p, s.style)?;
         }
-        if let Some((m, label)) = mark_y {
-            chart
-                .draw_series(LineSeries::new(vec![(x0, m), (x1, m)], RED.stroke_width(1)))
-                .map_err(plot_err)?
-                .label(label)
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+        if let Some((m, _)) = mark_y {
+            draw_line(&mut chart, vec![(x0, m), (x1, m)], requirement)?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(plot_err)?;
-        root.present().map_err(plot_err)?;
-    }
-    Ok(out)
+        Ok(())
+    })
 }
 
 /// The sweep maps of paper Fig. 19 and 20 from a sweep over (R1, R2):
@@ -726,51 +794,56 @@ pub fn sweep_maps(g: &Generated, s: &super::sweep::Sweep) -> Result<Vec<(String,
     } else {
         "sensor-noise transmission at 20 Hz, √Σ|z/v_j|²".to_string()
     };
-    let noise: Vec<(String, Vec<(f64, f64)>)> = r1s
+    let noise: Vec<Series> = r1s
         .iter()
-        .map(|&r1| {
-            (
-                format!("R1 = {r1:.3e}"),
-                s.points
-                    .iter()
-                    .filter(|p| p.r1 == r1 && p.noise_20hz_total.is_finite())
-                    .map(|p| (p.r2, p.noise_20hz_total))
-                    .collect(),
-            )
+        .enumerate()
+        .map(|(k, &r1)| Series {
+            label: format!("R1 = {r1:.3e}"),
+            points: s
+                .points
+                .iter()
+                .filter(|p| p.r1 == r1 && p.noise_20hz_total.is_finite())
+                .map(|p| (p.r2, p.noise_20hz_total))
+                .collect(),
+            style: LineStyle::nth(k),
         })
         .collect();
-    let settling: Vec<(String, Vec<(f64, f64)>)> = r2s
+    let settling: Vec<Series> = r2s
         .iter()
-        .map(|&r2| {
-            (
-                format!("R2 = {r2:.3e}"),
-                s.points
-                    .iter()
-                    .filter(|p| p.r2 == r2)
-                    .filter_map(|p| p.settling_worst.map(|t| (p.r1, t)))
-                    .collect(),
-            )
+        .enumerate()
+        .map(|(k, &r2)| Series {
+            label: format!("R2 = {r2:.3e}"),
+            points: s
+                .points
+                .iter()
+                .filter(|p| p.r2 == r2)
+                .filter_map(|p| p.settling_worst.map(|t| (p.r1, t)))
+                .collect(),
+            style: LineStyle::nth(k),
         })
         .collect();
     let noise_svg = if r2s.len() > 1 {
         loglog(
             &format!("{}: 20 Hz sensor noise against R2", g.design.name),
+            "R2",
             &unit,
             &noise,
-        )
-        .map(|t| t.replace("frequency (Hz)", "R2"))?
+            &[],
+        )?
     } else {
         semilogx(
             &format!("{}: 20 Hz sensor noise against R1", g.design.name),
             "R1",
             &unit,
-            &[(
-                "R2 fixed".to_string(),
-                s.points
+            &[Series {
+                label: "R2 fixed".to_string(),
+                points: s
+                    .points
                     .iter()
                     .map(|p| (p.r1, p.noise_20hz_total))
                     .collect(),
-            )],
+                style: LineStyle::nth(0),
+            }],
             None,
         )?
     };
@@ -832,11 +905,15 @@ pub fn plots(g: &Generated) -> Result<Vec<(String, String)>, Error> {
     Ok(v)
 }
 
-/// One line of a time-series panel: label, points, colour, dashed.
-type TimeLine = (String, Vec<(f64, f64)>, RGBColor, bool);
+/// One line of a time-series panel.
+struct TimeLine {
+    label: String,
+    points: Vec<(f64, f64)>,
+    style: LineStyle,
+}
 
 /// Two stacked panels against time: the target (µm or µrad) and the drives, with vertical
-/// marks at the events.
+/// marks at the events; one legend beside both.
 fn time_panels(
     title: &str,
     target_unit: &str,
@@ -845,23 +922,36 @@ fn time_panels(
     bottom: &[TimeLine],
     events: &[(f64, &str)],
 ) -> Result<String, Error> {
-    let mut out = String::new();
-    {
-        let root = SVGBackend::with_string(&mut out, (900, 700)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let root = root.titled(title, ("sans-serif", 20)).map_err(plot_err)?;
-        let panels = root.split_evenly((2, 1));
+    let event_style = LineStyle::new(MARK, Dash::Dotted, 1);
+    let mut entries: Vec<Entry> = top
+        .iter()
+        .map(|l| match l.label.as_str() {
+            "target" => Entry::line("target", l.style),
+            label => Entry::line(format!("target, {label}"), l.style),
+        })
+        .chain(
+            bottom
+                .iter()
+                .map(|l| Entry::line(format!("drive {}", l.label), l.style)),
+        )
+        .collect();
+    if !events.is_empty() {
+        entries.push(Entry::line("events (labelled)", event_style));
+    }
+    with_legend((900, 700), &entries, |area| {
+        let area = area.titled(title, ("sans-serif", 20)).map_err(plot_err)?;
+        let panels = area.split_evenly((2, 1));
         for (area, (lines, y_desc)) in panels.iter().zip([
             (top, format!("target ({target_unit})")),
             (bottom, format!("drive ({drive_unit})")),
         ]) {
             let t_max = lines
                 .iter()
-                .flat_map(|l| l.1.last().map(|p| p.0))
+                .flat_map(|l| l.points.last().map(|p| p.0))
                 .fold(1.0f64, f64::max);
             let y_max = lines
                 .iter()
-                .flat_map(|l| l.1.iter().map(|p| p.1.abs()))
+                .flat_map(|l| l.points.iter().map(|p| p.1.abs()))
                 .filter(|v| v.is_finite())
                 .fold(0.0f64, f64::max);
             let y_max = if y_max > 0.0 { 1.1 * y_max } else { 1.0 };
@@ -886,33 +976,14 @@ fn time_panels(
                 })
                 .draw()
                 .map_err(plot_err)?;
-            for (label, points, colour, dashed) in lines {
-                let c = *colour;
-                let clipped = points
-                    .iter()
-                    .map(|&(t, v)| (t, v.clamp(-y_max, y_max)))
-                    .collect::<Vec<_>>();
-                let series = if *dashed {
-                    chart.draw_series(DashedLineSeries::new(clipped, 6, 4, c.stroke_width(1)))
-                } else {
-                    chart.draw_series(LineSeries::new(clipped, c.stroke_width(1)))
-                };
-                series
-                    .map_err(plot_err)?
-                    .label(label.clone())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                    });
+            for l in lines {
+                let clipped = l.points.iter().map(|&(t, v)| (t, v.clamp(-y_max, y_max)));
+                let mut thin = l.style;
+                thin.width = 1;
+                draw_line(&mut chart, clipped.collect(), thin)?;
             }
             for &(t, label) in events {
-                chart
-                    .draw_series(DashedLineSeries::new(
-                        vec![(t, -y_max), (t, y_max)],
-                        3,
-                        3,
-                        BLACK.stroke_width(1),
-                    ))
-                    .map_err(plot_err)?;
+                draw_line(&mut chart, vec![(t, -y_max), (t, y_max)], event_style)?;
                 chart
                     .draw_series(std::iter::once(Text::new(
                         label.to_string(),
@@ -921,17 +992,9 @@ fn time_panels(
                     )))
                     .map_err(plot_err)?;
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
-                .background_style(WHITE.mix(0.9))
-                .border_style(BLACK)
-                .draw()
-                .map_err(plot_err)?;
         }
-        root.present().map_err(plot_err)?;
-    }
-    Ok(out)
+        Ok(())
+    })
 }
 
 /// `engage.svg`, `saturation.svg`, `trip.svg`: the runs of `analysis::engage`.
@@ -948,18 +1011,17 @@ pub fn engage_plots(
             .map(|(&t, &z)| (t, micro * z))
             .collect()
     };
-    let drives = |tr: &Trace, dashed: bool, suffix: &str| -> Vec<TimeLine> {
+    // The target in the first colour, drive l in colour l + 1; a second run of the same
+    // quantity dashed.
+    let drives = |tr: &Trace, dash: Dash, suffix: &str| -> Vec<TimeLine> {
         tr.drive
             .iter()
             .zip(&g.design.actuators)
             .enumerate()
-            .map(|(l, (d, a))| {
-                (
-                    format!("{}{suffix}", a.name),
-                    tr.time_s.iter().copied().zip(d.iter().copied()).collect(),
-                    COLOURS[l % COLOURS.len()],
-                    dashed,
-                )
+            .map(|(l, (d, a))| TimeLine {
+                label: format!("{}{suffix}", a.name),
+                points: tr.time_s.iter().copied().zip(d.iter().copied()).collect(),
+                style: LineStyle::new(COLOURS[(l + 1) % COLOURS.len()], dash, 2),
             })
             .collect()
     };
@@ -971,24 +1033,29 @@ pub fn engage_plots(
     let u_unit = "design units: N, N·m";
     let off = crate::limits::OUTPUTS_OFF_S;
     let name = &g.design.name;
+    let target_line = |label: &str, tr: &Trace, dash: Dash| TimeLine {
+        label: label.to_string(),
+        points: target(tr),
+        style: LineStyle::new(COLOURS[0], dash, 2),
+    };
     let engage = time_panels(
         &format!("{name}: engage after 10 s with the outputs off"),
         z_unit,
         u_unit,
-        &[("target".into(), target(&e.engage.trace), COLOURS[0], false)],
-        &drives(&e.engage.trace, false, ""),
+        &[target_line("target", &e.engage.trace, Dash::Solid)],
+        &drives(&e.engage.trace, Dash::Solid, ""),
         &[(off, "engage()")],
     )?;
     // The target of the applied-drive run (solid) against the computed-drive run (dashed).
     let versus = |applied: &Trace, computed: &Trace, labels: [&str; 2]| -> Vec<TimeLine> {
         vec![
-            (labels[0].to_string(), target(applied), COLOURS[0], false),
-            (labels[1].to_string(), target(computed), COLOURS[1], true),
+            target_line(labels[0], applied, Dash::Solid),
+            target_line(labels[1], computed, Dash::Dashed),
         ]
     };
     let s = &e.saturation;
-    let mut sat_drives = drives(&s.applied, false, " (applied fed)");
-    sat_drives.extend(drives(&s.computed, true, " (computed fed)"));
+    let mut sat_drives = drives(&s.applied, Dash::Solid, " (applied fed)");
+    sat_drives.extend(drives(&s.computed, Dash::Dashed, " (computed fed)"));
     let saturation = time_panels(
         &format!("{name}: saturating impulse, estimator fed the applied vs the computed drive"),
         z_unit,
@@ -1014,7 +1081,7 @@ pub fn engage_plots(
                 "no disengage, computed drive fed",
             ],
         ),
-        &drives(&tr.trace, false, ""),
+        &drives(&tr.trace, Dash::Solid, ""),
         &[(TRIP_AT_S, "trip"), (TRIP_AT_S + off, "engage()")],
     )?;
     Ok(vec![

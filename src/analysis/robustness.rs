@@ -358,13 +358,16 @@ pub fn markdown(g: &Generated, a: &Assessment) -> String {
             "| parameter | design field | unstable above | unstable below | must be known to | \
              dσ per +1 % (1/s) |\n|---|---|---|---|---|---|"
         );
+        // The slope is a central difference at ±1 %: two significant digits is what it is
+        // good for (coefficients.json keeps every digit), and a small design change then
+        // leaves most rows of the table unchanged in a review diff.
         for t in &a.tolerances {
             let cell = |c: Option<f64>, sign: char| {
                 c.map_or("—".to_string(), |c| format!("{sign}{:.1} %", 100.0 * c))
             };
             let _ = writeln!(
                 r,
-                "| {} | `{}` | {} | {} | {} | {:+.3e} |",
+                "| {} | `{}` | {} | {} | {} | {:+.1e} |",
                 t.coordinate.label(g),
                 t.coordinate.json_path(),
                 cell(t.up, '+'),

@@ -290,7 +290,7 @@ pub fn gain_to_text(g: &Generated, s: &GainSweep) -> String {
         out += &format!(
             "{:>12.5e} {}{}\n",
             gp.gain,
-            row(&gp.point),
+            row(&gp.point, g.design.sensors.len()),
             if s.best == Some(i) { "  ← best" } else { "" }
         );
     }
@@ -315,15 +315,26 @@ fn row_header(g: &Generated) -> String {
     )
 }
 
-fn row(p: &Point) -> String {
+/// One point's columns (as [`row_header`] names them, `sensors` noise columns); a point
+/// whose loop is unstable or could not be designed has no noise figures: "unstable" /
+/// "failed" in the total's column, "—" in the others (not NaN).
+fn row(p: &Point, sensors: usize) -> String {
+    let noise: Vec<String> = if p.noise_20hz.len() == sensors {
+        p.noise_20hz.iter().map(|v| format!("{v:>12.4e}")).collect()
+    } else {
+        vec![format!("{:>12}", "—"); sensors]
+    };
+    let total = if p.noise_20hz_total.is_finite() {
+        format!("{:>12.4e}", p.noise_20hz_total)
+    } else if p.max_pole_radius.is_none() {
+        format!("{:>12}", "failed")
+    } else {
+        format!("{:>12}", "unstable")
+    };
     format!(
-        "{} {:>12.4e} {:>10} {:>5} {:>10}",
-        p.noise_20hz
-            .iter()
-            .map(|v| format!("{v:>12.4e}"))
-            .collect::<Vec<_>>()
-            .join(" "),
-        p.noise_20hz_total,
+        "{} {} {:>10} {:>5} {:>10}",
+        noise.join(" "),
+        total,
         p.settling_worst
             .map_or("—".to_string(), |t| format!("{t:.2} s")),
         if p.meets_requirement { "yes" } else { "no" },
@@ -406,9 +417,47 @@ pub fn to_text(g: &Generated, s: &Sweep) -> String {
             "{:>10.4e} {:>10.4e} {}{}\n",
             p.r1,
             p.r2,
-            row(p),
+            row(p, g.design.sensors.len()),
             if s.best == Some(i) { "  ← best" } else { "" }
         );
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An unstable or failed point prints words in the total's column, "—" in the sensors',
+    /// aligned with a stable row (the gain sweep printed a bare, misaligned `NaN`).
+    #[test]
+    fn unstable_and_failed_rows_are_labelled_and_aligned() {
+        let stable = Point {
+            max_pole_radius: Some(0.99),
+            noise_20hz: vec![1.7e-20, 3.5e-20],
+            noise_20hz_total: 3.9e-20,
+            settling_worst: Some(9.5),
+            meets_requirement: true,
+            ..Point::failed(0.04, 500.0, 6)
+        };
+        let unstable = Point {
+            max_pole_radius: Some(1.0001),
+            ..Point::failed(0.04, 500.0, 6)
+        };
+        let failed = Point::failed(0.04, 500.0, 6);
+        let rows: Vec<String> = [&stable, &unstable, &failed]
+            .iter()
+            .map(|p| row(p, 2))
+            .collect();
+        assert!(rows.iter().all(|r| !r.contains("NaN")), "{rows:?}");
+        assert!(
+            rows[1].contains("unstable") && rows[2].contains("failed"),
+            "{rows:?}"
+        );
+        let width = |r: &String| r.chars().count();
+        assert!(
+            rows.iter().all(|r| width(r) == width(&rows[0])),
+            "{rows:#?}"
+        );
+    }
 }

@@ -3,9 +3,14 @@
 //! decades it thins them to a few. These ticks label every axis at least three times and
 //! every decade when there are few enough of them.
 
+/// Largest fraction of a short log axis (≤ 3 decades) left without a label, at either end
+/// or between two labels.
+const MAX_UNLABELLED: f64 = 0.35;
+
 /// Labelled ticks for a log axis on `[lo, hi]` (0 < lo < hi): the 1, 2, 5 sequence of each
-/// decade when the range spans at most three decades (1–9 when that gives fewer than three,
-/// evenly spaced steps when even that does), every decade up to 12 decades, every k-th
+/// decade when the range spans at most three decades (denser 1–2–3–5, 1–1.5–2–3–5–7 and 1–9
+/// when that gives fewer than three or leaves more than [`MAX_UNLABELLED`] of the axis
+/// unlabelled, evenly spaced steps when even 1–9 does), every decade up to 12 decades, every k-th
 /// decade beyond (k the smallest that gives at most 12). Sorted, all within `[lo, hi]`; empty for an invalid range.
 pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     if !(lo > 0.0 && hi > lo && hi.is_finite()) {
@@ -22,13 +27,25 @@ pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
             .collect()
     };
     if decades <= 3.0 + 1e-9 {
-        let t = mantissas(&[1.0, 2.0, 5.0]);
-        if t.len() >= 3 {
-            return t;
-        }
-        let t = mantissas(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
-        if t.len() >= 3 {
-            return t;
+        // The sparsest set that labels the axis at least three times and leaves no stretch
+        // of more than MAX_UNLABELLED of its (logarithmic) length unlabelled.
+        let spread = |t: &[f64]| {
+            let mut at: Vec<f64> = vec![lo.log10()];
+            at.extend(t.iter().map(|v| v.log10()));
+            at.push(hi.log10());
+            let widest = at.windows(2).map(|w| w[1] - w[0]).fold(0.0f64, f64::max);
+            t.len() >= 3 && widest <= MAX_UNLABELLED * decades
+        };
+        for m in [
+            &[1.0, 2.0, 5.0][..],
+            &[1.0, 2.0, 3.0, 5.0],
+            &[1.0, 1.5, 2.0, 3.0, 5.0, 7.0],
+            &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0],
+        ] {
+            let t = mantissas(m);
+            if spread(&t) {
+                return t;
+            }
         }
         return linear_ticks(lo, hi);
     }
@@ -42,7 +59,8 @@ pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
 }
 
 /// Evenly spaced ticks at multiples of the largest step 1, 2 or 5 × 10^k that gives at least
-/// three in `[lo, hi]` (for ranges narrower than a factor of about 3).
+/// four in `[lo, hi]` (for ranges narrower than a factor of about 3; four, so that no
+/// stretch of more than 40 % of the axis is left without a label).
 fn linear_ticks(lo: f64, hi: f64) -> Vec<f64> {
     let top = (hi - lo).log10().floor() as i32;
     for e in (top - 3..=top).rev() {
@@ -50,7 +68,7 @@ fn linear_ticks(lo: f64, hi: f64) -> Vec<f64> {
             let step = m * 10f64.powi(e);
             let first = (lo / step).ceil() as i64;
             let last = (hi / step).floor() as i64;
-            if last - first >= 2 {
+            if last - first >= 3 {
                 return (first..=last).map(|k| k as f64 * step).collect();
             }
         }
@@ -72,6 +90,9 @@ mod tests {
             (1e-28, 1e-14),
             (1e-40, 1e-2),
             (0.05, 100.0),
+            (1.7e-20, 3.1e-19),
+            (0.6, 9.0),
+            (4.1e-3, 2.2e-2),
         ] {
             let t = log_ticks(lo, hi);
             assert!(t.len() >= 3 && t.len() <= 14, "{lo}..{hi}: {t:?}");
@@ -80,12 +101,19 @@ mod tests {
                 "{t:?}"
             );
             assert!(t.windows(2).all(|w| w[0] < w[1]), "{t:?}");
+            // No stretch of more than 40 % of the (log) axis without a label.
+            let mut at = vec![lo.log10()];
+            at.extend(t.iter().map(|v| v.log10()));
+            at.push(hi.log10());
+            let widest = at.windows(2).map(|w| w[1] - w[0]).fold(0.0f64, f64::max);
+            assert!(widest <= 0.4 * (hi / lo).log10(), "{lo}..{hi}: {t:?}");
         }
         // Every decade of 1e-28..1e-14 (14 decades, 15 powers) is too many: every 2nd.
         assert_eq!(log_ticks(1e-28, 1e-14).len(), 8);
         assert_eq!(log_ticks(0.01, 100.0), vec![0.01, 0.1, 1.0, 10.0, 100.0]);
         assert_eq!(log_ticks(0.1, 100.0).len(), 10);
-        assert_eq!(log_ticks(1.0, 10.0), vec![1.0, 2.0, 5.0, 10.0]);
+        // 1, 2, 5, 10 would leave 0.4 decades between 2 and 5.
+        assert_eq!(log_ticks(1.0, 10.0), vec![1.0, 2.0, 3.0, 5.0, 10.0]);
         assert!(log_ticks(0.0, 1.0).is_empty() && log_ticks(2.0, 1.0).is_empty());
     }
 }
