@@ -191,6 +191,23 @@ fn check_design(name: &str) {
         .arg(dir.join("libctrl_clippy.rmeta"))
         .arg(dir.join("lib.rs")));
 
+    // Without its dead-code allowance, as a public module with every warning an error: the
+    // allowance hides only what a front end leaves unused, not dead private helpers.
+    let strict = dir.join("strict");
+    std::fs::create_dir_all(&strict).unwrap();
+    assert_eq!(text.matches("#![allow(dead_code)]").count(), 1);
+    std::fs::write(
+        strict.join(format!("{name}.rs")),
+        text.replacen("#![allow(dead_code)]", "", 1),
+    )
+    .unwrap();
+    std::fs::write(strict.join("lib.rs"), wrapper_source(name)).unwrap();
+    run(Command::new(rustc())
+        .args(["--edition", "2021", "--crate-type", "lib", "-D", "warnings"])
+        .args(["--crate-name", "ctrl_strict", "--emit", "metadata", "-o"])
+        .arg(strict.join("libctrl_strict.rmeta"))
+        .arg(strict.join("lib.rs")));
+
     // Used as the header says, `mod <name>;` in a binary that calls only `new` and `step`:
     // no warning (the parts a front end leaves unused are not dead-code warnings).
     std::fs::write(dir.join("front_end.rs"), front_end_source(name)).unwrap();

@@ -1,8 +1,8 @@
 //! What a reader can check in the plots, checked in the SVG text itself (an independent
 //! parser of what plotters wrote, not the plotting code's own description): every axis has
-//! at least three labelled ticks spread over its whole length; the legend box lies outside
-//! every plot area and every series lies inside one; no two legend keys look alike (colour,
-//! width and dash pattern, or marker and colour).
+//! at least three labelled ticks spread over its whole length, with labels that differ; the
+//! legend box lies outside every plot area; no two legend keys look alike (colour, width and
+//! dash pattern, or marker and colour).
 //!
 //! Run on the committed plots of every shipped design (`tests/cli.rs` checks they are what
 //! the code writes) and on the sweep maps of a small sweep.
@@ -150,23 +150,33 @@ fn check_ticks(name: &str, els: &[Element], areas: &[Rect]) {
         .filter(|e| e.text.parse::<f64>().is_ok())
         .collect();
     for (k, a) in areas.iter().enumerate() {
-        let y_labels: Vec<f64> = texts
+        let y_labels: Vec<(f64, &str)> = texts
             .iter()
             .filter(|t| t.attr("text-anchor") == "end")
             .filter(|t| (a.x0 - 20.0..a.x0).contains(&t.num("x")))
-            .map(|t| t.num("y"))
-            .filter(|y| (a.y0 - 2.0..=a.y1 + 2.0).contains(y))
+            .map(|t| (t.num("y"), t.text.as_str()))
+            .filter(|(y, _)| (a.y0 - 2.0..=a.y1 + 2.0).contains(y))
             .collect();
-        let x_labels: Vec<f64> = texts
+        let x_labels: Vec<(f64, &str)> = texts
             .iter()
             .filter(|t| t.attr("text-anchor") == "middle")
             .filter(|t| (a.y1..a.y1 + 20.0).contains(&t.num("y")))
-            .map(|t| t.num("x"))
-            .filter(|x| (a.x0 - 2.0..=a.x1 + 2.0).contains(x))
+            .map(|t| (t.num("x"), t.text.as_str()))
+            .filter(|(x, _)| (a.x0 - 2.0..=a.x1 + 2.0).contains(x))
             .collect();
-        for (axis, mut at, (lo, hi)) in
+        for (axis, labels, (lo, hi)) in
             [("y", y_labels, (a.y0, a.y1)), ("x", x_labels, (a.x0, a.x1))]
         {
+            let mut words: Vec<&str> = labels.iter().map(|l| l.1).collect();
+            words.sort_unstable();
+            let n = words.len();
+            words.dedup();
+            assert_eq!(
+                words.len(),
+                n,
+                "{name}, plot area {k}: repeated {axis} labels"
+            );
+            let mut at: Vec<f64> = labels.iter().map(|l| l.0).collect();
             at.sort_by(f64::total_cmp);
             assert!(
                 at.len() >= 3,
@@ -213,25 +223,9 @@ fn check_legend(name: &str, els: &[Element], areas: &[Rect]) {
             "{name}: the legend box {legend:?} overlaps {a:?}"
         );
     }
-    // Every drawn series (lines, dots, markers) outside the legend lies in a plot area.
-    let ticks_and_axes = |e: &Element| black_segment(e).is_some();
-    for e in els {
-        let points = match e.tag.as_str() {
-            "polyline" | "polygon" => e.points(),
-            "circle" => vec![(e.num("cx"), e.num("cy"))],
-            _ => continue,
-        };
-        if points.iter().all(|p| legend.contains(*p, 0.0)) || ticks_and_axes(e) {
-            continue;
-        }
-        for p in points {
-            assert!(
-                areas.iter().any(|a| a.contains(p, 3.0)),
-                "{name}: a {} point {p:?} outside every plot area",
-                e.tag
-            );
-        }
-    }
+    // (No check that the series lie inside the plot areas: plotters moves every point onto
+    // the area's border, so the SVG cannot show a point outside; with the legend box outside
+    // every area, no series can run under it.)
     // The keys, grouped into rows by their y.
     let mut rows: BTreeMap<i64, Vec<KeyLook>> = BTreeMap::new();
     for e in els {
@@ -354,23 +348,69 @@ fn sweep_maps_are_readable() {
     }
 }
 
-/// The checks can fail: the plot of the previous version, with its legend inside the plot
-/// area and two series in one colour, is refused.
-#[test]
-fn the_checks_refuse_a_legend_on_the_data() {
-    let svg = r##"<svg width="400" height="300">
+/// A plot area 50–390 × 10–250 with the given tick labels `(x, y, anchor, text)` and
+/// legend rows `(colour, y)`, the legend box's left edge at `legend_x`.
+fn toy_plot(labels: &[(f64, f64, &str, &str)], keys: &[(&str, f64)], legend_x: f64) -> String {
+    let mut svg = String::from(
+        r##"<svg width="600" height="300">
 <polyline fill="none" opacity="1" stroke="#000000" stroke-width="1" points="50,10 50,250 "/>
 <polyline fill="none" opacity="1" stroke="#000000" stroke-width="1" points="50,250 390,250 "/>
 <polyline fill="none" opacity="1" stroke="#1F77B4" stroke-width="2" points="60,20 380,240 "/>
-<rect x="300" y="20" width="80" height="40" opacity="1" fill="none" stroke="#000000"/>
-<polyline fill="none" opacity="1" stroke="#1F77B4" stroke-width="2" points="305,30 325,30 "/>
-<text x="330" y="30" text-anchor="start">a</text>
-</svg>"##;
-    let els = elements(svg);
-    let areas = plot_areas(&els);
-    assert_eq!(areas.len(), 1);
-    let refused = std::panic::catch_unwind(|| check_legend("bad", &els, &areas));
-    assert!(refused.is_err());
-    let refused = std::panic::catch_unwind(|| check_ticks("bad", &els, &areas));
-    assert!(refused.is_err(), "no tick labels at all");
+"##,
+    );
+    for (x, y, anchor, text) in labels {
+        svg += &format!("<text x=\"{x}\" y=\"{y}\" text-anchor=\"{anchor}\">{text}</text>\n");
+    }
+    svg += &format!(
+        "<rect x=\"{legend_x}\" y=\"20\" width=\"80\" height=\"60\" opacity=\"1\" fill=\"none\" \
+         stroke=\"#000000\"/>\n"
+    );
+    for (colour, y) in keys {
+        svg += &format!(
+            "<polyline fill=\"none\" opacity=\"1\" stroke=\"{colour}\" stroke-width=\"2\" \
+             points=\"{},{y} {},{y} \"/>\n<text x=\"{}\" y=\"{y}\" text-anchor=\"start\">k</text>\n",
+            legend_x + 5.0,
+            legend_x + 25.0,
+            legend_x + 30.0
+        );
+    }
+    svg + "</svg>"
+}
+
+fn refused(svg: String) -> bool {
+    std::panic::catch_unwind(move || check_plot("toy", &svg)).is_err()
+}
+
+/// The checks can fail, each for its own reason; a well-made toy passes.
+#[test]
+fn the_checks_refuse_what_a_reader_could_not_read() {
+    let y = |v: f64, t: &'static str| (40.0, v, "end", t);
+    let x = |v: f64, t: &'static str| (v, 260.0, "middle", t);
+    let x_ticks = [x(55.0, "0"), x(160.0, "1"), x(270.0, "2"), x(385.0, "3")];
+    let with_x = |ys: &[(f64, f64, &'static str, &'static str)]| {
+        let mut v = ys.to_vec();
+        v.extend(x_ticks);
+        v
+    };
+    let good = with_x(&[y(20.0, "3"), y(100.0, "2"), y(180.0, "1"), y(245.0, "0")]);
+    let keys = [("#1F77B4", 30.0), ("#FF7F0E", 50.0)];
+    assert!(!refused(toy_plot(&good, &keys, 450.0)), "a good plot");
+    assert!(
+        refused(toy_plot(&good, &keys, 300.0)),
+        "the legend box on the data"
+    );
+    let alike = [("#1F77B4", 30.0), ("#1F77B4", 50.0)];
+    assert!(refused(toy_plot(&good, &alike, 450.0)), "two keys alike");
+    let bunched = with_x(&[y(20.0, "3"), y(40.0, "2"), y(60.0, "1")]);
+    assert!(
+        refused(toy_plot(&bunched, &keys, 450.0)),
+        "labels at one end"
+    );
+    let repeated = with_x(&[y(20.0, "3"), y(100.0, "2"), y(180.0, "2"), y(245.0, "1")]);
+    assert!(
+        refused(toy_plot(&repeated, &keys, 450.0)),
+        "a 1.5 printed as 2"
+    );
+    let two = with_x(&[y(20.0, "1"), y(245.0, "0")]);
+    assert!(refused(toy_plot(&two, &keys, 450.0)), "two labels");
 }

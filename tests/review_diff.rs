@@ -3,7 +3,8 @@
 //! which `.gitattributes` keeps out of diffs), outside the changed bank's own lines (its
 //! foton block, its table rows in C, Rust and report.md, its objects in coefficients.json).
 //!
-//! The count is a line diff (the `similar` crate's Myers diff) of two complete CLI runs.
+//! The count is a line diff (the `similar` crate's Myers diff) of two complete CLI runs:
+//! every line changed, deleted or inserted counts once.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -71,7 +72,9 @@ fn own_lines(file: &str, lines: &[&str]) -> Vec<bool> {
             own[start..=end].iter_mut().for_each(|o| *o = true);
         }
     } else {
-        // C, Rust, report.md: one line per bank entry, each naming the bank.
+        // C, Rust, report.md: the lines that name the bank (its table rows and the comments
+        // of its C entries; a Rust table row sits under a comment naming the bank, so it
+        // counts as outside: stricter).
         for (k, l) in lines.iter().enumerate() {
             own[k] = l.contains(BANK);
         }
@@ -107,26 +110,46 @@ fn a_one_gain_change_touches_few_lines_outside_the_changed_bank() {
     for f in &files {
         let old = std::fs::read_to_string(a.join(f)).unwrap();
         let new = std::fs::read_to_string(b.join(f)).unwrap();
-        let new_lines: Vec<&str> = new.lines().collect();
-        let own = own_lines(f, &new_lines);
+        let (old_lines, new_lines): (Vec<&str>, Vec<&str>) =
+            (old.lines().collect(), new.lines().collect());
+        let (own_old, own_new) = (own_lines(f, &old_lines), own_lines(f, &new_lines));
         let diff = similar::TextDiff::from_lines(&old, &new);
         let (mut out_f, mut in_f) = (0, 0);
-        for op in diff.ops() {
-            // Lines of the new file that are not in the old one: each touched line once
-            // (a changed line is a deletion and an insertion).
-            if let similar::DiffOp::Replace {
-                new_index, new_len, ..
+        let mut count = |mine: &bool| {
+            if *mine {
+                in_f += 1;
+            } else {
+                out_f += 1;
             }
-            | similar::DiffOp::Insert {
-                new_index, new_len, ..
-            } = *op
-            {
-                for &mine in &own[new_index..new_index + new_len] {
-                    if mine {
-                        in_f += 1;
-                    } else {
-                        out_f += 1;
-                    }
+        };
+        for op in diff.ops() {
+            // Each touched line once: a changed line (a deletion and an insertion) counts
+            // once, by its new side; lines only deleted or only inserted count too.
+            match *op {
+                similar::DiffOp::Equal { .. } => {}
+                similar::DiffOp::Delete {
+                    old_index, old_len, ..
+                } => own_old[old_index..old_index + old_len]
+                    .iter()
+                    .for_each(&mut count),
+                similar::DiffOp::Insert {
+                    new_index, new_len, ..
+                } => own_new[new_index..new_index + new_len]
+                    .iter()
+                    .for_each(&mut count),
+                similar::DiffOp::Replace {
+                    old_index,
+                    old_len,
+                    new_index,
+                    new_len,
+                } => {
+                    own_new[new_index..new_index + new_len]
+                        .iter()
+                        .for_each(&mut count);
+                    let extra = old_len.saturating_sub(new_len);
+                    own_old[old_index + old_len - extra..old_index + old_len]
+                        .iter()
+                        .for_each(&mut count);
                 }
             }
         }

@@ -98,9 +98,11 @@ fn loglog(
     markers: &[(Marker, String)],
 ) -> Result<String, Error> {
     let (x0, x1, y0, y1) = positive_bounds(series.iter().flat_map(|s| s.points.iter()))?;
+    let styles = legend::distinct(series.iter().map(|s| s.style).collect());
     let mut entries: Vec<Entry> = series
         .iter()
-        .map(|s| Entry::line(s.label.clone(), s.style))
+        .zip(&styles)
+        .map(|(s, st)| Entry::line(s.label.clone(), *st))
         .collect();
     entries.extend(markers.iter().map(|(m, label)| Entry {
         label: label.clone(),
@@ -125,15 +127,15 @@ fn loglog(
             .configure_mesh()
             .x_desc(x_label)
             .y_desc(y_label)
-            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .y_label_formatter(&|v| super::ticks::label(*v))
             .draw()
             .map_err(plot_err)?;
-        for s in series {
+        for (s, st) in series.iter().zip(&styles) {
             let p = s.points.iter().copied();
             draw_line(
                 &mut chart,
                 p.filter(|(x, y)| *x > 0.0 && *y > 0.0).collect(),
-                s.style,
+                *st,
             )?;
         }
         for (m, _) in markers {
@@ -153,21 +155,23 @@ fn loglog(
 }
 
 /// Frequency grid of the response plots: 121 log-spaced points on 0.1–100 Hz and the
-/// resonances (the plant's modes and the closed-loop poles with ζ < 0.3), refined where a
-/// response changes fast ([`grid::refine`]).
+/// closed-loop resonances (the poles with ζ < 0.3), refined where a response changes fast
+/// ([`grid::refine`]). Not the plant's own mode frequencies: a plant with ζ = 0 is singular
+/// there, and the closed-loop curves have no peak there.
 fn response_grid(
     g: &Generated,
     responses: impl Fn(f64) -> Result<Vec<f64>, Error>,
 ) -> Result<Vec<(f64, Vec<f64>)>, Error> {
     let fs = g.design.sample_rate_hz;
-    let mut resonances: Vec<f64> = (0..g.modes.len())
-        .map(|i| g.modes.frequency_hz(i))
+    let resonances: Vec<f64> = g
+        .closed_loop_poles
+        .iter()
+        .filter_map(|z| {
+            // s = fs ln z: ζ = −Re s / |s|.
+            let s = z.ln() * fs;
+            (z.im > 0.0 && -s.re < 0.3 * s.norm()).then(|| s.im / std::f64::consts::TAU)
+        })
         .collect();
-    resonances.extend(g.closed_loop_poles.iter().filter_map(|z| {
-        // s = fs ln z: ζ = −Re s / |s|.
-        let s = z.ln() * fs;
-        (z.im > 0.0 && -s.re < 0.3 * s.norm()).then(|| s.im / std::f64::consts::TAU)
-    }));
     grid::refine(&noise::log_grid(0.1, 100.0, 121), &resonances, responses)
 }
 
@@ -265,7 +269,9 @@ fn target_unit(g: &Generated) -> &'static str {
 }
 
 /// Per-mode contributions to the sensor-noise transmission (paper Fig. 10–11): colour by
-/// mode (the total black), dash pattern by sensor.
+/// mode (the total black), dash pattern by sensor. A term is the open-loop plant's response
+/// to mode i's closed-loop force, so near an open-loop resonance single terms can exceed the
+/// total, where they cancel.
 pub fn mode_transmission(g: &Generated) -> Result<String, Error> {
     let sys = closed_loop::nominal_modal(g);
     let nm = g.modes.len();
@@ -576,9 +582,11 @@ fn bode(title: &str, series: &[Response]) -> Result<String, Error> {
         .map(|(_, p, _)| p.iter().map(|(f, h)| (*f, h.norm())).collect())
         .collect();
     let (x0, x1, y0, y1) = positive_bounds(mags.iter().flatten())?;
+    let styles = legend::distinct(series.iter().map(|s| s.2).collect());
     let entries: Vec<Entry> = series
         .iter()
-        .map(|(n, _, st)| Entry::line(n.clone(), *st))
+        .zip(&styles)
+        .map(|((n, _, _), st)| Entry::line(n.clone(), *st))
         .collect();
     with_legend((900, 800), &entries, |area| {
         let area = area.titled(title, ("sans-serif", 20)).map_err(plot_err)?;
@@ -598,7 +606,7 @@ fn bode(title: &str, series: &[Response]) -> Result<String, Error> {
             .map_err(plot_err)?;
         mag.configure_mesh()
             .y_desc("|H|")
-            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .y_label_formatter(&|v| super::ticks::label(*v))
             .draw()
             .map_err(plot_err)?;
         let mut phase = ChartBuilder::on(&lower)
@@ -618,7 +626,7 @@ fn bode(title: &str, series: &[Response]) -> Result<String, Error> {
             .y_desc("phase (°)")
             .draw()
             .map_err(plot_err)?;
-        for (m, (_, h, st)) in mags.iter().zip(series) {
+        for ((m, (_, h, _)), st) in mags.iter().zip(series).zip(&styles) {
             let m = m.iter().copied().filter(|(x, y)| *x > 0.0 && *y > 0.0);
             draw_line(&mut mag, m.collect(), *st)?;
             let mut thin = *st;
@@ -923,16 +931,20 @@ fn time_panels(
     events: &[(f64, &str)],
 ) -> Result<String, Error> {
     let event_style = LineStyle::new(MARK, Dash::Dotted, 1);
+    let styles = legend::distinct(top.iter().chain(bottom).map(|l| l.style).collect());
+    let (top_styles, bottom_styles) = styles.split_at(top.len());
     let mut entries: Vec<Entry> = top
         .iter()
-        .map(|l| match l.label.as_str() {
-            "target" => Entry::line("target", l.style),
-            label => Entry::line(format!("target, {label}"), l.style),
+        .zip(top_styles)
+        .map(|(l, st)| match l.label.as_str() {
+            "target" => Entry::line("target", *st),
+            label => Entry::line(format!("target, {label}"), *st),
         })
         .chain(
             bottom
                 .iter()
-                .map(|l| Entry::line(format!("drive {}", l.label), l.style)),
+                .zip(bottom_styles)
+                .map(|(l, st)| Entry::line(format!("drive {}", l.label), *st)),
         )
         .collect();
     if !events.is_empty() {
@@ -941,9 +953,9 @@ fn time_panels(
     with_legend((900, 700), &entries, |area| {
         let area = area.titled(title, ("sans-serif", 20)).map_err(plot_err)?;
         let panels = area.split_evenly((2, 1));
-        for (area, (lines, y_desc)) in panels.iter().zip([
-            (top, format!("target ({target_unit})")),
-            (bottom, format!("drive ({drive_unit})")),
+        for (area, (lines, lines_styles, y_desc)) in panels.iter().zip([
+            (top, top_styles, format!("target ({target_unit})")),
+            (bottom, bottom_styles, format!("drive ({drive_unit})")),
         ]) {
             let t_max = lines
                 .iter()
@@ -976,9 +988,9 @@ fn time_panels(
                 })
                 .draw()
                 .map_err(plot_err)?;
-            for l in lines {
+            for (l, st) in lines.iter().zip(lines_styles) {
                 let clipped = l.points.iter().map(|&(t, v)| (t, v.clamp(-y_max, y_max)));
-                let mut thin = l.style;
+                let mut thin = *st;
                 thin.width = 1;
                 draw_line(&mut chart, clipped.collect(), thin)?;
             }
@@ -1046,12 +1058,12 @@ pub fn engage_plots(
         &drives(&e.engage.trace, Dash::Solid, ""),
         &[(off, "engage()")],
     )?;
-    // The target of the applied-drive run (solid) against the computed-drive run (dashed).
+    // The target of the applied-drive run (solid) against the computed-drive run (black,
+    // dashed).
     let versus = |applied: &Trace, computed: &Trace, labels: [&str; 2]| -> Vec<TimeLine> {
-        vec![
-            target_line(labels[0], applied, Dash::Solid),
-            target_line(labels[1], computed, Dash::Dashed),
-        ]
+        let mut second = target_line(labels[1], computed, Dash::Dashed);
+        second.style.colour = MARK;
+        vec![target_line(labels[0], applied, Dash::Solid), second]
     };
     let s = &e.saturation;
     let mut sat_drives = drives(&s.applied, Dash::Solid, " (applied fed)");

@@ -326,10 +326,10 @@ fn row(p: &Point, sensors: usize) -> String {
     };
     let total = if p.noise_20hz_total.is_finite() {
         format!("{:>12.4e}", p.noise_20hz_total)
-    } else if p.max_pole_radius.is_none() {
-        format!("{:>12}", "failed")
-    } else {
+    } else if p.max_pole_radius.is_some_and(|r| r >= 1.0) {
         format!("{:>12}", "unstable")
+    } else {
+        format!("{:>12}", "failed")
     };
     format!(
         "{} {} {:>10} {:>5} {:>10}",
@@ -445,7 +445,11 @@ mod tests {
             ..Point::failed(0.04, 500.0, 6)
         };
         let failed = Point::failed(0.04, 500.0, 6);
-        let rows: Vec<String> = [&stable, &unstable, &failed]
+        let nan = Point {
+            max_pole_radius: Some(f64::NAN),
+            ..Point::failed(0.04, 500.0, 6)
+        };
+        let rows: Vec<String> = [&stable, &unstable, &failed, &nan]
             .iter()
             .map(|p| row(p, 2))
             .collect();

@@ -29,13 +29,7 @@ pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     if decades <= 3.0 + 1e-9 {
         // The sparsest set that labels the axis at least three times and leaves no stretch
         // of more than MAX_UNLABELLED of its (logarithmic) length unlabelled.
-        let spread = |t: &[f64]| {
-            let mut at: Vec<f64> = vec![lo.log10()];
-            at.extend(t.iter().map(|v| v.log10()));
-            at.push(hi.log10());
-            let widest = at.windows(2).map(|w| w[1] - w[0]).fold(0.0f64, f64::max);
-            t.len() >= 3 && widest <= MAX_UNLABELLED * decades
-        };
+        let spread = |t: &[f64]| spread_out(t, lo, hi);
         for m in [
             &[1.0, 2.0, 5.0][..],
             &[1.0, 2.0, 3.0, 5.0],
@@ -58,22 +52,61 @@ pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
         .collect()
 }
 
-/// Evenly spaced ticks at multiples of the largest step 1, 2 or 5 × 10^k that gives at least
-/// four in `[lo, hi]` (for ranges narrower than a factor of about 3; four, so that no
-/// stretch of more than 40 % of the axis is left without a label).
+/// Whether ticks `t` label `[lo, hi]` (a log axis) at least three times with no stretch of
+/// more than [`MAX_UNLABELLED`] of its length, at either end or between two, unlabelled.
+fn spread_out(t: &[f64], lo: f64, hi: f64) -> bool {
+    let mut at: Vec<f64> = vec![lo.log10()];
+    at.extend(t.iter().map(|v| v.log10()));
+    at.push(hi.log10());
+    let widest = at.windows(2).map(|w| w[1] - w[0]).fold(0.0f64, f64::max);
+    t.len() >= 3 && widest <= MAX_UNLABELLED * (hi / lo).log10()
+}
+
+/// Evenly spaced ticks at multiples of the largest step 1, 2 or 5 × 10^k that spreads them
+/// over the axis ([`spread_out`]; for ranges narrower than a factor of about 3); the finest
+/// step tried when none does.
 fn linear_ticks(lo: f64, hi: f64) -> Vec<f64> {
     let top = (hi - lo).log10().floor() as i32;
+    let mut finest = vec![lo, hi];
     for e in (top - 3..=top).rev() {
         for m in [5.0, 2.0, 1.0] {
             let step = m * 10f64.powi(e);
             let first = (lo / step).ceil() as i64;
             let last = (hi / step).floor() as i64;
-            if last - first >= 3 {
-                return (first..=last).map(|k| k as f64 * step).collect();
+            if last - first >= 2 && last - first <= 40 {
+                let t: Vec<f64> = (first..=last).map(|k| k as f64 * step).collect();
+                if spread_out(&t, lo, hi) {
+                    return t;
+                }
+                finest = t;
             }
         }
     }
-    vec![lo, hi]
+    finest
+}
+
+/// A log-axis tick label: the mantissa with as many decimals as the tick needs (the 1.5 of
+/// a 1–1.5–2–3–5–7 axis must not print as 2), the exponent in e-notation: `1e-8`,
+/// `1.5e-20`.
+pub fn label(v: f64) -> String {
+    if !(v.is_finite() && v != 0.0) {
+        return format!("{v}");
+    }
+    let e = v.abs().log10().floor() as i32;
+    let m = v / 10f64.powi(e);
+    // A mantissa that rounds to 10 belongs to the next decade.
+    let (m, e) = if (m.abs() - 10.0).abs() < 1e-9 {
+        (m / 10.0, e + 1)
+    } else {
+        (m, e)
+    };
+    for decimals in 0..4 {
+        let scale = 10f64.powi(decimals);
+        if ((m * scale).round() - m * scale).abs() < 1e-6 {
+            return format!("{m:.*}e{e}", decimals as usize);
+        }
+    }
+    format!("{m:.3}e{e}")
 }
 
 #[cfg(test)]
@@ -93,6 +126,9 @@ mod tests {
             (1.7e-20, 3.1e-19),
             (0.6, 9.0),
             (4.1e-3, 2.2e-2),
+            (1.0, 2.512),
+            (1.175, 5.01),
+            (1e-20, 5e-20),
         ] {
             let t = log_ticks(lo, hi);
             assert!(t.len() >= 3 && t.len() <= 14, "{lo}..{hi}: {t:?}");
@@ -107,11 +143,21 @@ mod tests {
             at.push(hi.log10());
             let widest = at.windows(2).map(|w| w[1] - w[0]).fold(0.0f64, f64::max);
             assert!(widest <= 0.4 * (hi / lo).log10(), "{lo}..{hi}: {t:?}");
+            // Labels tell the ticks apart.
+            let labels: Vec<String> = t.iter().map(|v| super::label(*v)).collect();
+            let mut unique = labels.clone();
+            unique.dedup();
+            assert_eq!(unique, labels, "{lo}..{hi}");
         }
         // Every decade of 1e-28..1e-14 (14 decades, 15 powers) is too many: every 2nd.
         assert_eq!(log_ticks(1e-28, 1e-14).len(), 8);
         assert_eq!(log_ticks(0.01, 100.0), vec![0.01, 0.1, 1.0, 10.0, 100.0]);
         assert_eq!(log_ticks(0.1, 100.0).len(), 10);
+        assert_eq!(super::label(1e-8), "1e-8");
+        assert_eq!(super::label(1.5e-20), "1.5e-20");
+        assert_eq!(super::label(2.0e3), "2e3");
+        assert_eq!(super::label(0.1), "1e-1");
+        assert_eq!(super::label(7e-20), "7e-20");
         // 1, 2, 5, 10 would leave 0.4 decades between 2 and 5.
         assert_eq!(log_ticks(1.0, 10.0), vec![1.0, 2.0, 3.0, 5.0, 10.0]);
         assert!(log_ticks(0.0, 1.0).is_empty() && log_ticks(2.0, 1.0).is_empty());

@@ -334,21 +334,20 @@ pub fn controller_step_with(
     let bm: Vec<f64> = model.b.transpose().iter().copied().collect();
     let cm: Vec<f64> = model.c.transpose().iter().copied().collect();
     let (ny, nu) = (fc.sensor_count, fc.actuator_count);
-    // x' = x + (A − I) x + B u (row-major copies of the matrices).
-    let advance = |x: &mut Vec<f64>, u: &[f64]| {
-        let next: Vec<f64> = (0..n)
-            .map(|i| {
-                let mut s = x[i];
-                for j in 0..n {
-                    s += am[i * n + j] * x[j];
-                }
-                for (l, &u_l) in u.iter().enumerate() {
-                    s += bm[i * nu + l] * u_l;
-                }
-                s
-            })
-            .collect();
-        *x = next;
+    // x' = x + (A − I) x + B u (row-major copies of the matrices), through `next` (no
+    // allocation per sample).
+    let advance = |x: &mut [f64], next: &mut [f64], u: &[f64]| {
+        for (i, out) in next.iter_mut().enumerate() {
+            let mut s = x[i];
+            for j in 0..n {
+                s += am[i * n + j] * x[j];
+            }
+            for (l, &u_l) in u.iter().enumerate() {
+                s += bm[i * nu + l] * u_l;
+            }
+            *out = s;
+        }
+        x.copy_from_slice(next);
     };
     let output = |x: &[f64], y: &mut [f64]| {
         for (j, y_j) in y.iter_mut().enumerate() {
@@ -376,6 +375,7 @@ pub fn controller_step_with(
             layout.actuator_limits = None;
             let mut rt = crate::simulate::RtController::from_layout(layout);
             let mut xa = vec![0.0; n];
+            let mut scratch = vec![0.0; n];
             let mut ya = vec![0.0; ny];
             let mut ua = vec![0.0; samples * nu];
             let mut y_peak = vec![0.0f64; ny];
@@ -387,7 +387,7 @@ pub fn controller_step_with(
                 }
                 let uk = &mut ua[k * nu..(k + 1) * nu];
                 rt.step_into(&ya, uk);
-                advance(&mut xa, uk);
+                advance(&mut xa, &mut scratch, uk);
             }
             let mut peak = vec![0.0f64; nu];
             for uk in ua.chunks_exact(nu) {
@@ -435,7 +435,7 @@ pub fn controller_step_with(
                     max_diff[l] = max_diff[l].max(dl);
                     last[l] = dl;
                 }
-                advance(&mut xb, &ub);
+                advance(&mut xb, &mut scratch, &ub);
             }
             let sat = st.saturations;
             (0..nu)

@@ -13,6 +13,57 @@ fn rounding_is_half_away_from_zero() {
     assert_eq!(round_shift(-(i128::MAX / 2), -4), -i128::MAX);
 }
 
+/// The branch-free right shift equals the definition (round half away from zero, by the
+/// sign-split formula) on edge cases and on 200 000 pseudo-random products of the sizes
+/// the banks form.
+#[test]
+fn fast_rounding_equals_the_definition() {
+    let definition = |x: i128, k: u32| {
+        let half = 1i128 << (k - 1);
+        if x >= 0 {
+            (x + half) >> k
+        } else {
+            -((half - x) >> k)
+        }
+    };
+    let mut seed = 0x9E37_79B9_7F4A_7C15u64;
+    let mut next = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    let mut cases: Vec<(i128, i32)> = Vec::new();
+    for k in [1, 2, 31, 62, 63, 64, 100, 126] {
+        for x in [
+            0i128,
+            1,
+            -1,
+            2,
+            -2,
+            3,
+            -3,
+            1 << 40,
+            -(1 << 40),
+            (1 << 94) - 1,
+            -(1 << 94),
+        ] {
+            cases.push((x, k));
+            cases.push((x + (1i128 << (k - 1)), k));
+            cases.push((x - (1i128 << (k - 1)), k));
+        }
+    }
+    for _ in 0..200_000 {
+        let m = i128::from(next() as i32);
+        let v = i128::from(next() as i64);
+        let k = (next() % 126 + 1) as i32;
+        cases.push((m * v, k));
+    }
+    for (x, k) in cases {
+        assert_eq!(round_shift(x, k), definition(x, k as u32), "{x} >> {k}");
+    }
+}
+
 #[test]
 fn saturation_never_wraps() {
     let mut sat = 0;

@@ -24,7 +24,7 @@ pub(super) const COLOURS: [RGBColor; 8] = [
     RGBColor(23, 190, 207),
 ];
 
-/// Colour of reference marks (requirements, bands, boundaries): no series uses it.
+/// Colour of reference marks (requirements, bands, boundaries), and of a plot's totals.
 pub(super) const MARK: RGBColor = RGBColor(0, 0, 0);
 
 /// A dash pattern: (dash, gap) in pixels, or solid.
@@ -104,6 +104,23 @@ impl LineStyle {
     }
 }
 
+/// `styles` as given when no two are alike, else [`LineStyle::nth`] for each: the grouping
+/// by colour and dash (by mode, by channel) runs out for large designs (more than 8 modes,
+/// more than 5 channels), and then telling every series apart matters more. Distinct up to
+/// 40 series.
+pub(super) fn distinct(styles: Vec<LineStyle>) -> Vec<LineStyle> {
+    let clash = styles.iter().enumerate().any(|(i, a)| {
+        styles[i + 1..]
+            .iter()
+            .any(|b| a.colour == b.colour && a.dash == b.dash)
+    });
+    if clash {
+        (0..styles.len()).map(LineStyle::nth).collect()
+    } else {
+        styles
+    }
+}
+
 /// What a legend row shows before its label.
 #[derive(Clone, Copy, Debug)]
 pub(super) enum Key {
@@ -165,8 +182,8 @@ fn char_px(c: char) -> f64 {
 const KEY_PX: i32 = 28;
 const PAD_PX: i32 = 8;
 
-/// Width of the legend strip for `entries` (key, label, padding), in pixels.
-fn legend_width(entries: &[Entry]) -> u32 {
+/// Width of one legend column for `entries` (key, label, padding), in pixels.
+fn column_width(entries: &[Entry]) -> u32 {
     let text = entries
         .iter()
         .map(|e| e.label.chars().map(char_px).sum::<f64>())
@@ -174,18 +191,24 @@ fn legend_width(entries: &[Entry]) -> u32 {
     (3 * PAD_PX + KEY_PX) as u32 + text.ceil() as u32
 }
 
+/// Legend rows that fit one column of a canvas `height` pixels high.
+fn rows_per_column(height: u32) -> usize {
+    ((height as i32 - LEGEND_TOP - 2 * PAD_PX) / ROW_PX).max(1) as usize
+}
+
+/// Distance of the legend box from the top of the canvas, pixels.
+const LEGEND_TOP: i32 = 40;
+
 /// A `size` canvas with a legend strip on its right: calls `draw` with the area left of the
-/// strip (`size` itself), then draws `entries` in the strip, top-aligned.
+/// strip (`size` itself), then draws `entries` in the strip, top-aligned, in as many columns
+/// as the height needs.
 pub(super) fn with_legend(
     size: (u32, u32),
     entries: &[Entry],
     draw: impl FnOnce(&DrawingArea<SVGBackend<'_>, Shift>) -> Result<(), Error>,
 ) -> Result<String, Error> {
-    let strip = if entries.is_empty() {
-        0
-    } else {
-        legend_width(entries)
-    };
+    let columns = entries.len().div_ceil(rows_per_column(size.1)) as u32;
+    let strip = columns * column_width(entries);
     let mut out = String::new();
     {
         let root = SVGBackend::with_string(&mut out, (size.0 + strip, size.1)).into_drawing_area();
@@ -200,26 +223,22 @@ pub(super) fn with_legend(
     Ok(out)
 }
 
-/// The legend column: a framed box from the top of `area`, a row per entry (rows that do
-/// not fit the height are left out, with a last row saying how many).
+/// The legend: a framed box from the top of `area`, a row per entry, filled column by
+/// column.
 fn draw_legend(area: &DrawingArea<SVGBackend<'_>, Shift>, entries: &[Entry]) -> Result<(), Error> {
     let (w, h) = area.dim_in_pixel();
-    let top = 40;
-    let fits = ((h as i32 - top - 2 * PAD_PX) / ROW_PX).max(1) as usize;
-    let (shown, hidden) = if entries.len() > fits {
-        (&entries[..fits - 1], entries.len() + 1 - fits)
-    } else {
-        (entries, 0)
-    };
-    let rows = shown.len() + usize::from(hidden > 0);
-    let bottom = top + 2 * PAD_PX + ROW_PX * rows as i32 - ROW_PX / 2;
+    let fits = rows_per_column(h);
+    let rows = entries.len().min(fits);
+    let column = column_width(entries) as i32;
+    let bottom = LEGEND_TOP + 2 * PAD_PX + ROW_PX * rows as i32 - ROW_PX / 2;
     let right = w as i32 - PAD_PX;
-    area.draw(&Rectangle::new([(0, top), (right, bottom)], BLACK))
+    area.draw(&Rectangle::new([(0, LEGEND_TOP), (right, bottom)], BLACK))
         .map_err(plot_err)?;
     let font = ("sans-serif", FONT_PX).into_font();
-    for (k, e) in shown.iter().enumerate() {
-        let y = top + PAD_PX + ROW_PX / 2 + ROW_PX * k as i32;
-        let (x0, x1) = (PAD_PX, PAD_PX + KEY_PX);
+    for (k, e) in entries.iter().enumerate() {
+        let y = LEGEND_TOP + PAD_PX + ROW_PX / 2 + ROW_PX * (k % fits) as i32;
+        let x0 = PAD_PX + column * (k / fits) as i32;
+        let x1 = x0 + KEY_PX;
         match e.key {
             Key::Line(s) => match s.dash.pattern() {
                 None => area
@@ -245,15 +264,6 @@ fn draw_legend(area: &DrawingArea<SVGBackend<'_>, Shift>, entries: &[Entry]) -> 
         area.draw(&Text::new(
             e.label.clone(),
             (x1 + PAD_PX, y - FONT_PX as i32 / 2),
-            font.clone(),
-        ))
-        .map_err(plot_err)?;
-    }
-    if hidden > 0 {
-        let y = top + PAD_PX + ROW_PX * shown.len() as i32;
-        area.draw(&Text::new(
-            format!("… and {hidden} more"),
-            (PAD_PX, y),
             font.clone(),
         ))
         .map_err(plot_err)?;
