@@ -625,18 +625,8 @@ fn plots_are_well_formed_deterministic_svg_with_the_expected_series() {
 /// (settling against R1), well-formed.
 #[test]
 fn sweep_maps_have_one_line_per_weight() {
-    use modalgen::analysis::sweep;
     let g = generate("triple_x");
-    let s = sweep::run(
-        &g,
-        &sweep::Options {
-            r1: sweep::parse_grid("0.005:0.02:3").unwrap(),
-            r2: sweep::parse_grid("1:10:2").unwrap(),
-            trials: 0,
-            seed: 1,
-        },
-    )
-    .unwrap();
+    let s = common::small_sweep(&g);
     let maps = analysis::plots::sweep_maps(&g, &s).unwrap();
     let get = |f: &str| &maps.iter().find(|(n, _)| n == f).unwrap().1;
     for (_, svg) in &maps {

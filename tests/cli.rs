@@ -321,6 +321,7 @@ fn the_step_check_fails_generation_naming_the_bank_unless_skipped() {
         "raise output.fixed_point.coefficient_bits (now 16, at most 32)",
         "loosen output.fixed_point.step_tolerance",
         "--skip-step-check",
+        "output.fixed_point.sensor_full_scale [1e0], actuator_full_scale [1e0]",
     ] {
         assert!(err.contains(needle), "missing {needle:?} in:\n{err}");
     }

@@ -331,18 +331,8 @@ fn every_committed_plot_is_readable() {
 
 #[test]
 fn sweep_maps_are_readable() {
-    use modalgen::analysis::sweep;
     let g = common::generate("triple_x");
-    let s = sweep::run(
-        &g,
-        &sweep::Options {
-            r1: sweep::parse_grid("0.005:0.02:3").unwrap(),
-            r2: sweep::parse_grid("1:10:2").unwrap(),
-            trials: 0,
-            seed: 1,
-        },
-    )
-    .unwrap();
+    let s = common::small_sweep(&g);
     for (file, svg) in modalgen::analysis::plots::sweep_maps(&g, &s).unwrap() {
         check_plot(&file, &svg);
     }

@@ -51,13 +51,6 @@ impl Coef {
 /// gives 0. Requires `|x| < 2^126` (products are below 2^95).
 #[inline]
 pub fn round_shift(x: i128, r: i32) -> i128 {
-    // The per-sample case (a right shift of a product, far from the i128 range), without
-    // branches: half away from zero is floor((x + half) / 2^k) for x ≥ 0 and
-    // −floor((half − x) / 2^k) = floor((x + half − 1) / 2^k) for x < 0.
-    if (1..127).contains(&r) && x.unsigned_abs() < 1 << 126 {
-        let k = r.unsigned_abs();
-        return (x + (1i128 << (k - 1)) - i128::from(x < 0)) >> k;
-    }
     if r <= 0 {
         let k = r.unsigned_abs();
         if k >= 127 {

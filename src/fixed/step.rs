@@ -224,7 +224,7 @@ pub(super) fn step_report_of(
 pub fn step_check(g: &Generated, cfg: &FixedConfig) -> Result<StepReport, Error> {
     g.require_complete("fixed point")?;
     let report = step_report(g, cfg);
-    match failure_message(&report, &[]) {
+    match failure_message(&report, &[], cfg) {
         None => Ok(report),
         Some(message) => Err(Error::Invalid {
             path: "output.fixed_point",
@@ -237,8 +237,13 @@ pub fn step_check(g: &Generated, cfg: &FixedConfig) -> Result<StepReport, Error>
 pub(super) const LISTED_FAILURES: usize = 8;
 
 /// The error text for the banks of `report` and the `pairs` that miss the tolerance, or
-/// None when everything passes.
-pub(super) fn failure_message(report: &StepReport, pairs: &[PairStep]) -> Option<String> {
+/// None when everything passes. It names what can be changed: the word length, the
+/// tolerance, and the full scales (`cfg`), which set the resolution of every signal.
+pub(super) fn failure_message(
+    report: &StepReport,
+    pairs: &[PairStep],
+    cfg: &FixedConfig,
+) -> Option<String> {
     let tol = report.tolerance;
     let mut banks = report.failures();
     let mut bad_pairs: Vec<&PairStep> = pairs.iter().filter(|p| !p.passes(tol)).collect();
@@ -293,16 +298,26 @@ pub(super) fn failure_message(report: &StepReport, pairs: &[PairStep]) -> Option
             )
         ));
     }
+    let scales = |v: &[f64]| {
+        let v: Vec<String> = v.iter().map(|x| format!("{x:e}")).collect();
+        format!("[{}]", v.join(", "))
+    };
     Some(format!(
         "the {}-bit fixed-point realisation ({}) misses the step tolerance {:e} in {}; raise \
          output.fixed_point.coefficient_bits (now {}, at most 32), loosen \
          output.fixed_point.step_tolerance (now {:e}), or run modalgen with --skip-step-check \
-         to write the outputs without the fixed-point step check",
+         to write the outputs without the fixed-point step check. The full scales set the \
+         resolution of every signal (output.fixed_point.sensor_full_scale {}, \
+         actuator_full_scale {}, design units, design order): where they are far above what \
+         the loop really carries (e.g. a sensor range of 1 m with drives limited to 1e-4 N), \
+         set them to the range the signals use",
         report.coefficient_bits,
         report.form.as_str(),
         tol,
         parts.join("; and in "),
         report.coefficient_bits,
-        tol
+        tol,
+        scales(&cfg.sensor_full_scale),
+        scales(&cfg.actuator_full_scale),
     ))
 }

@@ -13,11 +13,11 @@ fn rounding_is_half_away_from_zero() {
     assert_eq!(round_shift(-(i128::MAX / 2), -4), -i128::MAX);
 }
 
-/// The branch-free right shift equals the definition (round half away from zero, by the
-/// sign-split formula) on edge cases and on 200 000 pseudo-random products of the sizes
-/// the banks form.
+/// The right shift equals the definition (round half away from zero, by the sign-split
+/// formula) on edge cases and on 200 000 pseudo-random products of the sizes the banks
+/// form.
 #[test]
-fn fast_rounding_equals_the_definition() {
+fn rounding_equals_the_definition_on_bank_sized_products() {
     let definition = |x: i128, k: u32| {
         let half = 1i128 << (k - 1);
         if x >= 0 {

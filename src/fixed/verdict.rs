@@ -23,7 +23,7 @@ impl FixedPointReport {
     /// The whole check against `config.step_tolerance`: Ok, or the error naming every
     /// failing bank and pair and what to change.
     pub fn check(&self) -> Result<(), Error> {
-        verdict(&self.banks, self.pairs.as_deref())
+        verdict(&self.banks, self.pairs.as_deref(), &self.config)
     }
 }
 
@@ -69,13 +69,17 @@ pub fn check(g: &Generated, cfg: &FixedConfig) -> Result<(), Error> {
         || step_report_of(&layout, &controller.banks, cfg),
         || stable.then(|| controller_step_with(g, &controller, cfg)),
     );
-    verdict(&banks, pairs.as_deref())
+    verdict(&banks, pairs.as_deref(), cfg)
 }
 
 /// The step check's verdict on measured banks and pairs (`None`: the loop is not stable, so
 /// no pairs): Ok, or the error naming every failure and what to change.
-pub(super) fn verdict(banks: &StepReport, pairs: Option<&[PairStep]>) -> Result<(), Error> {
-    match failure_message(banks, pairs.unwrap_or(&[])) {
+pub(super) fn verdict(
+    banks: &StepReport,
+    pairs: Option<&[PairStep]>,
+    cfg: &FixedConfig,
+) -> Result<(), Error> {
+    match failure_message(banks, pairs.unwrap_or(&[]), cfg) {
         None => Ok(()),
         Some(message) => Err(Error::Invalid {
             path: "output.fixed_point",

@@ -109,3 +109,19 @@ pub fn phases_fixed(fc: &modalgen::fixed::FixedController, y: &[i32]) -> String 
     text.push_str(&format!("saturations {}\n", st.saturations));
     text
 }
+
+/// A 3 × 2 sweep over (R1, R2) of `g` without Monte-Carlo trials: R1 0.005…0.02, R2 1…10
+/// (the sweep-map tests).
+pub fn small_sweep(g: &Generated) -> modalgen::analysis::sweep::Sweep {
+    use modalgen::analysis::sweep;
+    sweep::run(
+        g,
+        &sweep::Options {
+            r1: sweep::parse_grid("0.005:0.02:3").unwrap(),
+            r2: sweep::parse_grid("1:10:2").unwrap(),
+            trials: 0,
+            seed: 1,
+        },
+    )
+    .unwrap()
+}
