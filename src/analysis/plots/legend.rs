@@ -270,3 +270,55 @@ fn draw_legend(area: &DrawingArea<SVGBackend<'_>, Shift>, entries: &[Entry]) -> 
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn alike(a: &LineStyle, b: &LineStyle) -> bool {
+        a.colour == b.colour && a.dash == b.dash
+    }
+
+    /// The first 40 styles are pairwise distinct; a grouping that repeats (10 modes × 6
+    /// channels) is replaced by distinct styles, one that does not is kept.
+    #[test]
+    fn styles_are_distinct_up_to_forty_series() {
+        let nth: Vec<LineStyle> = (0..40).map(LineStyle::nth).collect();
+        for (i, a) in nth.iter().enumerate() {
+            assert!(nth[i + 1..].iter().all(|b| !alike(a, b)), "style {i}");
+        }
+        let grouped: Vec<LineStyle> = (0..10)
+            .flat_map(|m| (0..4).map(move |c| LineStyle::grouped(m, c)))
+            .collect();
+        let fixed = distinct(grouped.clone());
+        assert_ne!(fixed, grouped, "10 modes repeat the 8 colours");
+        for (i, a) in fixed.iter().enumerate() {
+            assert!(fixed[i + 1..].iter().all(|b| !alike(a, b)), "series {i}");
+        }
+        let fine: Vec<LineStyle> = (0..6).map(|m| LineStyle::grouped(m, 1)).collect();
+        assert_eq!(distinct(fine.clone()), fine);
+    }
+
+    /// A legend longer than one column's height gets more columns: every label is drawn,
+    /// and the strip widens by a column.
+    #[test]
+    fn a_long_legend_takes_columns_and_drops_no_row() {
+        let entries: Vec<Entry> = (0..50)
+            .map(|k| Entry::line(format!("series {k:02}"), LineStyle::nth(k % 40)))
+            .collect();
+        let svg = with_legend((400, 600), &entries, |_| Ok(())).unwrap();
+        for k in 0..50 {
+            assert!(
+                svg.contains(&format!(">\nseries {k:02}\n<")),
+                "series {k} drawn"
+            );
+        }
+        let one = with_legend((400, 600), &entries[..10], |_| Ok(())).unwrap();
+        let width = |s: &str| -> u32 {
+            let w = s.split("width=\"").nth(1).unwrap();
+            w[..w.find('"').unwrap()].parse().unwrap()
+        };
+        assert!(rows_per_column(600) < 50);
+        assert_eq!(width(&svg) - 400, 2 * (width(&one) - 400));
+    }
+}
