@@ -85,10 +85,10 @@ pub enum DiscretiseError {
     NonFinite { what: String, value: Complex64 },
 
     #[error(
-        "improper design: {zeros} zeros but only {poles} poles; foton's handling of designs with \
-         more zeros than poles is only partly understood \
-         (docs/foton-file.md#other-tools-quirks-worth-knowing), so modalgen refuses them: add \
-         at least {excess} pole(s) above the band of interest",
+        "improper design: {zeros} zeros but only {poles} poles; foton completes one excess zero \
+         with a pole at 2·fs rad/s (docs/foton-file.md#other-tools-quirks-worth-knowing), \
+         which modalgen does not choose for you: add at least {excess} pole(s) above the \
+         band of interest",
         excess = .zeros - .poles
     )]
     Improper { zeros: usize, poles: usize },
@@ -235,13 +235,53 @@ fn bilinear(
 ///    `s − r = (2fs − r)(1 − z_r z⁻¹)/(1 + z⁻¹)` that do not cancel).
 ///
 /// Errors: non-positive or non-finite `fs`; non-finite gain or roots; improper designs
-/// (more zeros than poles: foton's behaviour is only partly understood,
-/// docs/foton-file.md#other-tools-quirks-worth-knowing); a complex root without its
+/// (more zeros than poles: generation does not pick the pole foton would add; `foton check`
+/// reproduces foton with [`foton_bilinear_with`] and [`Improper::Complete`]); a complex root
+/// without its
 /// conjugate (within [`CONJUGATE_TOLERANCE`]); a root with `|r|/(2fs) > π/2`, i.e. above
 /// Nyquist, where the prewarp diverges (in f64: above `FRAC_PI_2`, so a root at exactly
 /// fs/2 is accepted and maps to z ≈ −1, as foton does on real files); a root that prewarps
 /// to exactly `2fs` (it would map to z = ∞).
 pub fn foton_bilinear(filter: &SZpk, sample_rate_hz: f64) -> Result<ZZpk, DiscretiseError> {
+    foton_bilinear_with(filter, sample_rate_hz, Improper::Refuse)
+}
+
+/// What [`foton_bilinear_with`] does with an improper design (more zeros than poles).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Improper {
+    /// An error ([`DiscretiseError::Improper`]): what generation does.
+    Refuse,
+    /// What foton does, as far as a real file shows it (`foton check`), for one excess
+    /// zero: a real pole at s = −2·fs rad/s with the factor −2fs / (s + 2fs) (gain −1 at
+    /// DC), then discretised like every other root. Evidence: the five improper sections
+    /// of L1ISIHAM4.txt (fs = 4096 Hz, e.g. `HAM4_BLND_RX_SUPERSENS1_INERT_HI` section 1,
+    /// `zpk([0;0;0],[0.707214±i*0.707],6.28,"n")`, and three `"s"` designs with 20 zeros
+    /// and 19 poles) each have a first-order row with its pole at
+    /// z = (1 − tan 1)/(1 + tan 1) = −0.2179580984608620, which is where the prewarp
+    /// (×tan 1) and the bilinear map put a pole at −2·fs; their polynomials then match to
+    /// 3e-16 and their gains to 1e-12 only with that factor (its magnitude the unit-DC
+    /// normalisation, its sign negative in all five). Two or more excess zeros do not
+    /// occur in the file: they stay an error.
+    Complete,
+}
+
+/// [`foton_bilinear`], with `improper` saying what to do with more zeros than poles.
+pub fn foton_bilinear_with(
+    filter: &SZpk,
+    sample_rate_hz: f64,
+    improper: Improper,
+) -> Result<ZZpk, DiscretiseError> {
+    if improper == Improper::Complete
+        && filter.zeros.len() == filter.poles.len() + 1
+        && sample_rate_hz.is_finite()
+        && sample_rate_hz > 0.0
+    {
+        let two_fs = 2.0 * sample_rate_hz;
+        let mut completed = filter.clone();
+        completed.poles.push(Complex64::new(-two_fs, 0.0));
+        completed.gain *= -two_fs;
+        return foton_bilinear_with(&completed, sample_rate_hz, Improper::Refuse);
+    }
     if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
         return Err(DiscretiseError::InvalidSampleRate { sample_rate_hz });
     }
@@ -476,6 +516,19 @@ pub fn foton_cascade(filter: &SZpk, sample_rate_hz: f64) -> Result<Cascade, Disc
     Ok(foton_sections(&foton_bilinear(filter, sample_rate_hz)?))
 }
 
+/// [`foton_cascade`] with the choice of [`Improper`].
+pub fn foton_cascade_with(
+    filter: &SZpk,
+    sample_rate_hz: f64,
+    improper: Improper,
+) -> Result<Cascade, DiscretiseError> {
+    Ok(foton_sections(&foton_bilinear_with(
+        filter,
+        sample_rate_hz,
+        improper,
+    )?))
+}
+
 /// foton's sections for a product of factors (from [`crate::foton::parse_design_factors`]):
 /// each factor with roots is discretised and grouped on its own ([`foton_cascade`]) and the
 /// sections are concatenated in factor order; root-less factors (numbers, `gain(...)`,
@@ -491,6 +544,15 @@ pub fn foton_cascade_factors(
     factors: &[SZpk],
     sample_rate_hz: f64,
 ) -> Result<Cascade, DiscretiseError> {
+    foton_cascade_factors_with(factors, sample_rate_hz, Improper::Refuse)
+}
+
+/// [`foton_cascade_factors`] with the choice of [`Improper`] for each factor.
+pub fn foton_cascade_factors_with(
+    factors: &[SZpk],
+    sample_rate_hz: f64,
+    improper: Improper,
+) -> Result<Cascade, DiscretiseError> {
     let mut gain = 1.0;
     let mut sections = Vec::new();
     for (factor, f) in factors.iter().enumerate() {
@@ -498,7 +560,7 @@ pub fn foton_cascade_factors(
             factor,
             source: Box::new(e),
         };
-        let c = foton_cascade(f, sample_rate_hz).map_err(in_factor)?;
+        let c = foton_cascade_with(f, sample_rate_hz, improper).map_err(in_factor)?;
         gain *= c.gain;
         if !(f.zeros.is_empty() && f.poles.is_empty()) {
             sections.extend(c.sections);

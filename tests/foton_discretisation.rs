@@ -22,8 +22,8 @@
 use std::f64::consts::{PI, TAU};
 
 use modalgen::discrete::{
-    DiscretiseError, RootKind, ZZpk, foton_bilinear, foton_cascade, foton_cascade_factors,
-    foton_sections,
+    DiscretiseError, Improper, RootKind, ZZpk, foton_bilinear, foton_bilinear_with, foton_cascade,
+    foton_cascade_factors, foton_cascade_with, foton_sections,
 };
 use modalgen::foton::{parse_design, parse_design_factors};
 use modalgen::sos::{Cascade, Sos};
@@ -576,6 +576,13 @@ fn discretisation_errors() {
         "{msg}"
     );
 
+    // foton check completes one excess zero as foton does; two stay an error.
+    let two = parse_design("zpk([0;0;0],[1],1,\"n\")").unwrap();
+    assert_eq!(
+        foton_bilinear_with(&two, fs, Improper::Complete).unwrap_err(),
+        DiscretiseError::Improper { zeros: 3, poles: 1 }
+    );
+
     // A product whose factor is improper.
     let f = parse_design_factors("zpk([1;2],[],1,\"n\")zpk([],[3;4],1,\"n\")").unwrap();
     let e = foton_cascade_factors(&f, fs).unwrap_err();
@@ -636,4 +643,34 @@ fn parse_and_discretise_never_panic_on_mutated_designs() {
         parsed > 500 && discretised > 500,
         "{parsed} parsed, {discretised} discretised"
     );
+}
+
+/// An improper design (one zero more than poles) completed as foton does
+/// (`Improper::Complete`: a pole at s = −2·fs rad/s with the factor −2fs/(s + 2fs))
+/// reproduces the coefficients foton wrote for it into L1ISIHAM4.txt (line 150,
+/// `HAM4_BLND_RX_SUPERSENS1_INERT_HI` section 1): the gain and both rows, to 1e-12.
+#[test]
+fn an_improper_design_is_completed_as_foton_does() {
+    let fs = 4096.0;
+    let s = parse_design("zpk([0;0;0],[0.707214+i*0.707;0.707214-i*0.707],6.28,\"n\")").unwrap();
+    let c = foton_cascade_with(&s, fs, Improper::Complete).unwrap();
+    let file_gain = -4.980826046394592594879214e+03;
+    assert!(
+        (c.gain - file_gain).abs() <= 1e-12 * file_gain.abs(),
+        "gain {}",
+        c.gain
+    );
+    let rows = [
+        [-1.9978302961830647, 0.9978326467311737, -2.0, 1.0],
+        [0.2179580984608620, 0.0, -1.0, 0.0],
+    ];
+    assert_eq!(c.sections.len(), 2);
+    for (got, want) in c.sections.iter().zip(rows) {
+        for (g, w) in [got.a1, got.a2, got.b1, got.b2].into_iter().zip(want) {
+            assert!((g - w).abs() <= 1e-12, "{got:?} against {want:?}");
+        }
+    }
+    // The completing pole: where the prewarp (×tan 1) and the bilinear map put −2·fs.
+    let t = 1f64.tan();
+    assert!((-(1.0 - t) / (1.0 + t) - rows[1][0]).abs() < 1e-15);
 }

@@ -138,7 +138,7 @@ fn l1isiham4_with_latin1_comments_round_trips_byte_for_byte() {
     );
     let report = foton::check(&decoded.text, &CheckOptions::default()).expect("check");
     assert!(report.passed(), "{}", report.summary());
-    assert_eq!(report.matching(DesignKind::Zpk), 243);
+    assert_eq!(report.matching(DesignKind::Zpk), 248);
 
     // The same byte in a coefficient line is an error naming the line and the byte.
     let mut bad = reference().into_bytes();
@@ -1267,23 +1267,32 @@ fn check_recomputes_l1isiham4() {
         sos.len()
     );
     assert_eq!(report.sections.len(), 295);
-    assert_eq!(zpk.len(), 243);
-    assert_eq!(report.matching(DesignKind::Zpk), 243);
-    assert_eq!(in_order, 207);
+    assert_eq!(zpk.len(), 248);
+    assert_eq!(report.matching(DesignKind::Zpk), 248);
+    assert_eq!(in_order, 212);
     assert_eq!((sos.len(), report.matching(DesignKind::Sos)), (17, 17));
-    // Not recomputed: the five sections whose designs are improper
-    // (docs/foton-file.md#other-tools-quirks-worth-knowing).
-    let improper: Vec<usize> = report
-        .sections
-        .iter()
-        .filter_map(|s| match &s.outcome {
-            SectionOutcome::NotRecomputed(DesignKind::Zpk, why) if why.contains("improper") => {
-                Some(s.line)
-            }
-            _ => None,
-        })
-        .collect();
-    assert_eq!(improper, [150, 281, 920, 933, 954]);
+    // The five improper designs (one zero more than poles) are recomputed the way foton
+    // completes them (discrete::Improper::Complete) and match too.
+    let improper = [150, 281, 920, 933, 954];
+    for line in improper {
+        let s = report
+            .sections
+            .iter()
+            .find(|s| s.line == line)
+            .expect("section");
+        assert!(
+            matches!(&s.outcome, SectionOutcome::Compared(DesignKind::Zpk, d) if d.matches(1e-12)),
+            "line {line}: {:?}",
+            s.outcome
+        );
+    }
+    assert!(
+        !report
+            .sections
+            .iter()
+            .any(|s| matches!(s.outcome, SectionOutcome::NotRecomputed(..))),
+        "every zpk and sos design recomputed"
+    );
     let unsupported = report
         .sections
         .iter()

@@ -98,8 +98,8 @@ pub enum DesignProblem {
     /// A function of foton's design language that modalgen does not model (`cheby1`,
     /// `notch`, …) or a string it cannot read.
     Unsupported(String),
-    /// Read, but not discretised (e.g. an improper zpk, which modalgen refuses,
-    /// docs/foton-file.md#other-tools-quirks-worth-knowing).
+    /// Read, but not discretised (e.g. a zpk with two or more zeros more than poles, whose
+    /// completion by foton no file shows, docs/foton-file.md#other-tools-quirks-worth-knowing).
     Failed(DesignKind, String),
 }
 
@@ -116,9 +116,13 @@ pub fn evaluate_design(
     }
     let factors = super::parse_design_factors(design)
         .map_err(|e| DesignProblem::Unsupported(e.to_string()))?;
-    crate::discrete::foton_cascade_factors(&factors, sample_rate_hz)
-        .map(|c| (DesignKind::Zpk, c))
-        .map_err(|e| DesignProblem::Failed(DesignKind::Zpk, e.to_string()))
+    crate::discrete::foton_cascade_factors_with(
+        &factors,
+        sample_rate_hz,
+        crate::discrete::Improper::Complete,
+    )
+    .map(|c| (DesignKind::Zpk, c))
+    .map_err(|e| DesignProblem::Failed(DesignKind::Zpk, e.to_string()))
 }
 
 /// Read `sos(g, [c1; c2; …], "o")` (docs/conventions.md#sos-form-and-coefficient-order: "o"
@@ -374,7 +378,7 @@ pub enum SectionOutcome {
     NoDesign,
     /// The design uses functions modalgen does not model.
     Unsupported(String),
-    /// Read but not recomputed (e.g. improper zpk, no sampling rate).
+    /// Read but not recomputed (e.g. two excess zeros, no sampling rate).
     NotRecomputed(DesignKind, String),
     /// Recomputed and compared.
     Compared(DesignKind, Deviation),
