@@ -32,13 +32,17 @@ pub mod format;
 pub mod install;
 mod model;
 mod parse;
+mod prototypes;
 
 pub use check::{
     CheckOptions, CheckReport, DesignKind, DesignProblem, Deviation, Finding, MAX_SAMPLE_RATE_HZ,
     SectionCheck, SectionOutcome, Severity, check, check_file, evaluate_design, parse_sos_design,
     sample_rate_arg, tolerance_arg,
 };
-pub use design_string::{ZpkParseError, parse_design, parse_design_factors, zpk_design_string};
+pub use design_string::{
+    ZpkParseError, parse_design, parse_design_at, parse_design_factors, parse_design_factors_at,
+    zpk_design_string,
+};
 pub use error::{EXCERPT_CHARS, FotonError, LineProblem};
 pub use install::{ChangeKind, KeptSection, ModuleChange, install};
 pub use model::{

@@ -242,7 +242,7 @@ fn classic_banks(design: &Design) -> Result<Vec<Bank>, Error> {
         let name = format!("{prefix}_CLASSIC_{s_name}_{a_name}");
         // foton sections each factor of a product on its own and concatenates the rows
         // (observed in L1ISIHAM4.txt); the transfer function is the merged filter's.
-        let factors = crate::foton::parse_design_factors(&cl.design)
+        let factors = crate::foton::parse_design_factors_at(&cl.design, design.sample_rate_hz)
             .map_err(|e| stage("classic")(format!("{name}: {e}")))?;
         let cascade = discrete::foton_cascade_factors(&factors, design.sample_rate_hz)
             .map_err(|e| stage("classic")(format!("{name}: {e}")))?;

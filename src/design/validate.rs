@@ -123,7 +123,12 @@ pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Des
     let control = v.control(raw.control, modes)?;
     let estimator = v.estimator(raw.estimator, modes, sensors.len())?;
     let noise = raw.noise.map(|n| v.noise(n, &sensors)).transpose()?;
-    let classic = v.classic(raw.classic.unwrap_or_default(), &sensors, &actuators)?;
+    let classic = v.classic(
+        raw.classic.unwrap_or_default(),
+        &sensors,
+        &actuators,
+        sample_rate_hz,
+    )?;
     let output = v.output(raw.output, &raw.name, modes, sensors.len(), actuators.len())?;
     let ramp_samples = output.engage_ramp_s * sample_rate_hz;
     if ramp_samples > 0.0 && ramp_samples < 0.5 {
@@ -934,6 +939,7 @@ impl Checker<'_> {
         list: Vec<RawClassic>,
         sensors: &[Channel],
         actuators: &[Channel],
+        sample_rate_hz: f64,
     ) -> Result<Vec<ClassicSpec>, DesignError> {
         let mut out = Vec::with_capacity(list.len());
         for (i, c) in list.into_iter().enumerate() {
@@ -945,7 +951,7 @@ impl Checker<'_> {
                 actuators,
                 "actuator",
             )?;
-            let filter = crate::foton::parse_design(&c.design).map_err(|e| {
+            let filter = crate::foton::parse_design_at(&c.design, sample_rate_hz).map_err(|e| {
                 self.err(
                     format!("{base}.design"),
                     format!(

@@ -114,7 +114,7 @@ pub fn evaluate_design(
             .map(|c| (DesignKind::Sos, c))
             .map_err(|e| DesignProblem::Unsupported(e.to_string()));
     }
-    let factors = super::parse_design_factors(design)
+    let factors = super::parse_design_factors_at(design, sample_rate_hz)
         .map_err(|e| DesignProblem::Unsupported(e.to_string()))?;
     crate::discrete::foton_cascade_factors_with(
         &factors,

@@ -11,10 +11,12 @@
 //!
 //! ```text
 //! design  := factor ( ['*'] factor )*           whitespace anywhere between tokens
-//! factor  := [sign] ( number | zpk(...) | gain(...) )
+//! factor  := [sign] ( number | zpk(...) | gain(...) | butter(...) )
 //!                                              a sign only at the start or right after '*'
 //! zpk     := "zpk" '(' vector ',' vector ',' real [ ',' plane ] ')'
 //! gain    := "gain" '(' real [ ',' ("\"dB\"" | "\"scalar\"") ] ')'
+//! butter  := "butter" '(' ("\"LowPass\"" | "\"HighPass\"") ',' order ',' real ')'
+//!                                              order 1–20, frequency in Hz (prototypes.rs)
 //! vector  := '[' ( complex | ';' )* ']'        elements separated by ';'; empty ones skipped
 //! complex := [sign] term ( sign term )*        e.g. re+i*im, re-i*im, re+i*-im, re+im*i, i*im
 //! term    := atom ( '*' [sign] atom )*
@@ -40,8 +42,10 @@
 //! * Decision: `gain(0)` and a zero `k` are accepted and give the zero filter (foton accepts
 //!   them; rejecting a zero filter is the job of design validation, which knows the intent).
 //! * `inf`, `nan` and numbers that overflow f64 are errors.
-//! * Functions of foton's language that modalgen does not implement (`butter`, `notch`,
-//!   `sos`, …) and gain conditions (`/. setgain(…)`) are errors naming the function.
+//! * Functions of foton's language that modalgen does not implement (`notch`, `ellip`,
+//!   `sos`, …, butter's band designs) and gain conditions (`/. setgain(…)`) are errors
+//!   naming the function. `butter("HighPass", …)` needs the filter's rate
+//!   ([`parse_design_at`]).
 //! * A real filter needs conjugate pairs: within each `zpk` vector, every complex root must
 //!   have a partner within 1e-12 relative of its conjugate ([`CONJUGATE_TOLERANCE`]). The
 //!   partner is then replaced by the exact conjugate of the root written first, so that
@@ -73,6 +77,30 @@ pub fn parse_design(text: &str) -> Result<SZpk, ZpkParseError> {
     Ok(SZpk::product(&parse_design_factors(text)?))
 }
 
+/// [`parse_design`] for a filter at `sample_rate_hz`: what `butter("HighPass", …)` needs
+/// ([`super::prototypes::butter`]: foton keeps its unit high-frequency gain through the
+/// prewarp, which depends on the rate).
+pub fn parse_design_at(text: &str, sample_rate_hz: f64) -> Result<SZpk, ZpkParseError> {
+    Ok(SZpk::product(&parse_design_factors_at(
+        text,
+        sample_rate_hz,
+    )?))
+}
+
+/// [`parse_design_factors`] for a filter at `sample_rate_hz` (see [`parse_design_at`]).
+pub fn parse_design_factors_at(
+    text: &str,
+    sample_rate_hz: f64,
+) -> Result<Vec<SZpk>, ZpkParseError> {
+    Parser {
+        text,
+        bytes: text.as_bytes(),
+        pos: 0,
+        sample_rate_hz: Some(sample_rate_hz),
+    }
+    .design()
+}
+
 /// Parse a foton design string into its factors, in the order written: one [`SZpk`] (rad/s)
 /// per `zpk(...)`, `gain(...)` or number, the latter two without roots.
 ///
@@ -86,6 +114,7 @@ pub fn parse_design_factors(text: &str) -> Result<Vec<SZpk>, ZpkParseError> {
         text,
         bytes: text.as_bytes(),
         pos: 0,
+        sample_rate_hz: None,
     }
     .design()
 }
@@ -128,7 +157,6 @@ const UNSUPPORTED_FOTON_FUNCTIONS: &[&str] = &[
     "notch",
     "resgain",
     "comb",
-    "butter",
     "cheby1",
     "cheby2",
     "ellip",
@@ -136,7 +164,13 @@ const UNSUPPORTED_FOTON_FUNCTIONS: &[&str] = &[
     "setgain",
 ];
 
+/// Highest order of a classic prototype (`butter`): foton's own limit is not documented;
+/// 20 poles already exceed a bank's 10 sections.
+const MAX_PROTOTYPE_ORDER: usize = 20;
+
 struct Parser<'a> {
+    /// The rate the filter runs at, when known ([`parse_design_at`]).
+    sample_rate_hz: Option<f64>,
     text: &'a str,
     bytes: &'a [u8],
     pos: usize,
@@ -321,19 +355,22 @@ impl<'a> Parser<'a> {
         let kind = match lower.as_str() {
             "zpk" => "zpk",
             "gain" => "gain",
+            "butter" => "butter",
             other if UNSUPPORTED_FOTON_FUNCTIONS.contains(&other) => {
                 return self.err(
                     name_pos,
                     format!(
-                        "foton function '{name}' is not supported by modalgen (supported: zpk, gain); \
-                         write the filter as zpk(...)"
+                        "foton function '{name}' is not supported by modalgen (supported: zpk, \
+                         gain, butter); write the filter as zpk(...)"
                     ),
                 );
             }
             _ => {
                 return self.err(
                     name_pos,
-                    format!("unknown function '{name}': expected zpk(...) or gain(...)"),
+                    format!(
+                        "unknown function '{name}': expected zpk(...), gain(...) or butter(...)"
+                    ),
                 );
             }
         };
@@ -346,11 +383,87 @@ impl<'a> Parser<'a> {
         }
         let open = self.pos;
         self.pos += 1;
-        if kind == "zpk" {
-            Ok((self.zpk_args(open)?, "zpk(...) factor"))
-        } else {
-            Ok((self.gain_args(open)?, "gain(...) factor"))
+        match kind {
+            "zpk" => Ok((self.zpk_args(open)?, "zpk(...) factor")),
+            "butter" => Ok((self.butter_args(open)?, "butter(...) factor")),
+            _ => Ok((self.gain_args(open)?, "gain(...) factor")),
         }
+    }
+
+    /// `butter("LowPass"|"HighPass", order, f)`: order 1–20, f > 0 Hz
+    /// ([`super::prototypes::butter`]); foton's band designs (two frequencies) are not
+    /// implemented and say so.
+    fn butter_args(&mut self, open: usize) -> PResult<SZpk> {
+        use super::prototypes::{Response, butter};
+        self.skip_ws();
+        let type_pos = self.pos;
+        let response = match self.string()? {
+            "LowPass" => Response::LowPass,
+            "HighPass" => Response::HighPass,
+            "BandPass" | "BandStop" => {
+                return self.err(
+                    type_pos,
+                    "butter band designs (\"BandPass\", \"BandStop\") are not supported by \
+                     modalgen yet: only \"LowPass\" and \"HighPass\"",
+                );
+            }
+            other => {
+                return self.err(
+                    type_pos,
+                    format!(
+                        "unknown butter type \"{other}\": expected \"LowPass\" or \"HighPass\""
+                    ),
+                );
+            }
+        };
+        self.expect_comma("the butter type", "butter", open)?;
+        let order_pos = self.pos;
+        let order = self.real("butter order")?;
+        if !(order.fract() == 0.0 && (1.0..=MAX_PROTOTYPE_ORDER as f64).contains(&order)) {
+            return self.err(
+                order_pos,
+                format!(
+                    "butter order {order}: expected a whole number from 1 to {MAX_PROTOTYPE_ORDER}"
+                ),
+            );
+        }
+        self.expect_comma("the butter order", "butter", open)?;
+        let f_pos = self.pos;
+        let f = self.real("butter frequency (Hz)")?;
+        // `real` accepts finite numbers only.
+        if f <= 0.0 {
+            return self.err(f_pos, format!("butter frequency {f} Hz: expected > 0"));
+        }
+        self.skip_ws();
+        match self.peek() {
+            Some(b')') => self.pos += 1,
+            _ => {
+                return self.err(
+                    self.pos,
+                    format!(
+                        "expected ')' to close the 'butter(' at character {open}, found {}",
+                        self.found()
+                    ),
+                );
+            }
+        }
+        let fs = match (response, self.sample_rate_hz) {
+            (Response::HighPass, None) => {
+                return self.err(
+                    open,
+                    "butter(\"HighPass\", …) needs the sample rate (foton keeps its unit \
+                     high-frequency gain through the prewarp, which depends on it)",
+                );
+            }
+            (_, fs) => fs.unwrap_or(f64::NAN),
+        };
+        if response == Response::HighPass && !(fs.is_finite() && fs > 2.0 * f) {
+            return self.err(
+                f_pos,
+                format!("butter frequency {f} Hz: expected below the Nyquist frequency of {fs} Hz"),
+            );
+        }
+        Ok(butter(response, order as usize, f, fs))
     }
 
     /// Expect `,` between arguments (`after` names what precedes it).
@@ -941,6 +1054,34 @@ mod tests {
         assert_eq!(parse("gain(3) gain(4)").gain, 12.0);
     }
 
+    /// butter(...): the prototype of prototypes.rs, its argument errors by name and
+    /// position, and the high-pass's need of the rate.
+    #[test]
+    fn butter_designs() {
+        let lp = parse("butter(\"LowPass\",3,2)");
+        assert_eq!((lp.zeros.len(), lp.poles.len()), (0, 3));
+        assert!((lp.gain - (std::f64::consts::TAU * 2.0).powi(3)).abs() < 1e-9 * lp.gain);
+        let hp = parse_design_at("butter(\"HighPass\",4,0.2)", 4096.0).unwrap();
+        assert_eq!((hp.zeros.len(), hp.poles.len()), (4, 4));
+        let product = parse_design_at("zpk([1],[2],3,\"n\")butter(\"HighPass\",2,0.1)", 4096.0);
+        assert_eq!(product.unwrap().poles.len(), 3);
+        for (text, needle) in [
+            ("butter(\"BandPass\",2,1,3)", "band designs"),
+            ("butter(\"Low\",2,1)", "unknown butter type \"Low\""),
+            ("butter(\"LowPass\",0,1)", "butter order 0"),
+            ("butter(\"LowPass\",2.5,1)", "butter order 2.5"),
+            ("butter(\"LowPass\",21,1)", "from 1 to 20"),
+            ("butter(\"LowPass\",2,-1)", "expected > 0"),
+            ("butter(\"LowPass\",2,1", "to close the 'butter('"),
+            ("butter(\"HighPass\",2,1)", "needs the sample rate"),
+        ] {
+            let e = err(text);
+            assert!(e.message.contains(needle), "{text}: {e}");
+        }
+        let e = parse_design_at("butter(\"HighPass\",2,3000)", 4096.0).unwrap_err();
+        assert!(e.message.contains("below the Nyquist frequency"), "{e}");
+    }
+
     #[test]
     fn gain_units() {
         assert_eq!(parse("gain(2.5)").gain, 2.5);
@@ -1025,9 +1166,9 @@ mod tests {
                 "expected '*', another factor or the end of the design after the zpk(...) factor, found ')'",
             ),
             (
-                "butter(\"LowPass\",4,100)",
+                "notch(3,5,20)",
                 0,
-                "foton function 'butter' is not supported",
+                "foton function 'notch' is not supported",
             ),
             ("foo(1)", 0, "unknown function 'foo'"),
             ("zpk", 3, "expected '(' after 'zpk', found end of input"),
