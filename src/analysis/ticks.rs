@@ -3,6 +3,10 @@
 //! decades it thins them to a few. These ticks label every axis at least three times and
 //! every decade when there are few enough of them.
 
+/// Most whole-decade labels on a long log axis: 24 labels on the 500-pixel axes of the plots
+/// are 21 pixels apart, twice the labels' height.
+const MAX_DECADE_LABELS: usize = 24;
+
 /// Largest fraction of a short log axis (≤ 3 decades) left without a label, at either end
 /// or between two labels.
 const MAX_UNLABELLED: f64 = 0.35;
@@ -10,8 +14,10 @@ const MAX_UNLABELLED: f64 = 0.35;
 /// Labelled ticks for a log axis on `[lo, hi]` (0 < lo < hi): the 1, 2, 5 sequence of each
 /// decade when the range spans at most three decades (denser 1–2–3–5, 1–1.5–2–3–5–7 and 1–9
 /// when that gives fewer than three or leaves more than [`MAX_UNLABELLED`] of the axis
-/// unlabelled, evenly spaced steps when even 1–9 does), every decade up to 12 decades, every k-th
-/// decade beyond (k the smallest that gives at most 12). Sorted, all within `[lo, hi]`; empty for an invalid range.
+/// unlabelled, evenly spaced steps when even 1–9 does), every decade up to
+/// [`MAX_DECADE_LABELS`] decades (a noise budget spans ~17, and a reader wants to read any
+/// decade off it), every k-th decade beyond (k the smallest that gives at most that many).
+/// Sorted, all within `[lo, hi]`; empty for an invalid range.
 pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     if !(lo > 0.0 && hi > lo && hi.is_finite()) {
         return Vec::new();
@@ -44,7 +50,7 @@ pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
         return linear_ticks(lo, hi);
     }
     let whole: Vec<i32> = (first..=last).filter(|e| within(&10f64.powi(*e))).collect();
-    let step = whole.len().div_ceil(12).max(1);
+    let step = whole.len().div_ceil(MAX_DECADE_LABELS).max(1);
     whole
         .iter()
         .filter(|e| ((*e - whole[0]) as usize).is_multiple_of(step))
@@ -111,7 +117,7 @@ pub fn label(v: f64) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::log_ticks;
+    use super::{MAX_DECADE_LABELS, log_ticks};
 
     #[test]
     fn every_range_gets_at_least_three_ticks_inside_it() {
@@ -131,7 +137,10 @@ mod tests {
             (1e-20, 5e-20),
         ] {
             let t = log_ticks(lo, hi);
-            assert!(t.len() >= 3 && t.len() <= 14, "{lo}..{hi}: {t:?}");
+            assert!(
+                t.len() >= 3 && t.len() <= MAX_DECADE_LABELS + 1,
+                "{lo}..{hi}: {t:?}"
+            );
             assert!(
                 t.iter().all(|v| *v >= lo * 0.999 && *v <= hi * 1.001),
                 "{t:?}"
@@ -149,8 +158,10 @@ mod tests {
             unique.dedup();
             assert_eq!(unique, labels, "{lo}..{hi}");
         }
-        // Every decade of 1e-28..1e-14 (14 decades, 15 powers) is too many: every 2nd.
-        assert_eq!(log_ticks(1e-28, 1e-14).len(), 8);
+        // Every decade of 1e-28..1e-14 (14 decades, 15 powers); of 1e-40..1e-2 (39 decades)
+        // every 2nd.
+        assert_eq!(log_ticks(1e-28, 1e-14).len(), 15);
+        assert_eq!(log_ticks(1e-40, 1e-2).len(), 20);
         assert_eq!(log_ticks(0.01, 100.0), vec![0.01, 0.1, 1.0, 10.0, 100.0]);
         assert_eq!(log_ticks(0.1, 100.0).len(), 10);
         assert_eq!(super::label(1e-8), "1e-8");
