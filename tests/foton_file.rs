@@ -138,7 +138,7 @@ fn l1isiham4_with_latin1_comments_round_trips_byte_for_byte() {
     );
     let report = foton::check(&decoded.text, &CheckOptions::default()).expect("check");
     assert!(report.passed(), "{}", report.summary());
-    assert_eq!(report.matching(DesignKind::Zpk), 255);
+    assert_eq!(report.matching(DesignKind::Zpk), 258);
 
     // The same byte in a coefficient line is an error naming the line and the byte.
     let mut bad = reference().into_bytes();
@@ -1267,16 +1267,18 @@ fn check_recomputes_l1isiham4() {
         sos.len()
     );
     assert_eq!(report.sections.len(), 295);
-    assert_eq!(zpk.len(), 255);
-    assert_eq!(report.matching(DesignKind::Zpk), 255);
-    assert_eq!(in_order, 216);
+    assert_eq!(zpk.len(), 258);
+    assert_eq!(report.matching(DesignKind::Zpk), 258);
+    assert_eq!(in_order, 219);
     assert_eq!((sos.len(), report.matching(DesignKind::Sos)), (17, 17));
     // The five improper designs (one zero more than poles) are recomputed the way foton
     // completes them (discrete::Improper::Complete) and match too.
-    // … and so are the seven zpk(…)butter("HighPass", …) products (foton/prototypes.rs).
+    // … and so are the seven zpk(…)butter("HighPass", …) products and the three
+    // cheby1("LowPass",4,1,800) (foton/prototypes.rs).
     let improper = [150, 281, 920, 933, 954];
     let butter = [2024, 2074, 2150, 2155, 2315, 2355, 2377];
-    for line in improper.into_iter().chain(butter) {
+    let cheby1 = [88, 96, 104];
+    for line in improper.into_iter().chain(butter).chain(cheby1) {
         let s = report
             .sections
             .iter()
@@ -1300,7 +1302,7 @@ fn check_recomputes_l1isiham4() {
         .iter()
         .filter(|s| matches!(s.outcome, SectionOutcome::Unsupported(_)))
         .count();
-    assert_eq!(unsupported, 23, "cheby1/cheby2/ellip/notch/resgain designs");
+    assert_eq!(unsupported, 20, "cheby2/ellip/notch/resgain designs");
     // Zero gains are findings (5 CPS_ONLY sections of L1ISIHAM4.txt have gain 0).
     assert_eq!(
         report

@@ -17,6 +17,7 @@
 //! gain    := "gain" '(' real [ ',' ("\"dB\"" | "\"scalar\"") ] ')'
 //! butter  := "butter" '(' ("\"LowPass\"" | "\"HighPass\"") ',' order ',' real ')'
 //!                                              order 1–20, frequency in Hz (prototypes.rs)
+//! cheby1  := "cheby1" '(' "\"LowPass\"" ',' order ',' ripple_dB ',' real ')'
 //! vector  := '[' ( complex | ';' )* ']'        elements separated by ';'; empty ones skipped
 //! complex := [sign] term ( sign term )*        e.g. re+i*im, re-i*im, re+i*-im, re+im*i, i*im
 //! term    := atom ( '*' [sign] atom )*
@@ -43,9 +44,9 @@
 //!   them; rejecting a zero filter is the job of design validation, which knows the intent).
 //! * `inf`, `nan` and numbers that overflow f64 are errors.
 //! * Functions of foton's language that modalgen does not implement (`notch`, `ellip`,
-//!   `sos`, …, butter's band designs) and gain conditions (`/. setgain(…)`) are errors
-//!   naming the function. `butter("HighPass", …)` needs the filter's rate
-//!   ([`parse_design_at`]).
+//!   `cheby2`, `sos`, …, butter's band designs, cheby1's other types) and gain conditions
+//!   (`/. setgain(…)`) are errors naming the function. `butter("HighPass", …)` and
+//!   `cheby1` need the filter's rate ([`parse_design_at`]).
 //! * A real filter needs conjugate pairs: within each `zpk` vector, every complex root must
 //!   have a partner within 1e-12 relative of its conjugate ([`CONJUGATE_TOLERANCE`]). The
 //!   partner is then replaced by the exact conjugate of the root written first, so that
@@ -157,7 +158,6 @@ const UNSUPPORTED_FOTON_FUNCTIONS: &[&str] = &[
     "notch",
     "resgain",
     "comb",
-    "cheby1",
     "cheby2",
     "ellip",
     "closeloop",
@@ -356,12 +356,13 @@ impl<'a> Parser<'a> {
             "zpk" => "zpk",
             "gain" => "gain",
             "butter" => "butter",
+            "cheby1" => "cheby1",
             other if UNSUPPORTED_FOTON_FUNCTIONS.contains(&other) => {
                 return self.err(
                     name_pos,
                     format!(
                         "foton function '{name}' is not supported by modalgen (supported: zpk, \
-                         gain, butter); write the filter as zpk(...)"
+                         gain, butter, cheby1 low-pass); write the filter as zpk(...)"
                     ),
                 );
             }
@@ -386,8 +387,81 @@ impl<'a> Parser<'a> {
         match kind {
             "zpk" => Ok((self.zpk_args(open)?, "zpk(...) factor")),
             "butter" => Ok((self.butter_args(open)?, "butter(...) factor")),
+            "cheby1" => Ok((self.cheby1_args(open)?, "cheby1(...) factor")),
             _ => Ok((self.gain_args(open)?, "gain(...) factor")),
         }
+    }
+
+    /// `cheby1("LowPass", order, ripple_dB, f)`: order 1–20, ripple > 0 dB, 0 < f < fs/2
+    /// ([`super::prototypes::cheby1_lowpass`]); the other types are not implemented and say
+    /// so.
+    fn cheby1_args(&mut self, open: usize) -> PResult<SZpk> {
+        self.skip_ws();
+        let type_pos = self.pos;
+        match self.string()? {
+            "LowPass" => {}
+            other => {
+                return self.err(
+                    type_pos,
+                    format!("cheby1 \"{other}\" is not supported by modalgen: only \"LowPass\""),
+                );
+            }
+        }
+        self.expect_comma("the cheby1 type", "cheby1", open)?;
+        let order_pos = self.pos;
+        let order = self.real("cheby1 order")?;
+        if !(order.fract() == 0.0 && (1.0..=MAX_PROTOTYPE_ORDER as f64).contains(&order)) {
+            return self.err(
+                order_pos,
+                format!(
+                    "cheby1 order {order}: expected a whole number from 1 to {MAX_PROTOTYPE_ORDER}"
+                ),
+            );
+        }
+        self.expect_comma("the cheby1 order", "cheby1", open)?;
+        let ripple_pos = self.pos;
+        let ripple = self.real("cheby1 ripple (dB)")?;
+        if ripple <= 0.0 {
+            return self.err(
+                ripple_pos,
+                format!("cheby1 ripple {ripple} dB: expected > 0"),
+            );
+        }
+        self.expect_comma("the cheby1 ripple", "cheby1", open)?;
+        let f_pos = self.pos;
+        let f = self.real("cheby1 frequency (Hz)")?;
+        self.skip_ws();
+        if self.peek() != Some(b')') {
+            return self.err(
+                self.pos,
+                format!(
+                    "expected ')' to close the 'cheby1(' at character {open}, found {}",
+                    self.found()
+                ),
+            );
+        }
+        self.pos += 1;
+        let Some(fs) = self.sample_rate_hz else {
+            return self.err(
+                open,
+                "cheby1(...) needs the sample rate (foton designs it at the prewarped edge)",
+            );
+        };
+        if !(f > 0.0 && 2.0 * f < fs) {
+            return self.err(
+                f_pos,
+                format!(
+                    "cheby1 frequency {f} Hz: expected between 0 and the Nyquist frequency {} Hz",
+                    fs / 2.0
+                ),
+            );
+        }
+        Ok(super::prototypes::cheby1_lowpass(
+            order as usize,
+            ripple,
+            f,
+            fs,
+        ))
     }
 
     /// `butter("LowPass"|"HighPass", order, f)`: order 1–20, f > 0 Hz
@@ -1080,6 +1154,27 @@ mod tests {
         }
         let e = parse_design_at("butter(\"HighPass\",2,3000)", 4096.0).unwrap_err();
         assert!(e.message.contains("below the Nyquist frequency"), "{e}");
+    }
+
+    /// cheby1(...): the low-pass prototype of prototypes.rs and its argument errors.
+    #[test]
+    fn cheby1_designs() {
+        let c = parse_design_at("cheby1(\"LowPass\",4,1,800)", 4096.0).unwrap();
+        assert_eq!((c.zeros.len(), c.poles.len()), (0, 4));
+        let at = |t: &str| parse_design_at(t, 4096.0).unwrap_err();
+        for (e, needle) in [
+            (at("cheby1(\"HighPass\",4,1,800)"), "only \"LowPass\""),
+            (at("cheby1(\"LowPass\",0,1,800)"), "cheby1 order 0"),
+            (at("cheby1(\"LowPass\",4,0,800)"), "ripple 0 dB"),
+            (
+                at("cheby1(\"LowPass\",4,1,2048)"),
+                "Nyquist frequency 2048 Hz",
+            ),
+            (at("cheby1(\"LowPass\",4,1,800"), "to close the 'cheby1('"),
+            (err("cheby1(\"LowPass\",4,1,800)"), "needs the sample rate"),
+        ] {
+            assert!(e.message.contains(needle), "{e}");
+        }
     }
 
     #[test]
