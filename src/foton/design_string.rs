@@ -392,6 +392,37 @@ impl<'a> Parser<'a> {
         }
     }
 
+    /// A prototype's order: a whole number from 1 to [`MAX_PROTOTYPE_ORDER`].
+    fn prototype_order(&mut self, func: &str) -> PResult<usize> {
+        let at = self.pos;
+        let order = self.real(&format!("{func} order"))?;
+        if !(order.fract() == 0.0 && (1.0..=MAX_PROTOTYPE_ORDER as f64).contains(&order)) {
+            return self.err(
+                at,
+                format!(
+                    "{func} order {order}: expected a whole number from 1 to {MAX_PROTOTYPE_ORDER}"
+                ),
+            );
+        }
+        Ok(order as usize)
+    }
+
+    /// The `)` that closes the `func(` opened at `open`.
+    fn close(&mut self, func: &str, open: usize) -> PResult<()> {
+        self.skip_ws();
+        if self.peek() != Some(b')') {
+            return self.err(
+                self.pos,
+                format!(
+                    "expected ')' to close the '{func}(' at character {open}, found {}",
+                    self.found()
+                ),
+            );
+        }
+        self.pos += 1;
+        Ok(())
+    }
+
     /// `cheby1("LowPass", order, ripple_dB, f)`: order 1–20, ripple > 0 dB, 0 < f < fs/2
     /// ([`super::prototypes::cheby1_lowpass`]); the other types are not implemented and say
     /// so.
@@ -408,16 +439,7 @@ impl<'a> Parser<'a> {
             }
         }
         self.expect_comma("the cheby1 type", "cheby1", open)?;
-        let order_pos = self.pos;
-        let order = self.real("cheby1 order")?;
-        if !(order.fract() == 0.0 && (1.0..=MAX_PROTOTYPE_ORDER as f64).contains(&order)) {
-            return self.err(
-                order_pos,
-                format!(
-                    "cheby1 order {order}: expected a whole number from 1 to {MAX_PROTOTYPE_ORDER}"
-                ),
-            );
-        }
+        let order = self.prototype_order("cheby1")?;
         self.expect_comma("the cheby1 order", "cheby1", open)?;
         let ripple_pos = self.pos;
         let ripple = self.real("cheby1 ripple (dB)")?;
@@ -430,17 +452,7 @@ impl<'a> Parser<'a> {
         self.expect_comma("the cheby1 ripple", "cheby1", open)?;
         let f_pos = self.pos;
         let f = self.real("cheby1 frequency (Hz)")?;
-        self.skip_ws();
-        if self.peek() != Some(b')') {
-            return self.err(
-                self.pos,
-                format!(
-                    "expected ')' to close the 'cheby1(' at character {open}, found {}",
-                    self.found()
-                ),
-            );
-        }
-        self.pos += 1;
+        self.close("cheby1", open)?;
         let Some(fs) = self.sample_rate_hz else {
             return self.err(
                 open,
@@ -456,12 +468,7 @@ impl<'a> Parser<'a> {
                 ),
             );
         }
-        Ok(super::prototypes::cheby1_lowpass(
-            order as usize,
-            ripple,
-            f,
-            fs,
-        ))
+        Ok(super::prototypes::cheby1_lowpass(order, ripple, f, fs))
     }
 
     /// `butter("LowPass"|"HighPass", order, f)`: order 1–20, f > 0 Hz
@@ -491,16 +498,7 @@ impl<'a> Parser<'a> {
             }
         };
         self.expect_comma("the butter type", "butter", open)?;
-        let order_pos = self.pos;
-        let order = self.real("butter order")?;
-        if !(order.fract() == 0.0 && (1.0..=MAX_PROTOTYPE_ORDER as f64).contains(&order)) {
-            return self.err(
-                order_pos,
-                format!(
-                    "butter order {order}: expected a whole number from 1 to {MAX_PROTOTYPE_ORDER}"
-                ),
-            );
-        }
+        let order = self.prototype_order("butter")?;
         self.expect_comma("the butter order", "butter", open)?;
         let f_pos = self.pos;
         let f = self.real("butter frequency (Hz)")?;
@@ -508,19 +506,7 @@ impl<'a> Parser<'a> {
         if f <= 0.0 {
             return self.err(f_pos, format!("butter frequency {f} Hz: expected > 0"));
         }
-        self.skip_ws();
-        match self.peek() {
-            Some(b')') => self.pos += 1,
-            _ => {
-                return self.err(
-                    self.pos,
-                    format!(
-                        "expected ')' to close the 'butter(' at character {open}, found {}",
-                        self.found()
-                    ),
-                );
-            }
-        }
+        self.close("butter", open)?;
         let fs = match (response, self.sample_rate_hz) {
             (Response::HighPass, None) => {
                 return self.err(
@@ -537,7 +523,7 @@ impl<'a> Parser<'a> {
                 format!("butter frequency {f} Hz: expected below the Nyquist frequency of {fs} Hz"),
             );
         }
-        Ok(butter(response, order as usize, f, fs))
+        Ok(butter(response, order, f, fs))
     }
 
     /// Expect `,` between arguments (`after` names what precedes it).
