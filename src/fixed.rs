@@ -69,11 +69,28 @@
 //! per-coefficient exponents and state scaling, kept for comparison.
 
 //!
+//! # The bank step check as a bound
+//!
+//! A bank's error against its design is not simulated in integers: while nothing
+//! saturates, `y_int − y_designed = δ + ρ` exactly, δ the response of the coefficient
+//! quantisation (the stored coefficients' recursion minus the designed one, simulated as a
+//! recursion of its own in f64: `delta.rs`) and ρ the response to the rounding of every
+//! term, `|ρ| ≤ Σ_p ½ count_p · ‖g_p‖₁` over the rounding points p (`rounding.rs`, the
+//! ‖g_p‖₁ from one run of the transposed cascade). So the check's figures are upper bounds:
+//! on the shipped designs 1.0–35× the error the integer simulation measures
+//! ([`bank_step_simulated`], the tests' cross-check), at about a third of its cost. The
+//! whole-controller check in closed loop ([`controller_step`]) still simulates the
+//! integers.
+//!
 //! # Files, one algorithm each
 //!
 //! * `number.rs`: the number format (quantised coefficients, rounding, saturation);
-//! * `bounds.rs`: rigorous ℓ1 bounds of every node (the headroom of the state scaling);
+//! * `bounds.rs`: rigorous ℓ1 bounds of every node (the headroom of the state scaling), of
+//!   any section recursion and of its transpose;
 //! * `section.rs`: one bank in fixed point (sections, exponents, one sample);
+//! * `shadow.rs`: the stored coefficients as an f64 recursion (for the bounds);
+//! * `delta.rs`: the response of the coefficient quantisation, simulated as a difference;
+//! * `rounding.rs`: rigorous bounds of the rounding of a bank, at its output and its nodes;
 //! * `step.rs`: the bank step check;
 //! * `controller.rs`: the whole integer controller and the closed-loop pair step check;
 //! * `verdict.rs`: what generation does with the checks (`assess`, `check`, the opt-out).
@@ -159,14 +176,18 @@ impl FixedConfig {
 
 mod bounds;
 mod controller;
+mod delta;
 mod number;
+mod rounding;
 mod section;
+mod shadow;
 mod step;
 mod verdict;
 
 pub use bounds::*;
 pub use controller::*;
 pub use number::*;
+pub use rounding::*;
 pub use section::*;
 pub use step::*;
 pub use verdict::*;

@@ -6,6 +6,7 @@ mod common;
 
 use modalgen::fixed::{self, FixedBank, FixedConfig, Form};
 use modalgen::sos::Cascade;
+use rayon::prelude::*;
 
 fn config(name: &str) -> (modalgen::Generated, FixedConfig) {
     let g = common::generate(name);
@@ -42,6 +43,64 @@ fn triple_xp_32_bit_offset_form_passes_the_step_check_on_every_bank() {
         "worst bank {}: max error {:.2e}, final error {:.2e} over {} samples",
         worst.name, worst.max_error, worst.final_error, worst.samples
     );
+}
+
+/// The step check's figures are bounds (`fixed::bank_step`: the quantisation response
+/// simulated as a difference plus the rigorous rounding bound), so on every bank of every
+/// shipped design (the emitted form, 32 bits) they must lie at or above what the integers
+/// themselves produce (`fixed::bank_step_simulated`, i128 arithmetic against the f64
+/// biquad form), and close to it: measured 1.0–2.99× on triple_x and triple_xp_robust,
+/// 34.6× at worst on quad_xp_robust (SUS_QUAD_EST_MODE5_TOP_X, whose rounding paths pass
+/// poles within 2e-6 of z = 1). Direct form II (triple_x) too, where the quantisation
+/// dominates and the two agree to a few digits.
+#[test]
+fn bank_bounds_hold_against_the_integer_simulation_and_are_tight() {
+    let mut worst = (0.0f64, String::new());
+    for name in common::shipped() {
+        let (g, cfg) = config(&name);
+        let forms: &[Form] = if name == "triple_x" {
+            &[Form::OffsetBiquad, Form::Direct]
+        } else {
+            &[Form::OffsetBiquad]
+        };
+        for &form in forms {
+            let cfg = cfg.with(cfg.coefficient_bits, form);
+            let layout = modalgen::simulate::Layout::new(&g.controller);
+            let banks = fixed::fixed_banks(&g, &cfg);
+            let rows: Vec<(f64, String)> = layout
+                .banks
+                .par_iter()
+                .zip(&banks)
+                .map(|(b, fb)| {
+                    let c = Cascade {
+                        gain: b.gain,
+                        sections: b.sos.clone(),
+                    };
+                    let step = cfg.step_fraction * fb.input_full_scale;
+                    let bound = fixed::bank_step(fb, &c, b.role, step);
+                    let sim = fixed::bank_step_simulated(fb, &c, b.role, step);
+                    let what = format!("{name} {form:?} {}", b.name);
+                    assert_eq!((bound.saturations, sim.saturations), (0, 0), "{what}");
+                    assert_eq!(bound.samples, sim.samples, "{what}");
+                    assert!(
+                        bound.max_error >= sim.max_error && bound.final_error >= sim.final_error,
+                        "{what}: bound {bound:?} below the simulation {sim:?}"
+                    );
+                    (bound.max_error / sim.max_error, what)
+                })
+                .collect();
+            for r in rows {
+                if r.0 > worst.0 {
+                    worst = r;
+                }
+            }
+        }
+    }
+    println!(
+        "worst bound / simulated step error: {:.2} ({})",
+        worst.0, worst.1
+    );
+    assert!(worst.0 < 50.0, "{worst:?}");
 }
 
 #[test]
@@ -216,8 +275,9 @@ fn table_of_step_errors_triple_xp() {
     };
     let worst = |r: &fixed::StepReport| r.worst().unwrap().max_error;
     // 1. The offset form passes every bank at every word length, and its error is the
-    //    coefficient quantisation: 8 more bits shrink the worst error by ~2^8 from 16 to 24
-    //    bits (measured 325×); at 32 bits it is far below the tolerance (< 1e-7).
+    //    coefficient quantisation: 8 more bits shrink the worst error bound by ~2^8 from 16
+    //    to 24 bits; at 32 bits it is far below the tolerance (< 1e-6: measured 3.4e-7, the
+    //    rounding bound of SUS_TRIPLE_EST_MODE6_M1_X, whose integer simulation gives 3.9e-8).
     for b in bits {
         let r = at(b, Form::OffsetBiquad);
         assert!(
@@ -227,8 +287,9 @@ fn table_of_step_errors_triple_xp() {
         );
     }
     let gain = worst(at(16, Form::OffsetBiquad)) / worst(at(24, Form::OffsetBiquad));
+    println!("offset form, worst bound 16 bits / 24 bits: {gain:.0}");
     assert!((50.0..2000.0).contains(&gain), "16 → 24 bits: {gain}");
-    assert!(worst(at(32, Form::OffsetBiquad)) < 1e-7);
+    assert!(worst(at(32, Form::OffsetBiquad)) < 1e-6);
     // 2. Direct form II at 32 bits fails exactly the banks with sub-Hz poles (slowest time
     //    constant above 10^4 samples, 0.6 s: every estimator bank) and passes the modal
     //    controllers (poles at twice the mode frequencies).

@@ -197,10 +197,15 @@ fn step_tables(r: &mut String, rep: &FixedPointReport) {
     let _ = writeln!(
         r,
         "\nStep check: a step of {} of the input's full scale into every bank, fixed point \
-         against the f64 biquad form for at least 5 time constants of the bank's slowest pole; \
-         max error = max|y_fixed − y_f64| / max|y_f64|, final error = |y_fixed − y_f64| at the \
-         last sample / max|y_f64|; a bank passes when both are ≤ {tol:e} \
-         (`output.fixed_point.step_tolerance`) and nothing saturated. Last column: the same \
+         against the designed bank for at least 5 time constants of the bank's slowest pole; \
+         max error = max|y_fixed − y_designed| / max|y_designed|, final error = the same at \
+         the last sample. Both are upper bounds, not a simulation of the integers: the \
+         response of the coefficient quantisation (simulated as a difference of the stored \
+         and the designed recursion) plus a rigorous bound of the rounding (half a count per \
+         rounded term, through the ℓ1 norm of its path to the output); saturations counts the \
+         nodes whose largest value in the run plus their rounding bound could reach their \
+         limit. A bank passes when both errors are ≤ {tol:e} \
+         (`output.fixed_point.step_tolerance`) and no node can saturate. Last column: the same \
          bank in direct form II with the same word length.\n",
         cfg.step_fraction
     );
@@ -215,7 +220,7 @@ fn step_tables(r: &mut String, rep: &FixedPointReport) {
         let _ = writeln!(
             r,
             "Smallest bank gain: {:.3e} ({}), applied first with a full {}-bit mantissa into \
-             a node whose count is 2^{} times finer than the input's; its step error is \
+             a node whose count is 2^{} times finer than the input's; its step error bound is \
              {:.2e} (max) and {:.2e} (final).\n",
             fb.gain.value(),
             s.name,
@@ -326,6 +331,9 @@ struct BankInfo<'a> {
 
 #[derive(Serialize)]
 struct StepInfo {
+    /// How the errors were obtained: "bound" (upper bounds: the quantisation response
+    /// plus the rigorous rounding bound, `fixed::bank_step`).
+    errors: &'static str,
     samples: usize,
     max_error: f64,
     final_error: f64,
@@ -337,6 +345,9 @@ struct StepInfo {
 
 #[derive(Serialize)]
 struct PairInfo<'a> {
+    /// How the errors were obtained: "simulated" (the integer loop run,
+    /// `fixed::controller_step`).
+    errors: &'static str,
     sensor: &'a str,
     actuator: &'a str,
     step: f64,
@@ -369,6 +380,7 @@ pub(crate) fn json(check: &StepCheck) -> FixedPointInfo<'_> {
             step: rep.map(|r| {
                 let (s, dir) = (&r.banks.banks[k], &r.direct.banks[k]);
                 StepInfo {
+                    errors: "bound",
                     samples: s.samples,
                     max_error: s.max_error,
                     final_error: s.final_error,
@@ -385,6 +397,7 @@ pub(crate) fn json(check: &StepCheck) -> FixedPointInfo<'_> {
         .map(|ps| {
             ps.iter()
                 .map(|p| PairInfo {
+                    errors: "simulated",
                     sensor: &p.sensor,
                     actuator: &p.actuator,
                     step: p.step,

@@ -66,20 +66,32 @@ pub(super) struct SectionPoles {
 
 impl SectionPoles {
     pub(super) fn of(s: &Sos) -> SectionPoles {
-        use num_complex::Complex64;
         let p = 2.0 + s.a1;
         let q = (1.0 + s.a1) + s.a2;
+        SectionPoles::from_parts(p, q, s.a2, 1.0 - s.a2)
+    }
+
+    /// The poles of `δ² + p δ + q` (z = 1 + δ) given the offsets themselves, as the
+    /// fixed-point shadow stores them (offset form: p = −α, q = −β), with `a2 = 1 − p + q`
+    /// and `1 − a2 = p − q` formed from the small offsets, not from a2 near 1.
+    pub(super) fn of_offsets(p: f64, q: f64) -> SectionPoles {
+        let one_minus_a2 = p - q;
+        SectionPoles::from_parts(p, q, 1.0 - one_minus_a2, one_minus_a2)
+    }
+
+    fn from_parts(p: f64, q: f64, a2: f64, one_minus_a2: f64) -> SectionPoles {
+        use num_complex::Complex64;
         let disc = p * p - 4.0 * q;
         if disc < 0.0 {
             // Complex pair: |z|² = a2 > 0, 1 − |z| = (1 − a2)/(1 + |z|) (1 − a2 exact near 1).
             let im = 0.5 * (-disc).sqrt();
             let re = 1.0 - 0.5 * p;
-            let r = s.a2.sqrt();
-            let m = (1.0 - s.a2) / (1.0 + r);
+            let r = a2.sqrt();
+            let m = one_minus_a2 / (1.0 + r);
             SectionPoles {
                 z: [Complex64::new(re, im), Complex64::new(re, -im)],
                 margin: [m, m],
-                product: s.a2.abs(),
+                product: a2.abs(),
             }
         } else {
             let d1 = -0.5 * (p + disc.sqrt().copysign(p));
@@ -91,7 +103,7 @@ impl SectionPoles {
             SectionPoles {
                 z: [Complex64::new(1.0 + d1, 0.0), Complex64::new(1.0 + d2, 0.0)],
                 margin: [margin(d1), margin(d2)],
-                product: s.a2.abs(),
+                product: a2.abs(),
             }
         }
     }
@@ -156,6 +168,129 @@ pub(super) fn shadow_step(form: Form, q: &Biquad, s: &Sos, st: &mut [f64; 2], v:
     }
 }
 
+/// A second-order section as the ℓ1 bounds see it: one f64 step of its recursion, and its
+/// poles. Implemented by the designed section in a form ([`DesignedSection`]) and by the
+/// fixed-point shadow with the stored coefficients (`shadow::ShadowSection`).
+pub(super) trait LinearSection {
+    /// One sample: state, input → output (the state updated).
+    fn step(&self, st: &mut [f64; 2], v: f64) -> f64;
+    fn poles(&self) -> SectionPoles;
+    /// The state entries the structure stores independently: 2 (offset form), 1 (direct
+    /// form: the second entry is the first delayed, so it has the same ℓ1 norm).
+    fn independent_states(&self) -> usize;
+}
+
+/// A designed section (exact f64 coefficients) run in `form`.
+pub(super) struct DesignedSection<'a> {
+    form: Form,
+    quad: Biquad,
+    sos: &'a Sos,
+}
+
+impl LinearSection for DesignedSection<'_> {
+    #[inline]
+    fn step(&self, st: &mut [f64; 2], v: f64) -> f64 {
+        shadow_step(self.form, &self.quad, self.sos, st, v)
+    }
+
+    fn poles(&self) -> SectionPoles {
+        SectionPoles::of(self.sos)
+    }
+
+    fn independent_states(&self) -> usize {
+        if self.form == Form::OffsetBiquad {
+            2
+        } else {
+            1
+        }
+    }
+}
+
+/// A section's recursion `x' = A x + b v`, `y = c x + d v`, read off its own f64 step (one
+/// step from each unit state and from a unit input), so that every bound is of exactly
+/// the recursion simulated; and its poles.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct SectionMap {
+    /// The columns of A.
+    a: [[f64; 2]; 2],
+    c: [f64; 2],
+    pub(super) b: [f64; 2],
+    pub(super) d: f64,
+    poles: SectionPoles,
+}
+
+impl SectionMap {
+    pub(super) fn read(s: &impl LinearSection) -> SectionMap {
+        let step = |x: [f64; 2], v: f64| {
+            let mut x = x;
+            let y = s.step(&mut x, v);
+            (x, y)
+        };
+        let (col0, c0) = step([1.0, 0.0], 0.0);
+        let (col1, c1) = step([0.0, 1.0], 0.0);
+        let (b, d) = step([0.0, 0.0], 1.0);
+        SectionMap {
+            a: [col0, col1],
+            c: [c0, c1],
+            b,
+            d,
+            poles: s.poles(),
+        }
+    }
+
+    fn apply(&self, x: [f64; 2]) -> [f64; 2] {
+        let [col0, col1] = self.a;
+        [
+            col0[0] * x[0] + col1[0] * x[1],
+            col0[1] * x[0] + col1[1] * x[1],
+        ]
+    }
+
+    fn out(&self, x: [f64; 2]) -> f64 {
+        self.c[0] * x[0] + self.c[1] * x[1]
+    }
+
+    /// Upper bound of `Σ_{m≥0} |c A^m x|`: the output of the free response from state x.
+    pub(super) fn output_l1(&self, x: [f64; 2]) -> f64 {
+        recurrence_l1_bound(&self.poles, self.out(x), self.out(self.apply(x)))
+    }
+
+    /// Upper bound of `Σ_{m≥0} |(A^m x)_j|`: state entry j of the free response from x.
+    pub(super) fn state_l1(&self, j: usize, x: [f64; 2]) -> f64 {
+        recurrence_l1_bound(&self.poles, x[j], self.apply(x)[j])
+    }
+}
+
+/// The transpose of a section's recursion, `ξ' = Aᵀ ξ + cᵀ ν`, `ν_out = bᵀ ξ + d ν` (the
+/// same poles). Run in reverse section order behind a unit impulse, the transposed cascade's
+/// nodes are the impulse responses *from* each node of the cascade *to* its output
+/// (`Σ_m C A^m e_j` read through the adjoint: for x' = A x + B v, y = C x, the response
+/// to a unit injection into state j is `C A^m e_j = (Aᵀ)^m Cᵀ · e_j`), so one simulation
+/// gives the ℓ1 norms of every rounding point's path to the output (`rounding.rs`).
+pub(super) struct TransposedSection(pub(super) SectionMap);
+
+impl LinearSection for TransposedSection {
+    #[inline]
+    fn step(&self, st: &mut [f64; 2], v: f64) -> f64 {
+        let m = &self.0;
+        let [col0, col1] = m.a;
+        let y = m.b[0] * st[0] + m.b[1] * st[1] + m.d * v;
+        *st = [
+            col0[0] * st[0] + col0[1] * st[1] + m.c[0] * v,
+            col1[0] * st[0] + col1[1] * st[1] + m.c[1] * v,
+        ];
+        y
+    }
+
+    fn poles(&self) -> SectionPoles {
+        self.0.poles
+    }
+
+    fn independent_states(&self) -> usize {
+        2
+    }
+}
+
 /// Head length of the ℓ1 simulation: [`L1_HEAD_TIME_CONSTANTS`] time constants of the
 /// slowest pole (at least 4096 samples, at most [`MAX_SAMPLES`]); the rest is bounded
 /// analytically ([`l1_norms`]).
@@ -184,16 +319,34 @@ pub const L1_HEAD_TIME_CONSTANTS: f64 = 3.0;
 /// recursion simulated. Rigorous for the f64 shadow (up to [`BOUND_MARGIN`]); ∞ for a
 /// bank with a pole on or outside the unit circle.
 pub(super) fn l1_norms(c: &Cascade, form: Form, head: usize) -> Vec<(f64, f64)> {
-    let n = c.sections.len();
-    let quads: Vec<Biquad> = c.sections.iter().map(Biquad::from_sos).collect();
+    let sections: Vec<DesignedSection> = c
+        .sections
+        .iter()
+        .map(|s| DesignedSection {
+            form,
+            quad: Biquad::from_sos(s),
+            sos: s,
+        })
+        .collect();
+    l1_norms_of(c.gain, &sections, head)
+}
+
+/// [`l1_norms`] of any cascade of sections behind a gain (the designed sections in a form,
+/// or the fixed-point shadow with the stored coefficients).
+pub(super) fn l1_norms_of(
+    gain: f64,
+    sections: &[impl LinearSection],
+    head: usize,
+) -> Vec<(f64, f64)> {
+    let n = sections.len();
     let mut st = vec![[0.0f64; 2]; n];
     let mut acc = vec![[0.0f64; 3]; n];
     for k in 0..head {
-        let mut v = if k == 0 { c.gain } else { 0.0 };
+        let mut v = if k == 0 { gain } else { 0.0 };
         for i in 0..n {
-            v = shadow_step(form, &quads[i], &c.sections[i], &mut st[i], v);
+            v = sections[i].step(&mut st[i], v);
             acc[i][0] += st[i][0].abs();
-            if form == Form::OffsetBiquad {
+            if sections[i].independent_states() == 2 {
                 // The direct form's second state is the first one delayed: same ℓ1 norm.
                 acc[i][1] += st[i][1].abs();
             }
@@ -203,34 +356,19 @@ pub(super) fn l1_norms(c: &Cascade, form: Form, head: usize) -> Vec<(f64, f64)> 
     let mut tail_in = 0.0f64;
     let mut out = Vec::with_capacity(n);
     for i in 0..n {
-        let (q, s) = (&quads[i], &c.sections[i]);
-        let poles = SectionPoles::of(s);
-        let step = |x: [f64; 2], v: f64| {
-            let mut x = x;
-            let y = shadow_step(form, q, s, &mut x, v);
-            (x, y)
-        };
-        // x' = A x + b v, y = c x + d v, read off the shadow.
-        let (col0, c0) = step([1.0, 0.0], 0.0);
-        let (col1, c1) = step([0.0, 1.0], 0.0);
-        let (b, d) = step([0.0, 0.0], 1.0);
-        let apply = |x: [f64; 2]| {
-            [
-                col0[0] * x[0] + col1[0] * x[1],
-                col0[1] * x[0] + col1[1] * x[1],
-            ]
-        };
-        let out_of = |x: [f64; 2]| c0 * x[0] + c1 * x[1];
-        let (x, ax) = (st[i], apply(st[i]));
-        let ab = apply(b);
-        let free_out = recurrence_l1_bound(&poles, out_of(x), out_of(ax));
-        let h_out = d.abs() + recurrence_l1_bound(&poles, out_of(b), out_of(ab));
-        let states = if form == Form::OffsetBiquad { 2 } else { 1 };
+        let map = SectionMap::read(&sections[i]);
+        let x = st[i];
+        let free_out = map.output_l1(x);
+        let h_out = map.d.abs() + map.output_l1(map.b);
         let mut state_bound = 0.0f64;
-        for j in 0..states {
-            let free = recurrence_l1_bound(&poles, x[j], ax[j]);
-            let h = recurrence_l1_bound(&poles, b[j], ab[j]);
-            state_bound = state_bound.max(acc[i][j] + free + h * tail_in);
+        for (j, head_sum) in acc[i]
+            .iter()
+            .take(sections[i].independent_states())
+            .enumerate()
+        {
+            let free = map.state_l1(j, x);
+            let h = map.state_l1(j, map.b);
+            state_bound = state_bound.max(head_sum + free + h * tail_in);
         }
         let tail_out = free_out + h_out * tail_in;
         out.push((state_bound, acc[i][2] + tail_out));

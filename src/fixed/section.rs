@@ -163,6 +163,20 @@ pub struct FixedBank {
     pub output_bound: f64,
 }
 
+/// The four coefficients a section stores in `form`, before quantisation: offset biquad
+/// `[α, β, γ, ν] = [−(2 + a1), −D₁, b1 − a1, N₁]` with `D₁ = (1 + a1) + a2`,
+/// `N₁ = (1 + b1) + b2` (module doc); direct form II `[a1, a2, b1, b2]`.
+pub(super) fn form_coefficients(s: &Sos, form: Form) -> [f64; 4] {
+    match form {
+        Form::OffsetBiquad => {
+            let d1 = (1.0 + s.a1) + s.a2;
+            let n1 = (1.0 + s.b1) + s.b2;
+            [-(2.0 + s.a1), -d1, s.b1 - s.a1, n1]
+        }
+        Form::Direct => [s.a1, s.a2, s.b1, s.b2],
+    }
+}
+
 /// Exponent E of a node whose peak is `bound`, with `bits` magnitude bits:
 /// the smallest E with `bound ≤ 2^(bits + E)`. A zero bound gets `fallback`.
 pub(super) fn exponent_for(bound: f64, bits: i32, fallback: i32) -> i32 {
@@ -219,9 +233,7 @@ impl FixedBank {
             let q = |c: f64| Coef::quantise(c, bits);
             let section = match form {
                 Form::OffsetBiquad => {
-                    let d1 = (1.0 + s.a1) + s.a2;
-                    let n1 = (1.0 + s.b1) + s.b2;
-                    let coefs = [q(-(2.0 + s.a1)), q(-d1), q(s.b1 - s.a1), q(n1)];
+                    let coefs = form_coefficients(s, form).map(q);
                     let [alpha, beta, gamma, nu] = coefs;
                     FixedSection::Offset {
                         v_to_w: Term::unit(from, state_exp),
@@ -237,7 +249,7 @@ impl FixedBank {
                     }
                 }
                 Form::Direct => {
-                    let coefs = [q(s.a1), q(s.a2), q(s.b1), q(s.b2)];
+                    let coefs = form_coefficients(s, form).map(q);
                     FixedSection::Direct {
                         v_to_h: Term::unit(from, state_exp),
                         a1: Term::new(coefs[0], state_exp, state_exp),

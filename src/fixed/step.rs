@@ -141,10 +141,51 @@ pub(super) fn banks_and_eta(layout: &Layout, cfg: &FixedConfig) -> (Vec<FixedBan
 }
 
 /// Step check of one bank: a step of amplitude `step` (design units; the generator uses
-/// `step_fraction` × the input's full scale), fixed point against the f64 biquad form (what
-/// the float controller runs), over at least 5 time constants of the slowest pole. The f64
-/// run gets the quantised input, so input quantisation does not count.
+/// `step_fraction` × the input's full scale) into the fixed-point bank, against the
+/// designed bank's exact response, over at least 5 time constants of the slowest pole. The
+/// designed bank gets the quantised input, so input quantisation does not count.
+///
+/// The errors are upper bounds, not a simulation of the integers:
+/// `|y_int − y_designed| ≤ |δ| + R`, with δ the response of the coefficient quantisation,
+/// simulated as a difference (module `delta`), and R the rigorous bound of the integer
+/// code's rounding ([`bank_rounding`]). `saturations` counts the nodes whose largest value
+/// in the run plus their rounding bound reaches their limit (0: nothing saturated).
+/// [`bank_step_simulated`] runs the integers themselves (the tests check the bound against
+/// it).
 pub fn bank_step(bank: &FixedBank, cascade: &Cascade, role: Role, step: f64) -> BankStep {
+    let samples = samples_for(bank.time_constant, 5.0);
+    // The rounding paths' head as long as the run: their tails are then small.
+    let rounding = bank_rounding(bank, samples);
+    let settled = samples < MAX_SAMPLES || 5.0 * bank.time_constant <= MAX_SAMPLES as f64;
+    let xf = f64::from(bank.input_counts(step)) * 2f64.powi(bank.input_exp);
+    let mut run = delta::DeltaBank::new(bank, cascade);
+    let (mut peak, mut max_diff, mut last_diff) = (0.0f64, 0.0f64, 0.0f64);
+    for _ in 0..samples {
+        let (y, dy) = run.step(xf, 0.0);
+        peak = peak.max(y.abs());
+        max_diff = max_diff.max(dy.abs());
+        last_diff = dy.abs();
+    }
+    let norm = |d: f64| {
+        let e = if peak > 0.0 { d / peak } else { d };
+        if e.is_nan() { f64::INFINITY } else { e }
+    };
+    BankStep {
+        name: bank.name.clone(),
+        role,
+        max_error: norm(max_diff + rounding.output),
+        final_error: norm(last_diff + rounding.output),
+        peak,
+        samples,
+        settled,
+        saturations: run.nodes_at_limit(&rounding, &node_limits(bank)),
+    }
+}
+
+/// [`bank_step`] measured on the integers themselves: the fixed-point bank run sample by
+/// sample (i128 products) against the f64 biquad form; `saturations` counts the stores
+/// that saturated. The cross-check of the bound (tests), 10–50× slower.
+pub fn bank_step_simulated(bank: &FixedBank, cascade: &Cascade, role: Role, step: f64) -> BankStep {
     let samples = samples_for(bank.time_constant, 5.0);
     let settled = samples < MAX_SAMPLES || 5.0 * bank.time_constant <= MAX_SAMPLES as f64;
     let x = bank.input_counts(step);

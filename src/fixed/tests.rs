@@ -212,3 +212,221 @@ fn l1_bounds_of_every_triple_xp_bank_hold_and_are_tight() {
     println!("worst ℓ1 bound / true norm: {:.4} ({})", worst.0, worst.1);
     assert!(worst.0 < 1.5, "{worst:?}");
 }
+
+/// A real estimator bank (triple_xp's first, 6 sections with poles within 1.5e-5 of z = 1)
+/// and a controller bank, in fixed point.
+fn triple_xp_banks(bits: u32, form: Form) -> Vec<(FixedBank, Cascade)> {
+    let text = include_str!("../../examples/designs/triple_xp.json");
+    let d = crate::design::parse(text, "examples/designs/triple_xp.json").unwrap();
+    let g = crate::pipeline::generate(&d, Default::default()).unwrap();
+    let layout = Layout::new(&g.controller);
+    [layout.sensor_banks.start, layout.controller_banks.start]
+        .iter()
+        .map(|&k| {
+            let b = &layout.banks[k];
+            let c = Cascade {
+                gain: b.gain,
+                sections: b.sos.clone(),
+            };
+            (FixedBank::new(&b.name, &c, 1.0, bits, form), c)
+        })
+        .collect()
+}
+
+/// The paths from every node to the output, from one run of the transposed cascade, against
+/// a second algorithm: a unit injected into the node of the stored recursion itself and its
+/// response summed over 40 time constants.
+#[test]
+fn transposed_paths_equal_the_responses_to_an_injection() {
+    let mut worst = (0.0f64, 0.0f64);
+    for (bank, _) in triple_xp_banks(32, Form::OffsetBiquad) {
+        let sections: Vec<shadow::ShadowSection> = bank
+            .sections
+            .iter()
+            .map(shadow::ShadowSection::of)
+            .collect();
+        let maps: Vec<SectionMap> = sections.iter().map(SectionMap::read).collect();
+        let p = paths(&maps, samples_for(bank.time_constant, 5.0));
+        let long = samples_for(bank.time_constant, 40.0);
+        // Inject at section k: into state entry `entry`, or at its output node (None).
+        let direct = |k: usize, entry: Option<usize>| {
+            let mut st = vec![[0.0f64; 2]; sections.len()];
+            let mut sum = 0.0;
+            for n in 0..long {
+                let mut v = 0.0;
+                for (i, (s, x)) in sections.iter().zip(&mut st).enumerate() {
+                    v = s.step(x, v);
+                    if n == 0 && i == k {
+                        match entry {
+                            Some(j) => x[j] += 1.0,
+                            None => v += 1.0,
+                        }
+                    }
+                }
+                sum += v.abs();
+            }
+            sum
+        };
+        for k in 0..sections.len() {
+            let out = direct(k, None);
+            let state = direct(k, Some(0)).max(direct(k, Some(1)));
+            for (what, bound, truth) in [("output", p.output[k], out), ("state", p.state[k], state)]
+            {
+                let ratio = bound / truth;
+                let w = if what == "output" {
+                    &mut worst.0
+                } else {
+                    &mut worst.1
+                };
+                *w = w.max(ratio);
+                assert!(
+                    ratio >= 1.0 - 1e-9,
+                    "{} section {k} {what}: {bound} < {truth}",
+                    bank.name
+                );
+            }
+        }
+    }
+    // The tails of the transposed cascade are bounded section by section (as in
+    // `l1_norms`): measured at most 1.026× the true norm on the output paths and 4.78× on
+    // the state paths (whose tails pass every downstream section's bound); the state paths
+    // carry rounding ~2^−62 of a node's scale, so their slack costs nothing visible.
+    println!(
+        "worst path bound / injected response: output nodes {:.3}, states {:.3}",
+        worst.0, worst.1
+    );
+    assert!(worst.0 < 1.1 && worst.1 < 6.0, "{worst:?}");
+}
+
+/// The stored recursion evaluated accurately in f64: the offset structure (its pole offsets
+/// are the stored values themselves, or `2 + a1` and `1 + a1 + a2` of the stored direct-form
+/// values, exact in f64), whatever form the bank uses. (Direct form II in f64 would itself
+/// lose ~1e-10 of the output to rounding near z = 1, more than the integer code's rounding.)
+fn accurate_shadow(bank: &FixedBank) -> Vec<Sos> {
+    bank.sections
+        .iter()
+        .map(|s| {
+            let [c0, c1, c2, c3] = s.coefs().map(Coef::value);
+            match s {
+                FixedSection::Offset { .. } => {
+                    // α = −(2 + a1), β = −(1 + a1 + a2), γ = b1 − a1, ν = 1 + b1 + b2.
+                    let a1 = -c0 - 2.0;
+                    let a2 = -c1 - 1.0 - a1;
+                    let b1 = c2 + a1;
+                    Sos {
+                        a1,
+                        a2,
+                        b1,
+                        b2: c3 - 1.0 - b1,
+                    }
+                }
+                FixedSection::Direct { .. } => Sos {
+                    a1: c0,
+                    a2: c1,
+                    b1: c2,
+                    b2: c3,
+                },
+            }
+        })
+        .collect()
+}
+
+/// The rounding bound holds for any input: the integer bank against its stored recursion
+/// evaluated accurately, driven by a pseudo-random walk within full scale, at every sample;
+/// and it is not vacuous (within 20× of the largest difference seen).
+#[test]
+fn the_rounding_bound_holds_for_arbitrary_inputs() {
+    let mut seed = 0x2545_F491_4F6C_DD1Du64;
+    let mut next = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    for bits in [32, 20] {
+        for form in [Form::OffsetBiquad, Form::Direct] {
+            for (bank, _) in triple_xp_banks(bits, form) {
+                let r = bank_rounding(&bank, samples_for(bank.time_constant, 5.0));
+                if !r.output.is_finite() {
+                    continue; // a 20-bit direct form may be unstable: no bound claimed
+                }
+                let exact = accurate_shadow(&bank);
+                let quads: Vec<Biquad> = exact.iter().map(Biquad::from_sos).collect();
+                let mut st_x = vec![[0.0f64; 2]; exact.len()];
+                let mut st = bank.new_state();
+                let mut sat = 0u64;
+                let mut worst = 0.0f64;
+                // Slow random walk within full scale (a white input would mostly excite
+                // nothing near the sub-Hz poles).
+                let mut level = 0.0f64;
+                for _ in 0..200_000 {
+                    level = (level + 0.01 * next()).clamp(-0.9, 0.9);
+                    let counts = bank.input_counts(level);
+                    let x = f64::from(counts) * 2f64.powi(bank.input_exp);
+                    let mut y = bank.gain.value() * x;
+                    for (q, s) in quads.iter().zip(&mut st_x) {
+                        y = q.step(s, y);
+                    }
+                    let yi = bank.output_value(bank.step(&mut st, counts, &mut sat));
+                    worst = worst.max((yi - y).abs());
+                }
+                assert_eq!(sat, 0, "{}", bank.name);
+                println!(
+                    "{} {bits} bits {form:?}: rounding bound {:.3e}, largest seen {:.3e}",
+                    bank.name, r.output, worst
+                );
+                assert!(
+                    worst <= r.output * (1.0 + 1e-6),
+                    "{} {bits} {form:?}: {worst} > {}",
+                    bank.name,
+                    r.output
+                );
+                assert!(
+                    r.output <= 20.0 * worst,
+                    "{}: {} vs {worst}",
+                    bank.name,
+                    r.output
+                );
+            }
+        }
+    }
+}
+
+/// The difference recursion is the difference of the two recursions: δ against the stored
+/// coefficients' shadow minus the designed bank, both run directly (at 16 bits, so that δ
+/// stands well above the f64 rounding of the subtraction).
+#[test]
+fn the_difference_recursion_is_the_difference_of_the_recursions() {
+    for form in [Form::OffsetBiquad, Form::Direct] {
+        for (bank, cascade) in triple_xp_banks(16, form) {
+            let mut run = delta::DeltaBank::new(&bank, &cascade);
+            let stored: Vec<shadow::ShadowSection> = bank
+                .sections
+                .iter()
+                .map(shadow::ShadowSection::of)
+                .collect();
+            let mut st_q = vec![[0.0f64; 2]; stored.len()];
+            let quads: Vec<Biquad> = cascade.sections.iter().map(Biquad::from_sos).collect();
+            let mut st_d = vec![[0.0f64; 2]; stored.len()];
+            let (mut worst, mut peak) = (0.0f64, 0.0f64);
+            for _ in 0..20_000 {
+                let (_, dy) = run.step(0.5, 0.0);
+                let mut q = bank.gain.value() * 0.5;
+                for (s, x) in stored.iter().zip(&mut st_q) {
+                    q = s.step(x, q);
+                }
+                let mut d = cascade.gain * 0.5;
+                for (i, x) in st_d.iter_mut().enumerate() {
+                    d = shadow_step(form, &quads[i], &cascade.sections[i], x, d);
+                }
+                worst = worst.max((dy - (q - d)).abs());
+                peak = peak.max(dy.abs());
+            }
+            assert!(
+                peak > 0.0 && worst <= 1e-6 * peak,
+                "{} {form:?}: {worst} vs {peak}",
+                bank.name
+            );
+        }
+    }
+}
