@@ -32,6 +32,10 @@ impl Term {
     }
 }
 
+/// The smallest shift of a term for which a section's sums cannot overflow i128 without
+/// saturating additions ([`FixedSection::step_narrow`]): at most 2^30 of left shift.
+pub const NARROW_SHIFT: i32 = -30;
+
 /// One fixed-point section.
 #[derive(Clone, Debug, PartialEq)]
 pub enum FixedSection {
@@ -116,6 +120,78 @@ impl FixedSection {
         }
     }
 
+    /// [`FixedSection::step`] with plain additions, for a section whose every term shifts
+    /// by [`NARROW_SHIFT`] or more ([`FixedSection::is_narrow`]): then each term is below
+    /// 2^124 in magnitude (|m| < 2^31, |x| < 2^63, at most 2^30 of left shift) and a sum of
+    /// five below 2^127, so no saturating addition of [`FixedSection::step`] can saturate
+    /// and both give the same value. The saturating additions are most of the cost of a
+    /// sample (measured: the closed-loop check of triple_xp_robust 6.9 s → 4.1 s); the
+    /// terms that do not depend on the section input are summed first, so the input's path
+    /// through the cascade is one addition per node.
+    #[inline]
+    pub fn step_narrow(&self, st: &mut [i64; 2], v: i64, sat: &mut u64) -> i64 {
+        match self {
+            FixedSection::Offset {
+                v_to_w,
+                alpha,
+                beta_w,
+                v_to_y,
+                gamma,
+                beta_y,
+                nu,
+                ..
+            } => {
+                let [w, u] = *st;
+                let new_w = alpha.apply(w) + beta_w.apply(u) + i128::from(w) + v_to_w.apply(v);
+                let y = gamma.apply(w) + beta_y.apply(u) + nu.apply(u) + v_to_y.apply(v);
+                *st = [sat64(new_w, sat), sat64(i128::from(w) + i128::from(u), sat)];
+                sat64(y, sat)
+            }
+            FixedSection::Direct {
+                v_to_h,
+                a1,
+                a2,
+                h_to_y,
+                b1,
+                b2,
+                ..
+            } => {
+                let [h1, h2] = *st;
+                let h = v_to_h.apply(v) - (a1.apply(h1) + a2.apply(h2));
+                let h = sat64(h, sat);
+                let y = b1.apply(h1) + b2.apply(h2) + h_to_y.apply(h);
+                *st = [h, h1];
+                sat64(y, sat)
+            }
+        }
+    }
+
+    /// Every term shifts by at least [`NARROW_SHIFT`] (see [`FixedSection::step_narrow`]).
+    pub fn is_narrow(&self) -> bool {
+        let terms = match self {
+            FixedSection::Offset {
+                v_to_w,
+                alpha,
+                beta_w,
+                v_to_y,
+                gamma,
+                beta_y,
+                nu,
+                ..
+            } => vec![*v_to_w, *alpha, *beta_w, *v_to_y, *gamma, *beta_y, *nu],
+            FixedSection::Direct {
+                v_to_h,
+                a1,
+                a2,
+                h_to_y,
+                b1,
+                b2,
+                ..
+            } => vec![*v_to_h, *a1, *a2, *h_to_y, *b1, *b2],
+        };
+        terms.iter().all(|t| t.r >= NARROW_SHIFT)
+    }
+
     pub fn out_exp(&self) -> i32 {
         match self {
             FixedSection::Offset { out_exp, .. } | FixedSection::Direct { out_exp, .. } => *out_exp,
@@ -161,6 +237,9 @@ pub struct FixedBank {
     pub time_constant: f64,
     /// Peak bound of the output for inputs within full scale (`‖h‖₁ · FS`).
     pub output_bound: f64,
+    /// Every section is [`FixedSection::is_narrow`]: [`FixedBank::step`] runs them with
+    /// plain additions (the same values).
+    pub narrow: bool,
 }
 
 /// The four coefficients a section stores in `form`, before quantisation: offset biquad
@@ -278,6 +357,7 @@ impl FixedBank {
             gain,
             gain_term: Term::new(gain, input_exp, gain_exp),
             gain_exp,
+            narrow: sections.iter().all(FixedSection::is_narrow),
             sections,
             out_term: Term::unit(from, output_exp),
             time_constant: tau,
@@ -296,8 +376,14 @@ impl FixedBank {
     pub fn step(&self, st: &mut [[i64; 2]], x: i32, sat: &mut u64) -> i32 {
         let x = sat_to(i128::from(x), self.input_limit, sat);
         let mut v = sat64(self.gain_term.apply(i64::from(x)), sat);
-        for (s, state) in self.sections.iter().zip(st.iter_mut()) {
-            v = s.step(state, v, sat);
+        if self.narrow {
+            for (s, state) in self.sections.iter().zip(st.iter_mut()) {
+                v = s.step_narrow(state, v, sat);
+            }
+        } else {
+            for (s, state) in self.sections.iter().zip(st.iter_mut()) {
+                v = s.step(state, v, sat);
+            }
         }
         sat_to(self.out_term.apply(v), i32::MAX, sat)
     }

@@ -430,3 +430,34 @@ fn the_difference_recursion_is_the_difference_of_the_recursions() {
         }
     }
 }
+
+/// The plain-addition path gives the saturating path's values, sample for sample (states,
+/// outputs and saturation counts), at 32 and 16 bits in both forms, on inputs up to twice
+/// full scale (the input clamp saturates, the sections do not).
+#[test]
+fn narrow_sections_step_exactly_as_the_saturating_ones() {
+    let mut seed = 0x9E37_79B9_7F4A_7C15u64;
+    let mut next = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
+    };
+    for bits in [32, 16] {
+        for form in [Form::OffsetBiquad, Form::Direct] {
+            for (bank, _) in triple_xp_banks(bits, form) {
+                assert!(bank.narrow, "{} {bits} {form:?}", bank.name);
+                let mut wide = bank.clone();
+                wide.narrow = false;
+                let (mut a, mut b) = (bank.new_state(), wide.new_state());
+                let (mut sa, mut sb) = (0u64, 0u64);
+                for _ in 0..20_000 {
+                    let x = bank.input_counts(next());
+                    assert_eq!(bank.step(&mut a, x, &mut sa), wide.step(&mut b, x, &mut sb));
+                    assert_eq!(a, b);
+                }
+                assert_eq!(sa, sb);
+            }
+        }
+    }
+}
