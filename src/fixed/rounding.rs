@@ -109,44 +109,19 @@ pub(super) fn paths(maps: &[SectionMap], head: usize) -> Paths {
 /// sample's output (0 in the offset form, whose output reads the old state; 1 in direct
 /// form II, whose output adds the new h).
 pub(super) fn injections(section: &FixedSection) -> ([f64; 2], f64) {
+    let (state, output) = section.terms();
     let sum = |terms: &[Term], to: i32| terms.iter().map(|t| t.rounding(to)).sum::<f64>();
-    match *section {
-        FixedSection::Offset {
-            v_to_w,
-            alpha,
-            beta_w,
-            v_to_y,
-            gamma,
-            beta_y,
-            nu,
-            state_exp,
-            out_exp,
-            ..
-        } => (
-            [
-                sum(&[v_to_w, alpha, beta_w], state_exp),
-                sum(&[v_to_y, gamma, beta_y, nu], out_exp),
-            ],
-            0.0,
-        ),
-        FixedSection::Direct {
-            v_to_h,
-            a1,
-            a2,
-            h_to_y,
-            b1,
-            b2,
-            state_exp,
-            out_exp,
-            ..
-        } => (
-            [
-                sum(&[v_to_h, a1, a2], state_exp),
-                sum(&[h_to_y, b1, b2], out_exp),
-            ],
-            1.0,
-        ),
-    }
+    let same_sample = match section {
+        FixedSection::Offset { .. } => 0.0,
+        FixedSection::Direct { .. } => 1.0,
+    };
+    (
+        [
+            sum(&state, section.state_exp()),
+            sum(&output, section.out_exp()),
+        ],
+        same_sample,
+    )
 }
 
 /// The bounds of the module doc for `bank`: at the output through the exact paths

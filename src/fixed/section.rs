@@ -168,7 +168,14 @@ impl FixedSection {
 
     /// Every term shifts by at least [`NARROW_SHIFT`] (see [`FixedSection::step_narrow`]).
     pub fn is_narrow(&self) -> bool {
-        let terms = match self {
+        let (state, output) = self.terms();
+        state.iter().chain(&output).all(|t| t.r >= NARROW_SHIFT)
+    }
+
+    /// The terms summed into the first state entry (w' or h) and into the output, in the
+    /// order of [`FixedSection::step`].
+    pub fn terms(&self) -> (Vec<Term>, Vec<Term>) {
+        match *self {
             FixedSection::Offset {
                 v_to_w,
                 alpha,
@@ -178,7 +185,7 @@ impl FixedSection {
                 beta_y,
                 nu,
                 ..
-            } => vec![*v_to_w, *alpha, *beta_w, *v_to_y, *gamma, *beta_y, *nu],
+            } => (vec![v_to_w, alpha, beta_w], vec![v_to_y, gamma, beta_y, nu]),
             FixedSection::Direct {
                 v_to_h,
                 a1,
@@ -187,9 +194,8 @@ impl FixedSection {
                 b1,
                 b2,
                 ..
-            } => vec![*v_to_h, *a1, *a2, *h_to_y, *b1, *b2],
-        };
-        terms.iter().all(|t| t.r >= NARROW_SHIFT)
+            } => (vec![v_to_h, a1, a2], vec![h_to_y, b1, b2]),
+        }
     }
 
     pub fn out_exp(&self) -> i32 {
