@@ -5,7 +5,11 @@
 //! * fixed-point step check: `fixed::assess` (every bank in both forms, the whole
 //!   controller in closed loop), part of generation since issue 4;
 //! * emit: every output file (coefficients.json, report.md, C, Rust, foton) rendered;
-//! * settling: the 100 s closed-loop simulations (analysis, not part of generation).
+//! * settling: the 100 s closed-loop simulations (analysis, not part of generation);
+//! * before/after of issue 15, in the same run: the bank step checks as bounds
+//!   (`fixed::bank_step`) against the integer simulation they replaced
+//!   (`fixed::bank_step_simulated`), and the closed-loop pairs with the plain-addition
+//!   sections against the saturating ones (`FixedBank::narrow` off), one thread each.
 
 use std::time::{Duration, Instant};
 
@@ -22,6 +26,25 @@ fn time<T>(runs: usize, mut f: impl FnMut() -> T) -> Duration {
         v.push(t.elapsed());
     }
     median(v)
+}
+
+/// Medians of `runs` runs of `a` and of `b`, alternated (a, b, a, b, …) so that a slow
+/// stretch of a shared machine hits both alike.
+fn time_ab<T, U>(
+    runs: usize,
+    mut a: impl FnMut() -> T,
+    mut b: impl FnMut() -> U,
+) -> (Duration, Duration) {
+    let (mut va, mut vb) = (Vec::with_capacity(runs), Vec::with_capacity(runs));
+    for _ in 0..runs {
+        let t = Instant::now();
+        std::hint::black_box(a());
+        va.push(t.elapsed());
+        let t = Instant::now();
+        std::hint::black_box(b());
+        vb.push(t.elapsed());
+    }
+    (median(va), median(vb))
 }
 
 fn main() {
@@ -60,6 +83,38 @@ fn main() {
         modalgen::emit::render_all(&g, &c, None, &step, "examples/designs/triple_xp.json").unwrap()
     });
     let t_settling = time(5, || modalgen::analysis::settling(&g));
+    // Before/after, one thread (the same work in both columns).
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let layout = modalgen::simulate::Layout::new(&g.controller);
+    let banks = modalgen::fixed::fixed_banks(&g, &cfg);
+    let bank_checks = |simulated: bool| {
+        for (b, fb) in layout.banks.iter().zip(&banks) {
+            let c = modalgen::sos::Cascade {
+                gain: b.gain,
+                sections: b.sos.clone(),
+            };
+            let step = cfg.step_fraction * fb.input_full_scale;
+            std::hint::black_box(if simulated {
+                modalgen::fixed::bank_step_simulated(fb, &c, b.role, step)
+            } else {
+                modalgen::fixed::bank_step(fb, &c, b.role, step)
+            });
+        }
+    };
+    let (t_banks_sim, t_banks_bound) =
+        one.install(|| time_ab(5, || bank_checks(true), || bank_checks(false)));
+    let narrow = modalgen::fixed::FixedController::new(&g, &cfg);
+    let mut saturating = narrow.clone();
+    for b in &mut saturating.banks {
+        b.narrow = false;
+    }
+    let pairs =
+        |fc: &modalgen::fixed::FixedController| modalgen::fixed::controller_step_with(&g, fc, &cfg);
+    let (t_pairs_sat, t_pairs_narrow) =
+        one.install(|| time_ab(5, || pairs(&saturating), || pairs(&narrow)));
     println!("triple_xp, medians of {runs} runs:");
     println!("  parse + validate          {t_parse:>10.3?}");
     println!("  generate (incl. closed-loop eigenvalues) {t_generate:>10.3?}");
@@ -68,4 +123,11 @@ fn main() {
     println!("  emit (all output files)   {t_emit:>10.3?}");
     println!("  whole generation incl. step check (11 runs) {t_total:>10.3?}");
     println!("  settling analysis (5 runs) {t_settling:>10.3?}");
+    println!("issue 15, before → after, one thread, medians of 5 alternated runs:");
+    println!(
+        "  bank step checks (30 banks): integer simulation {t_banks_sim:>10.3?} → bounds {t_banks_bound:>10.3?}"
+    );
+    println!(
+        "  closed-loop pairs: saturating sums {t_pairs_sat:>10.3?} → plain sums {t_pairs_narrow:>10.3?}"
+    );
 }
