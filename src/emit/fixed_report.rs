@@ -53,13 +53,13 @@ fn why(g: &Generated, fc: &FixedController, check: &StepCheck) -> String {
         let worst = d.worst().map(|b| (b.name.as_str(), b.max_error));
         let _ = write!(
             r,
-            " Measured on this design with the same word length, full scales and step: direct \
+            " Checked on this design (the step check below) with the same word length, full scales and step: direct \
              form II misses the step tolerance in **{} of {}** banks",
             d.failures().len(),
             d.banks.len()
         );
         if let Some((name, e)) = worst {
-            let _ = write!(r, " (worst {name}, max error {e:.2e})");
+            let _ = write!(r, " (worst {name}, max error bound {e:.2e})");
         }
         let _ = write!(
             r,
