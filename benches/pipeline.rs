@@ -9,7 +9,7 @@
 //! * before/after of issue 15, in the same run: the bank step checks as bounds
 //!   (`fixed::bank_step`) against the integer simulation they replaced
 //!   (`fixed::bank_step_simulated`), and the closed-loop pairs with the plain-addition
-//!   sections against the saturating ones (`FixedBank::narrow` off), one thread each.
+//!   sections against the saturating ones (`FixedBank::use_saturating_sums`), one thread each.
 
 use std::time::{Duration, Instant};
 
@@ -109,7 +109,7 @@ fn main() {
     let narrow = modalgen::fixed::FixedController::new(&g, &cfg);
     let mut saturating = narrow.clone();
     for b in &mut saturating.banks {
-        b.narrow = false;
+        b.use_saturating_sums();
     }
     let pairs =
         |fc: &modalgen::fixed::FixedController| modalgen::fixed::controller_step_with(&g, fc, &cfg);

@@ -76,9 +76,10 @@
 //! quantisation (the stored coefficients' recursion minus the designed one, simulated as a
 //! recursion of its own in f64: `delta.rs`) and ρ the response to the rounding of every
 //! term, `|ρ| ≤ Σ_p ½ count_p · ‖g_p‖₁` over the rounding points p (`rounding.rs`, the
-//! ‖g_p‖₁ from one run of the transposed cascade). So the check's figures are upper bounds:
-//! on the shipped designs 1.0–35× the error the integer simulation measures
-//! ([`bank_step_simulated`], the tests' cross-check), at about a third of its cost. The
+//! ‖g_p‖₁ from one run of the transposed cascade). So the check's figures are upper bounds
+//! (up to the f64 rounding of the δ simulation, `delta.rs`): on the shipped designs
+//! 1.0–35× the error the integer simulation measures ([`bank_step_simulated`], the tests'
+//! cross-check), at 35–45 % of its cost (`cargo bench --bench pipeline`). The
 //! whole-controller check in closed loop ([`controller_step`]) still simulates the
 //! integers.
 //!

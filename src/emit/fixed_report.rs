@@ -199,7 +199,8 @@ fn step_tables(r: &mut String, rep: &FixedPointReport) {
         "\nStep check: a step of {} of the input's full scale into every bank, fixed point \
          against the designed bank for at least 5 time constants of the bank's slowest pole; \
          max error = max|y_fixed − y_designed| / max|y_designed|, final error = the same at \
-         the last sample. Both are upper bounds, not a simulation of the integers: the \
+         the last sample. Both are upper bounds (up to the f64 rounding of the simulation \
+         of the difference), not a simulation of the integers: the \
          response of the coefficient quantisation (simulated as a difference of the stored \
          and the designed recursion) plus a rigorous bound of the rounding (half a count per \
          rounded term, through the ℓ1 norm of its path to the output); saturations counts the \

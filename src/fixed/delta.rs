@@ -19,12 +19,15 @@
 //! ```
 //!
 //! (exact identities; the gain node is `δ(g x) = g_q δx + Δg x`). Each Δc is exact in f64
-//! (Sterbenz: `c_q / c ∈ [1 − 2^(2−B), 1 + 2^(2−B)]`). Simulated this way the f64 rounding
-//! of δ is ~10^−16 of δ itself, instead of ~10^−16 of the signals as when two simulations
-//! are subtracted (on triple_xp's estimator banks δ is ~10^−8 of the signals and the
-//! rounding of a subtraction could reach 10^−4 of the peak by the worst-case bound). The
-//! designed state enters δ only through Δc, so its own f64 rounding reaches δ multiplied by
-//! ≤ 2^(2−B): a second-order term, not bounded.
+//! (Sterbenz: `c_q / c ∈ [1 − 2^(2−B), 1 + 2^(2−B)]`). Simulated this way, in the offset
+//! form, the f64 rounding of δ is of the order of 10^−16 of δ itself instead of 10^−16 of
+//! the signals as when two simulations are subtracted (on triple_xp's estimator banks δ is
+//! ~10^−8 of the signals and the rounding of a subtraction could reach 10^−4 of the peak by
+//! the worst-case bound). In direct form II the state is ~1/ε² times the output for a pole
+//! pair at 1 − ε, so f64 loses more (~10^−10 of the output near z = 1), against a δ at the
+//! percent level there. The designed state enters δ only through Δc, so its own f64
+//! rounding reaches δ multiplied by ≤ 2^(2−B). Neither f64 effect is bounded: the step
+//! check's figures are upper bounds up to the f64 rounding of this simulation.
 
 use super::*;
 

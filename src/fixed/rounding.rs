@@ -22,8 +22,8 @@
 //! impulse, its nodes are the responses from each node of the bank to its output. The
 //! rounding points are, per section, the first state entry (w' or h: the rounded terms of
 //! its sum) and the output node (its rounded terms; in direct form II also the new h,
-//! which the output adds in the same sample), the gain node, and the moves to the i32
-//! output and to the destination signal's exponent.
+//! which the output adds in the same sample), the gain node, and the move to the i32
+//! output.
 //!
 //! # Saturation
 //!
@@ -60,7 +60,8 @@ pub struct BankRounding {
 
 /// Largest value an i64 node of exponent `e` holds.
 fn i64_limit(e: i32) -> f64 {
-    i64::MAX as f64 * 2f64.powi(e)
+    // 2^63 (1 − 2^−52) = 2^63 − 2^11: below i64::MAX, which f64 rounds up to 2^63.
+    2f64.powi(63 + e) * (1.0 - f64::EPSILON)
 }
 
 /// The limits of the nodes of `bank` in the order of [`BankRounding::nodes`] (design

@@ -123,11 +123,11 @@ impl FixedSection {
     /// [`FixedSection::step`] with plain additions, for a section whose every term shifts
     /// by [`NARROW_SHIFT`] or more ([`FixedSection::is_narrow`]): then each term is below
     /// 2^124 in magnitude (|m| < 2^31, |x| < 2^63, at most 2^30 of left shift) and a sum of
-    /// five below 2^127, so no saturating addition of [`FixedSection::step`] can saturate
-    /// and both give the same value. The saturating additions are most of the cost of a
-    /// sample (measured: the closed-loop check of triple_xp_robust 6.9 s → 4.1 s); the
-    /// terms that do not depend on the section input are summed first, so the input's path
-    /// through the cascade is one addition per node.
+    /// four below 2^127, so no saturating addition of [`FixedSection::step`] can saturate
+    /// and both give the same value (also for saturated i64 inputs). The terms that do not
+    /// depend on the section input are summed first, so the input's path through the
+    /// cascade is one addition per node. `cargo bench --bench pipeline` prints the gain
+    /// (the closed-loop pairs of triple_xp: 4.45 s → 4.27 s on one thread).
     #[inline]
     pub fn step_narrow(&self, st: &mut [i64; 2], v: i64, sat: &mut u64) -> i64 {
         match self {
@@ -244,8 +244,9 @@ pub struct FixedBank {
     /// Peak bound of the output for inputs within full scale (`‖h‖₁ · FS`).
     pub output_bound: f64,
     /// Every section is [`FixedSection::is_narrow`]: [`FixedBank::step`] runs them with
-    /// plain additions (the same values).
-    pub narrow: bool,
+    /// plain additions (the same values). Set at construction only (true is safe only when
+    /// it holds); [`FixedBank::use_saturating_sums`] turns it off.
+    pub(super) narrow: bool,
 }
 
 /// The four coefficients a section stores in `form`, before quantisation: offset biquad
@@ -369,6 +370,17 @@ impl FixedBank {
             time_constant: tau,
             output_bound: out_bound,
         }
+    }
+
+    /// Whether [`FixedBank::step`] uses plain additions ([`FixedSection::step_narrow`]).
+    pub fn narrow(&self) -> bool {
+        self.narrow
+    }
+
+    /// Run every section with saturating additions ([`FixedSection::step`]): the same
+    /// values, more slowly (for the benchmark's before/after).
+    pub fn use_saturating_sums(&mut self) {
+        self.narrow = false;
     }
 
     /// A zeroed state for this bank.

@@ -5,8 +5,8 @@
 //! The integer code is linear as long as nothing saturates, so its output is the shadow's
 //! exact-arithmetic output plus the response to the rounding of every term (each at most
 //! half a count of its node: `rounding.rs`). The shadow therefore carries the whole effect
-//! of coefficient quantisation, and the step check bounds the rest instead of simulating
-//! the integers (`step.rs`, `controller.rs`).
+//! of coefficient quantisation, and the bank step check bounds the rest instead of
+//! simulating the integers (`step.rs`).
 
 use super::*;
 

@@ -145,7 +145,8 @@ pub(super) fn banks_and_eta(layout: &Layout, cfg: &FixedConfig) -> (Vec<FixedBan
 /// designed bank's exact response, over at least 5 time constants of the slowest pole. The
 /// designed bank gets the quantised input, so input quantisation does not count.
 ///
-/// The errors are upper bounds, not a simulation of the integers:
+/// The errors are upper bounds (up to the f64 rounding of the δ simulation, module
+/// `delta`), not a simulation of the integers:
 /// `|y_int − y_designed| ≤ |δ| + R`, with δ the response of the coefficient quantisation,
 /// simulated as a difference (module `delta`), and R the rigorous bound of the integer
 /// code's rounding ([`bank_rounding`]). `saturations` counts the nodes whose largest value
@@ -157,7 +158,11 @@ pub fn bank_step(bank: &FixedBank, cascade: &Cascade, role: Role, step: f64) -> 
     // The rounding paths' head as long as the run: their tails are then small.
     let rounding = bank_rounding(bank, samples);
     let settled = samples < MAX_SAMPLES || 5.0 * bank.time_constant <= MAX_SAMPLES as f64;
-    let xf = f64::from(bank.input_counts(step)) * 2f64.powi(bank.input_exp);
+    // The integer bank clamps its input to full scale (counted); the designed bank gets the
+    // clamped value, so the bound stays that of a linear recursion.
+    let counts = bank.input_counts(step);
+    let clamped = counts.clamp(-bank.input_limit, bank.input_limit);
+    let xf = f64::from(clamped) * 2f64.powi(bank.input_exp);
     let mut run = delta::DeltaBank::new(bank, cascade);
     let (mut peak, mut max_diff, mut last_diff) = (0.0f64, 0.0f64, 0.0f64);
     for _ in 0..samples {
@@ -178,7 +183,8 @@ pub fn bank_step(bank: &FixedBank, cascade: &Cascade, role: Role, step: f64) -> 
         peak,
         samples,
         settled,
-        saturations: run.nodes_at_limit(&rounding, &node_limits(bank)),
+        saturations: run.nodes_at_limit(&rounding, &node_limits(bank))
+            + u64::from(clamped != counts) * samples as u64,
     }
 }
 

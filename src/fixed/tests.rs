@@ -448,7 +448,7 @@ fn narrow_sections_step_exactly_as_the_saturating_ones() {
             for (bank, _) in triple_xp_banks(bits, form) {
                 assert!(bank.narrow, "{} {bits} {form:?}", bank.name);
                 let mut wide = bank.clone();
-                wide.narrow = false;
+                wide.use_saturating_sums();
                 let (mut a, mut b) = (bank.new_state(), wide.new_state());
                 let (mut sa, mut sb) = (0u64, 0u64);
                 for _ in 0..20_000 {
@@ -460,4 +460,19 @@ fn narrow_sections_step_exactly_as_the_saturating_ones() {
             }
         }
     }
+}
+
+/// A step beyond full scale: the integer bank clamps it (one saturation per sample, as
+/// [`bank_step_simulated`] counts), so the bound's check fails the bank instead of
+/// bounding a linear recursion the integers do not run.
+#[test]
+fn a_step_beyond_full_scale_is_counted_as_saturating() {
+    let (bank, cascade) = triple_xp_banks(32, Form::OffsetBiquad).remove(1);
+    let over = bank_step(&bank, &cascade, Role::ModalController, 1.5);
+    let sim = bank_step_simulated(&bank, &cascade, Role::ModalController, 1.5);
+    assert_eq!(over.saturations, sim.saturations);
+    assert_eq!(over.saturations, over.samples as u64);
+    assert!(!over.passes(1e-3));
+    let within = bank_step(&bank, &cascade, Role::ModalController, 0.5);
+    assert_eq!(within.saturations, 0);
 }
