@@ -52,7 +52,7 @@ pub(super) struct DeltaBank {
     x: Vec<[f64; 2]>,
     dx: Vec<[f64; 2]>,
     /// max |designed + δ| per node: gain node, per section state and output, output.
-    pub(super) peaks: Vec<f64>,
+    peaks: Vec<f64>,
 }
 
 impl DeltaBank {

@@ -54,8 +54,6 @@ pub struct BankRounding {
     /// section its state entries (the larger) and its output, then the i32 output (a
     /// coarser bound, for the saturation proof against [`node_limits`]).
     pub nodes: Vec<f64>,
-    /// Upper bound of the stored recursion's ‖h‖₁, input → output.
-    pub l1: f64,
 }
 
 /// Largest value an i64 node of exponent `e` holds.
@@ -162,9 +160,5 @@ pub(super) fn bank_rounding_with(bank: &FixedBank, maps: &[SectionMap], p: &Path
     let last = bank.out_term.rounding(bank.output_exp);
     output += last;
     nodes.push(error + last);
-    BankRounding {
-        output,
-        nodes,
-        l1: bank.gain.value().abs() * p.gain,
-    }
+    BankRounding { output, nodes }
 }

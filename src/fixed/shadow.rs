@@ -15,7 +15,7 @@ use super::*;
 #[derive(Clone, Copy, Debug)]
 pub(super) struct ShadowSection {
     form: Form,
-    pub(super) c: [f64; 4],
+    c: [f64; 4],
 }
 
 impl ShadowSection {
