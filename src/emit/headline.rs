@@ -1,0 +1,192 @@
+//! report.md's "Headline figures" section, rendered from `templates/report/headline.md`:
+//! settling of both loops against the requirement, the loop margins, the sensor noise at
+//! the target at the headline frequency, the Monte-Carlo table, then the robustness and
+//! engage sections (rendered by their own stages) and the links to the plots.
+
+use askama::Template;
+
+use crate::Error;
+use crate::analysis::Settling;
+use crate::analysis::report::Headline;
+use crate::emit::report::settling_text;
+use crate::limits::{HEADLINE_FREQUENCY_HZ, SETTLING_REQUIREMENT_S};
+use crate::pipeline::Generated;
+
+/// The section, with links to `plots` (`(file name, title)`, relative to report.md).
+pub(crate) fn render(
+    g: &Generated,
+    h: &Headline,
+    plots: &[(String, String)],
+) -> Result<String, Error> {
+    HeadlineSection::new(g, h, plots)
+        .render()
+        .map_err(|e| Error::Stage {
+            stage: "emit",
+            message: format!("report.md headline template: {e}"),
+        })
+}
+
+#[derive(Template)]
+#[template(path = "report/headline.md")]
+struct HeadlineSection<'a> {
+    /// The design has a classic baseline: every table gains its columns.
+    classic: bool,
+    /// Per mode, then the target, then the worst.
+    settling: Vec<SettlingRow>,
+    modal_margins: Option<String>,
+    classic_margins: Option<String>,
+    frequency_hz: f64,
+    transmission: Vec<TransmissionRow<'a>>,
+    /// The total sensor-noise sentence after "…at 20 Hz: ".
+    total_noise: Option<String>,
+    montecarlo: Option<MonteCarloTable>,
+    robustness: String,
+    engage: Option<String>,
+    plots: &'a [(String, String)],
+}
+
+struct SettlingRow {
+    response: String,
+    modal: String,
+    classic: Option<String>,
+}
+
+struct TransmissionRow<'a> {
+    sensor: &'a str,
+    modal: String,
+    /// Classic |z/v| and classic / modal.
+    classic: Option<(String, String)>,
+}
+
+struct MonteCarloTable {
+    model: String,
+    trials: usize,
+    seed: u64,
+    rows: Vec<MonteCarloRow>,
+}
+
+struct MonteCarloRow {
+    spread: String,
+    unstable: usize,
+    trials: usize,
+    fraction: String,
+    low: String,
+    high: String,
+}
+
+impl<'a> HeadlineSection<'a> {
+    fn new(g: &'a Generated, h: &'a Headline, plots: &'a [(String, String)]) -> Self {
+        let margins = |ms: &[(f64, f64)]| {
+            ms.iter()
+                .zip(&g.design.actuators)
+                .map(|((m, f), a)| format!("{}: {m:.3} at {f:.3} Hz", a.name))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let actuators: Vec<&str> = g.design.actuators.iter().map(|a| a.name.as_str()).collect();
+        HeadlineSection {
+            classic: h.classic_settling.is_some(),
+            settling: settling_rows(g, h),
+            modal_margins: h.modal_margins.as_deref().map(margins),
+            classic_margins: h.classic_margins.as_deref().map(margins),
+            frequency_hz: HEADLINE_FREQUENCY_HZ,
+            transmission: h
+                .transmission_20hz
+                .iter()
+                .map(|(sensor, m, c)| TransmissionRow {
+                    sensor,
+                    modal: format!("{m:.4e}"),
+                    classic: c.map(|c| (format!("{c:.4e}"), format!("{:.1}", c / m))),
+                })
+                .collect(),
+            total_noise: h.sensor_noise_20hz.map(|(m, c)| match c {
+                Some(c) => format!(
+                    "modal {m:.4e}, classic {c:.4e} per √Hz: classic / modal = **{:.1}×**.",
+                    c / m
+                ),
+                None => format!("{m:.4e} per √Hz."),
+            }),
+            montecarlo: montecarlo_table(h),
+            robustness: crate::analysis::robustness::markdown(g, &h.robustness),
+            engage: h
+                .engage
+                .as_ref()
+                .map(|e| e.markdown(SETTLING_REQUIREMENT_S, &actuators, &drive_units(g))),
+            plots,
+        }
+    }
+}
+
+/// One row per mode, the target, and the worst with its verdict; the classic column when
+/// the design has a classic baseline.
+fn settling_rows(g: &Generated, h: &Headline) -> Vec<SettlingRow> {
+    let modal = &h.modal_settling;
+    let classic = h.classic_settling.as_ref();
+    let modes = (0..modal.modes.len()).map(|i| SettlingRow {
+        response: format!("mode {} ({:.4} Hz)", i + 1, g.modes.frequency_hz(i)),
+        modal: settling_text(modal.modes[i]),
+        classic: classic.map(|c| settling_text(c.modes[i])),
+    });
+    let target = SettlingRow {
+        response: "target after a suspension-point impulse".to_string(),
+        modal: settling_text(modal.target),
+        classic: classic.map(|c| settling_text(c.target)),
+    };
+    let worst = |s: &Settling| format!("{} ({})", settling_text(s.worst()), verdict(s));
+    let worst = SettlingRow {
+        response: "**worst**".to_string(),
+        modal: worst(modal),
+        classic: classic.map(worst),
+    };
+    modes.chain([target, worst]).collect()
+}
+
+fn verdict(s: &Settling) -> &'static str {
+    if s.worst().is_some_and(|t| t <= SETTLING_REQUIREMENT_S) {
+        "meets 10 s"
+    } else {
+        "**misses 10 s**"
+    }
+}
+
+fn montecarlo_table(h: &Headline) -> Option<MonteCarloTable> {
+    let first = h.montecarlo.first()?;
+    Some(MonteCarloTable {
+        model: crate::analysis::robustness::model_text(
+            &first.parameters,
+            first.max_extra_delay_samples,
+        ),
+        trials: first.trials,
+        seed: first.seed,
+        rows: h
+            .montecarlo
+            .iter()
+            .map(|m| MonteCarloRow {
+                spread: format!("{:.0}", 100.0 * m.spread),
+                unstable: m.unstable,
+                trials: m.trials,
+                fraction: format!("{:.2}", 100.0 * m.unstable_fraction),
+                low: format!("{:.2}", 100.0 * m.wilson95.0),
+                high: format!("{:.2}", 100.0 * m.wilson95.1),
+            })
+            .collect(),
+    })
+}
+
+/// Each actuator's unit as report.md names it: N, N·m (a pitch coordinate), or "design
+/// units" for a `plant.matrices` design.
+fn drive_units(g: &Generated) -> Vec<&'static str> {
+    g.design
+        .actuators
+        .iter()
+        .map(|a| match g.design.plant {
+            crate::design::PlantSpec::Matrices(_) => "(design units)",
+            crate::design::PlantSpec::Pendulum(_)
+                if g.design.coordinates[a.coordinate].ends_with(".pitch") =>
+            {
+                "N·m"
+            }
+            crate::design::PlantSpec::Pendulum(_) => "N",
+        })
+        .collect()
+}
