@@ -676,18 +676,27 @@ fn analyze(
         }
         print_value(&v)
     } else {
-        say(&format!(
-            "{}{}{}",
-            report::to_text(&a, &mc),
-            modalgen::analysis::robustness::markdown(&g, &robustness),
-            engage.map_or(String::new(), |e| {
+        let engage_text = match engage {
+            Some(e) => {
                 let names: Vec<&str> = g.design.actuators.iter().map(|a| a.name.as_str()).collect();
                 let units = vec!["(design units)"; names.len()];
                 format!(
                     "\nEngage, saturation and trips:\n\n{}",
-                    e.markdown(modalgen::limits::SETTLING_REQUIREMENT_S, &names, &units)
+                    modalgen::emit::report::engage::markdown(
+                        &e,
+                        modalgen::limits::SETTLING_REQUIREMENT_S,
+                        &names,
+                        &units
+                    )?
                 )
-            })
+            }
+            None => String::new(),
+        };
+        say(&format!(
+            "{}{}{}",
+            report::to_text(&a, &mc),
+            modalgen::emit::report::robustness::markdown(&g, &robustness)?,
+            engage_text
         ))
     }
 }

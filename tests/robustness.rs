@@ -366,7 +366,7 @@ fn a_matrices_plant_is_assessed_on_its_calibrations_and_delay_and_says_so() {
             .iter()
             .all(|t| !matches!(t.coordinate, Coordinate::Stage(..)))
     );
-    let md = modalgen::analysis::robustness::markdown(&g, &a);
+    let md = modalgen::emit::report::robustness::markdown(&g, &a).unwrap();
     assert!(
         md.contains("Not assessed: the plant's own parameters"),
         "{md}"

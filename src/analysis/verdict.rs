@@ -40,41 +40,6 @@ impl Verdict {
     pub fn all_met(&self) -> bool {
         self.requirements.iter().all(|r| r.met)
     }
-
-    /// The report.md section.
-    pub fn markdown(&self) -> String {
-        use std::fmt::Write;
-        let mut r = String::new();
-        let _ = writeln!(
-            r,
-            "## Verdict: {}\n",
-            if self.all_met() {
-                "every requirement met"
-            } else {
-                "**requirements not met**"
-            }
-        );
-        let _ = writeln!(r, "| requirement | | finding |\n|---|---|---|");
-        for q in &self.requirements {
-            let finding = match (&q.remedy, q.met) {
-                (Some(fix), false) => format!("{}. **To do:** {fix}", q.finding),
-                _ => q.finding.clone(),
-            };
-            let _ = writeln!(
-                r,
-                "| {} | {} | {finding} |",
-                q.name,
-                if q.met { "met" } else { "**NOT MET**" }
-            );
-        }
-        if !self.warnings.is_empty() {
-            let _ = writeln!(r, "\nWarnings:\n");
-            for w in &self.warnings {
-                let _ = writeln!(r, "- {w}");
-            }
-        }
-        r
-    }
 }
 
 /// Parameters far outside the range of real suspensions (probably a unit slip: grams for

@@ -8,7 +8,6 @@
 pub mod c;
 pub mod fixed_report;
 pub mod foton;
-pub mod headline;
 pub mod report;
 pub mod rust;
 
@@ -334,7 +333,7 @@ pub fn render_all(
 }
 
 /// [`render_all`] with the analysis: report.md gains the headline figures
-/// (`headline`, its settling column from the analysis' `Headline`) and links to
+/// (`report::headline`, its settling column from the analysis' `Headline`) and links to
 /// the plots, which follow as `plots/<file>` (`plots`: `(file name, SVG)`, from
 /// `analysis::plots::plots`).
 pub fn render_all_with_analysis(
@@ -350,7 +349,7 @@ pub fn render_all_with_analysis(
         .iter()
         .map(|(f, _)| (f.clone(), crate::analysis::plots::title(f).to_string()))
         .collect();
-    let section = headline::render(g, headline, &links)?;
+    let section = report::headline::render(g, headline, &links)?;
     let mut files = render_files(
         g,
         checks,

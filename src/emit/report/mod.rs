@@ -5,6 +5,12 @@
 //! sections owned by other stages (verdict, headline figures, fixed point) arrive rendered
 //! by their own templates.
 
+pub mod engage;
+mod fixed_point;
+pub mod headline;
+pub mod robustness;
+mod verdict;
+
 use askama::Template;
 
 use crate::Error;
@@ -12,7 +18,7 @@ use crate::analysis::Settling;
 use crate::analysis::robustness::Assessment;
 use crate::analysis::verdict::Verdict;
 use crate::checks::Checks;
-use crate::emit::{GENERATOR_NAME, GENERATOR_VERSION, fixed_report, regenerate_command};
+use crate::emit::{GENERATOR_NAME, GENERATOR_VERSION, regenerate_command};
 use crate::fixed::StepCheck;
 use crate::pipeline::Generated;
 
@@ -35,7 +41,7 @@ pub(crate) fn render(
     analysis: Option<AnalysisSections>,
     design_path: &str,
 ) -> Result<String, Error> {
-    let page = ReportPage::new(g, checks, settling, fixed, analysis, design_path);
+    let page = ReportPage::new(g, checks, settling, fixed, analysis, design_path)?;
     crate::emit::c::render(&page, "report.md")
 }
 
@@ -139,20 +145,20 @@ impl<'a> ReportPage<'a> {
         fixed: &StepCheck,
         analysis: Option<AnalysisSections<'a>>,
         design_path: &str,
-    ) -> Self {
+    ) -> Result<Self, Error> {
         let d = &g.design;
         let fragile = analysis
             .map(|a| a.robustness)
             .filter(|a| !a.passes())
             .map(|a| a.finding(g));
-        ReportPage {
+        Ok(ReportPage {
             name: &d.name,
             fragile,
             generator: GENERATOR_NAME,
             version: GENERATOR_VERSION,
             sha256: &d.sha256,
             regenerate: regenerate_command(design_path),
-            verdict: analysis.map(|a| a.verdict.markdown()),
+            verdict: analysis.map(|a| verdict::markdown(a.verdict)).transpose()?,
             description: d.description.as_deref(),
             sample_rate_hz: d.sample_rate_hz,
             sensors: channel_list(d.sensors.iter().map(|s| s.name.as_str()), "sensor"),
@@ -181,8 +187,8 @@ impl<'a> ReportPage<'a> {
                 .collect(),
             checked: CheckedFigures::new(g, checks),
             settled: settling.is_some(),
-            fixed_point: fixed_report::markdown(g, fixed),
-        }
+            fixed_point: fixed_point::markdown(g, fixed)?,
+        })
     }
 }
 

@@ -5,10 +5,10 @@
 
 use askama::Template;
 
+use super::settling_text;
 use crate::Error;
 use crate::analysis::Settling;
 use crate::analysis::report::Headline;
-use crate::emit::report::settling_text;
 use crate::limits::{HEADLINE_FREQUENCY_HZ, SETTLING_REQUIREMENT_S};
 use crate::pipeline::Generated;
 
@@ -18,7 +18,7 @@ pub(crate) fn render(
     h: &Headline,
     plots: &[(String, String)],
 ) -> Result<String, Error> {
-    HeadlineSection::new(g, h, plots)
+    HeadlineSection::new(g, h, plots)?
         .render()
         .map_err(|e| Error::Stage {
             stage: "emit",
@@ -75,7 +75,11 @@ struct MonteCarloRow {
 }
 
 impl<'a> HeadlineSection<'a> {
-    fn new(g: &'a Generated, h: &'a Headline, plots: &'a [(String, String)]) -> Self {
+    fn new(
+        g: &'a Generated,
+        h: &'a Headline,
+        plots: &'a [(String, String)],
+    ) -> Result<Self, Error> {
         let margins = |ms: &[(f64, f64)]| {
             ms.iter()
                 .zip(&g.design.actuators)
@@ -84,7 +88,7 @@ impl<'a> HeadlineSection<'a> {
                 .join(", ")
         };
         let actuators: Vec<&str> = g.design.actuators.iter().map(|a| a.name.as_str()).collect();
-        HeadlineSection {
+        Ok(HeadlineSection {
             classic: h.classic_settling.is_some(),
             settling: settling_rows(g, h),
             modal_margins: h.modal_margins.as_deref().map(margins),
@@ -107,13 +111,18 @@ impl<'a> HeadlineSection<'a> {
                 None => format!("{m:.4e} per √Hz."),
             }),
             montecarlo: montecarlo_table(h),
-            robustness: crate::analysis::robustness::markdown(g, &h.robustness),
-            engage: h
-                .engage
-                .as_ref()
-                .map(|e| e.markdown(SETTLING_REQUIREMENT_S, &actuators, &drive_units(g))),
+            robustness: super::robustness::markdown(g, &h.robustness)?,
+            engage: match &h.engage {
+                Some(e) => Some(super::engage::markdown(
+                    e,
+                    SETTLING_REQUIREMENT_S,
+                    &actuators,
+                    &drive_units(g),
+                )?),
+                None => None,
+            },
             plots,
-        }
+        })
     }
 }
 

@@ -1,0 +1,29 @@
+//! report.md's opening "Verdict" section, rendered from `templates/report/verdict.md`: every
+//! requirement met or not (with what to do when not), then the warnings.
+
+use askama::Template;
+
+use crate::Error;
+use crate::analysis::verdict::{Requirement, Verdict};
+
+/// The section.
+pub(crate) fn markdown(v: &Verdict) -> Result<String, Error> {
+    VerdictSection {
+        all_met: v.all_met(),
+        requirements: &v.requirements,
+        warnings: &v.warnings,
+    }
+    .render()
+    .map_err(|e| Error::Stage {
+        stage: "emit",
+        message: format!("report.md verdict template: {e}"),
+    })
+}
+
+#[derive(Template)]
+#[template(path = "report/verdict.md")]
+struct VerdictSection<'a> {
+    all_met: bool,
+    requirements: &'a [Requirement],
+    warnings: &'a [String],
+}
