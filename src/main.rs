@@ -905,7 +905,7 @@ fn tune(
     if let Some((p, svg)) = svg {
         write(p, svg)?;
     }
-    let markdown = modalgen::tune::report::to_markdown(&report, &outcome);
+    let markdown = modalgen::tune::markdown::to_markdown(&report, &outcome)?;
     if let Some(p) = report_path {
         write(p, markdown.clone())?;
     }

@@ -9,10 +9,12 @@
 //!
 //! Submodules: `knobs` (the knob vector, moves, rounding), `evaluate` (one candidate's
 //! figures on a light re-generation), `search` (the staged search), `report` (before/after
-//! figures, Pareto front, per-mode diagnostic, text/JSON/SVG, the tuned design file's text).
+//! figures, Pareto front, per-mode diagnostic, JSON/SVG, the tuned design file's text),
+//! `markdown` (the report as Markdown, from `templates/tune_report.md`).
 
 pub mod evaluate;
 pub mod knobs;
+pub mod markdown;
 pub mod report;
 pub mod search;
 

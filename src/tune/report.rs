@@ -1,14 +1,14 @@
 //! What `modalgen tune` reports and writes: the before/after figures (recomputed on full
 //! generations of the design and of the tuned design), the Pareto front of noise against the
 //! screening unstable fraction over every candidate screened, the per-mode diagnostic
-//! (frequency spread against estimator decay rate), as markdown, JSON (`modalgen/tune/v1`)
-//! and SVG; and the tuned design file's text.
+//! (frequency spread against estimator decay rate), as JSON (`modalgen/tune/v1`) and SVG
+//! (the Markdown is `tune::markdown`); and the tuned design file's text.
 
 use plotters::prelude::*;
 use serde_json::{Value, json};
 
 use super::evaluate::{self, Robustness};
-use super::search::{Outcome, fmt_rob};
+use super::search::Outcome;
 use crate::Error;
 use crate::analysis::closed_loop;
 use crate::design::Design;
@@ -229,157 +229,6 @@ pub fn tuned_design_text(
 
 /// The fixed-point check of a candidate (`evaluate::fixed_point`), for the report; it runs
 /// only on candidates that pass the confirmation trials.
-fn fmt_fixed(r: &Option<Result<(), evaluate::Rejection>>) -> String {
-    match r {
-        Some(Ok(())) => "passed".into(),
-        Some(Err(e)) => format!("failed: {}", e.to_string().replace('|', "/")),
-        None => "not run (the Monte-Carlo or nominal constraints failed first)".into(),
-    }
-}
-
-fn fmt_t(t: Option<f64>) -> String {
-    t.map_or("not settled".into(), |t| format!("{t:.2} s"))
-}
-
-fn fmt_opt(x: Option<f64>, f: impl Fn(f64) -> String) -> String {
-    x.map_or("—".into(), f)
-}
-
-/// The report as markdown.
-pub fn to_markdown(r: &Report, o: &Outcome) -> String {
-    let spec = &o.spec;
-    let mut s = String::new();
-    s += &format!(
-        "# modalgen tune\n\nProblem: minimise the sensor noise at the target at {} Hz; \
-         constraints: nominal loop stable, every mode and the target settle within {} s, \
-         95 % Wilson upper bound of the unstable fraction at ±{} % below {} % ({} \
-         confirmation trials, the first {} for screening, seed {}, paired across \
-         candidates); the returned design must also pass generation's fixed-point step \
-         check (`output.fixed_point`).\n\nResult: **{}** — {}\n\n",
-        spec.frequency_hz,
-        spec.settling_s,
-        100.0 * spec.spread,
-        100.0 * spec.threshold,
-        spec.confirm_trials,
-        spec.screen_trials,
-        spec.seed,
-        if o.met { "met" } else { "NOT MET" },
-        o.message
-    );
-    s += "## Before and after\n\n| figure | before | after |\n|---|---|---|\n";
-    let (b, a) = (&r.before, &r.after);
-    s += &format!(
-        "| sensor noise at the target at {} Hz | {:.4e} | {:.4e} |\n",
-        spec.frequency_hz, b.nominal.noise, a.nominal.noise
-    );
-    s += &format!(
-        "| classic baseline noise | {} | {} |\n",
-        fmt_opt(b.classic_noise, |x| format!("{x:.4e}")),
-        fmt_opt(a.classic_noise, |x| format!("{x:.4e}"))
-    );
-    s += &format!(
-        "| ratio classic / modal | {} | {} |\n",
-        fmt_opt(b.ratio_to_classic, |x| format!("{x:.1}×")),
-        fmt_opt(a.ratio_to_classic, |x| format!("{x:.1}×"))
-    );
-    s += &format!(
-        "| nominal max pole radius | {:.12} | {:.12} |\n",
-        b.nominal.max_pole_radius, a.nominal.max_pole_radius
-    );
-    for i in 0..b.nominal.settling_modes.len() {
-        s += &format!(
-            "| settling mode {} ({:.3} Hz, {}) | {} | {} |\n",
-            i + 1,
-            r.frequencies_hz[i],
-            r.characters[i],
-            fmt_t(b.nominal.settling_modes[i]),
-            fmt_t(a.nominal.settling_modes[i])
-        );
-    }
-    s += &format!(
-        "| settling target | {} | {} |\n",
-        fmt_t(b.nominal.settling_target),
-        fmt_t(a.nominal.settling_target)
-    );
-    for (mb, ma) in b.montecarlo.iter().zip(&a.montecarlo) {
-        s += &format!(
-            "| unstable at ±{} % ({} trials, seed {}) | {} | {} |\n",
-            100.0 * mb.spread,
-            mb.trials,
-            mb.seed,
-            fmt_rob(&Some(*mb)),
-            fmt_rob(&Some(*ma))
-        );
-    }
-    let pstar = |p: Option<f64>| {
-        p.map_or("none up to ±50 %".to_string(), |p| {
-            format!("±{:.2} %", 100.0 * p)
-        })
-    };
-    s += &format!(
-        "| smallest destabilising mismatch found (worst-case search) | {} | {} |\n",
-        pstar(b.worst_case_spread),
-        pstar(a.worst_case_spread)
-    );
-    s += &format!(
-        "| fixed-point step check (generation's, `output.fixed_point`) | {} | {} |\n",
-        fmt_fixed(&o.initial.fixed_point),
-        fmt_fixed(&o.best.fixed_point)
-    );
-    s += "\n## Knobs changed\n\n";
-    let changes = o.best.knobs.changes(&o.initial.knobs);
-    if changes.is_empty() {
-        s += "None.\n";
-    } else {
-        s += "| knob | before | after |\n|---|---|---|\n";
-        for (l, x, y) in &changes {
-            s += &format!("| {l} | {x} | {y} |\n");
-        }
-    }
-    s += "\n## Per mode: frequency spread against estimator decay rate\n\n\
-          A mode whose frequency moves (over the perturbed plants) by more than its estimator \
-          can follow, 2π·Δf > σ, is where instability starts.\n\n\
-          | mode | f (Hz) | character | Δf 95 % (Hz) | 2π·Δf (1/s) | σ before (1/s) | σ after (1/s) | σ/(2π·Δf) after |\n\
-          |---|---|---|---|---|---|---|---|\n";
-    let two_pi = 2.0 * std::f64::consts::PI;
-    for i in 0..r.frequencies_hz.len() {
-        let w = two_pi * o.frequency_spread_hz[i];
-        s += &format!(
-            "| {} | {:.4} | {} | {:.4e} | {:.4} | {:.4} | {:.4} | {:.2} |\n",
-            i + 1,
-            r.frequencies_hz[i],
-            r.characters[i],
-            o.frequency_spread_hz[i],
-            w,
-            b.decay_rates[i],
-            a.decay_rates[i],
-            a.decay_rates[i] / w
-        );
-    }
-    s += &format!(
-        "\n## Pareto front (noise against the screening unstable fraction, {} of {} \
-         candidates screened)\n\n| # | stage | noise | unstable (screen) | confirmed |\n\
-         |---|---|---|---|---|\n",
-        r.pareto.len(),
-        o.history
-            .iter()
-            .filter(|h| h.candidate.screen.is_some())
-            .count()
-    );
-    for &k in &r.pareto {
-        let h = &o.history[k];
-        s += &format!(
-            "| {k} | {} | {:.4e} | {} | {} |\n",
-            h.stage.as_str(),
-            h.candidate.noise(),
-            fmt_rob(&h.candidate.screen),
-            fmt_rob(&h.candidate.confirm)
-        );
-    }
-    s += &format!("\n{} candidates evaluated.\n", o.history.len());
-    s
-}
-
 /// `"passed"`, the failure message, or null when not run.
 fn fixed_json(r: &Option<Result<(), evaluate::Rejection>>) -> Value {
     match r {
