@@ -9,7 +9,10 @@
 //! margin is below 0.5, the robustness assessment could not perturb the plant's own
 //! parameters, and parameters far outside the range of real suspensions ([`plausibility`]).
 
+use super::Settling;
+use super::engage::EngageAnalysis;
 use super::report::Headline;
+use super::robustness::Assessment;
 use crate::design::{Design, PlantSpec};
 use crate::fixed::StepCheck;
 use crate::limits::SETTLING_REQUIREMENT_S;
@@ -108,9 +111,22 @@ pub fn verdict(
     step: &StepCheck,
     controller_alone_radius: f64,
 ) -> Verdict {
-    let mut requirements = Vec::new();
+    let requirements = [
+        Some(stability(g)),
+        Some(settling(&headline.modal_settling)),
+        Some(robustness(&headline.robustness)),
+        headline.engage.as_ref().map(engage),
+        Some(fixed_point(step)),
+    ];
+    Verdict {
+        requirements: requirements.into_iter().flatten().collect(),
+        warnings: warnings(g, headline, controller_alone_radius),
+    }
+}
+
+fn stability(g: &Generated) -> Requirement {
     let radius = g.closed_loop_spectral_radius();
-    requirements.push(Requirement {
+    Requirement {
         name: "closed loop stable".into(),
         met: radius < 1.0,
         finding: format!("spectral radius {radius:.12}"),
@@ -119,9 +135,12 @@ pub fn verdict(
              estimator's measurement weight until the loop is stable"
                 .into(),
         ),
-    });
+    }
+}
+
+/// Every mode and the target within the requirement; the finding names the slow ones.
+fn settling(s: &Settling) -> Requirement {
     let req = SETTLING_REQUIREMENT_S;
-    let s = &headline.modal_settling;
     let slow: Vec<String> = s
         .modes
         .iter()
@@ -137,7 +156,7 @@ pub fn verdict(
             None => Some("target not settled in 100 s".to_string()),
         })
         .collect();
-    requirements.push(Requirement {
+    Requirement {
         name: format!("settling within {req} s"),
         met: slow.is_empty(),
         finding: match s.worst() {
@@ -149,9 +168,11 @@ pub fn verdict(
              estimator.measurement_weight, or let `modalgen tune` choose them"
                 .into(),
         ),
-    });
-    let a = &headline.robustness;
-    requirements.push(Requirement {
+    }
+}
+
+fn robustness(a: &Assessment) -> Requirement {
+    Requirement {
         name: format!("robust at ±{} %", super::robustness::percent(a.gate.spread)),
         met: a.passes(),
         finding: format!(
@@ -174,20 +195,24 @@ pub fn verdict(
              measure the parameters at the top of the tolerance table better"
                 .into(),
         ),
-    });
-    if let Some(e) = &headline.engage {
-        requirements.push(Requirement {
-            name: "engage, saturation and trip".into(),
-            met: e.met(req),
-            finding: e.finding(),
-            remedy: Some(
-                "see report.md \"Engage, saturation and trips\": shorten output.engage_ramp_s, \
-                 raise output.actuator_limits (without them: output.fixed_point.\
-                 actuator_full_scale), or raise the gains of the slow modes"
-                    .into(),
-            ),
-        });
     }
+}
+
+fn engage(e: &EngageAnalysis) -> Requirement {
+    Requirement {
+        name: "engage, saturation and trip".into(),
+        met: e.met(SETTLING_REQUIREMENT_S),
+        finding: e.finding(),
+        remedy: Some(
+            "see report.md \"Engage, saturation and trips\": shorten output.engage_ramp_s, \
+             raise output.actuator_limits (without them: output.fixed_point.\
+             actuator_full_scale), or raise the gains of the slow modes"
+                .into(),
+        ),
+    }
+}
+
+fn fixed_point(step: &StepCheck) -> Requirement {
     let (met, finding) = match step {
         StepCheck::Done(report) => (
             report.check().is_ok(),
@@ -199,12 +224,17 @@ pub fn verdict(
         ),
         StepCheck::Skipped(..) => (false, "not run (--skip-step-check)".to_string()),
     };
-    requirements.push(Requirement {
+    Requirement {
         name: "fixed-point step check".into(),
         met,
         finding,
         remedy: Some("run the generation without --skip-step-check".into()),
-    });
+    }
+}
+
+/// The controller unstable on its own, margins below 0.5, a robustness assessment limited
+/// to the calibrations, and implausible parameters.
+fn warnings(g: &Generated, headline: &Headline, controller_alone_radius: f64) -> Vec<String> {
     let mut warnings = Vec::new();
     if controller_alone_radius >= 1.0 {
         warnings.push(format!(
@@ -229,7 +259,7 @@ pub fn verdict(
             }
         }
     }
-    if let Some(why) = a.limited_to_calibration {
+    if let Some(why) = headline.robustness.limited_to_calibration {
         warnings.push(format!(
             "robustness of the plant's own parameters not assessed: {why}"
         ));
@@ -238,8 +268,5 @@ pub fn verdict(
         .map(|i| g.modes.frequency_hz(i))
         .collect();
     warnings.extend(plausibility(&g.design, &frequencies));
-    Verdict {
-        requirements,
-        warnings,
-    }
+    warnings
 }
