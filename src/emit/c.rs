@@ -157,7 +157,7 @@ pub(crate) struct FixedBankRow {
 
 impl FixedCode {
     fn new(fc: &crate::fixed::FixedController, banks: &[BankRow], lang: &str) -> Option<FixedCode> {
-        use crate::fixed::{FixedSection, Term};
+        use crate::fixed::Term;
         let join = |v: &[i32]| v.iter().map(i32::to_string).collect::<Vec<_>>().join(", ");
         let term = |t: &Term| {
             if lang == "rs" {
@@ -186,34 +186,7 @@ impl FixedCode {
                 ),
             });
             for (i, s) in b.sections.iter().enumerate() {
-                let FixedSection::Offset {
-                    v_to_w,
-                    alpha,
-                    beta_w,
-                    v_to_y,
-                    gamma,
-                    beta_y,
-                    nu,
-                    state_exp,
-                    out_exp,
-                    ..
-                } = s
-                else {
-                    return None;
-                };
-                let values = [v_to_w, alpha, beta_w, v_to_y, gamma, beta_y, nu]
-                    .iter()
-                    .map(|t| term(t))
-                    .collect::<Vec<_>>()
-                    .join(", ");
-                sections.push(Row {
-                    values,
-                    comment: format!(
-                        "{} section {}: state 2^{state_exp}, output 2^{out_exp}",
-                        b.name,
-                        i + 1
-                    ),
-                });
+                sections.push(offset_section_row(&b.name, i, s, &term)?);
             }
         }
         let drive = fc
@@ -241,6 +214,43 @@ impl FixedCode {
             force_exp: join(&fc.force_exp),
         })
     }
+}
+
+/// One section of the fixed-point section table: its seven terms in the order the emitted
+/// step runs them. `None` for a direct-form section (the emitters print the offset form).
+fn offset_section_row(
+    bank: &str,
+    index: usize,
+    section: &crate::fixed::FixedSection,
+    term: &dyn Fn(&crate::fixed::Term) -> String,
+) -> Option<Row> {
+    let crate::fixed::FixedSection::Offset {
+        v_to_w,
+        alpha,
+        beta_w,
+        v_to_y,
+        gamma,
+        beta_y,
+        nu,
+        state_exp,
+        out_exp,
+        ..
+    } = section
+    else {
+        return None;
+    };
+    let values = [v_to_w, alpha, beta_w, v_to_y, gamma, beta_y, nu]
+        .iter()
+        .map(|t| term(t))
+        .collect::<Vec<_>>()
+        .join(", ");
+    Some(Row {
+        values,
+        comment: format!(
+            "{bank} section {}: state 2^{state_exp}, output 2^{out_exp}",
+            index + 1
+        ),
+    })
 }
 
 /// Whether the emitters print the fixed-point controller (`<name>_step_fixed`,
@@ -324,7 +334,8 @@ fn open_loop_lines(g: &Generated) -> Vec<String> {
 }
 
 impl CodeModel {
-    /// `lang` ("c" or "rs") only names the file in error messages.
+    /// `lang` ("c" or "rs") only names the file in error messages. Long because most of it
+    /// is the one struct literal that fills the view model, a field per template value.
     pub fn new(
         g: &Generated,
         design_path: &str,
@@ -335,12 +346,7 @@ impl CodeModel {
         let d = &g.design;
         let layout = Layout::new(&g.controller);
         let file = format!("{}.{lang}", d.name);
-        let lit = |x: f64, what: &dyn Fn() -> String| {
-            float_literal(x).ok_or_else(|| Error::Stage {
-                stage: "emit",
-                message: format!("{file}: {} is not a finite number ({x})", what()),
-            })
-        };
+        let lit = |x: f64, what: &dyn Fn() -> String| literal(&file, x, what);
         if layout.section_count() == 0 {
             // C has no zero-length arrays; a validated design always has controller sections.
             return Err(Error::Stage {
@@ -348,48 +354,7 @@ impl CodeModel {
                 message: format!("{file}: the controller has no second-order sections"),
             });
         }
-        let mut banks = Vec::with_capacity(layout.banks.len());
-        let mut sections = Vec::with_capacity(layout.section_count());
-        for b in &layout.banks {
-            banks.push(BankRow {
-                gain: lit(b.gain, &|| format!("the gain of bank {}", b.name))?,
-                first: b.sections.start,
-                count: b.sections.len(),
-                input: b.input,
-                output: b.output,
-                comment: format!("{} ({}, {})", b.name, b.role.as_str(), b.signals),
-            });
-            for (k, (sos, q)) in b
-                .sos
-                .iter()
-                .zip(&layout.biquads[b.sections.clone()])
-                .enumerate()
-            {
-                let what = || format!("a coefficient of bank {} section {}", b.name, k + 1);
-                let values = q
-                    .to_array()
-                    .iter()
-                    .map(|&x| lit(x, &what))
-                    .collect::<Result<Vec<_>, _>>()?
-                    .join(", ");
-                let original = [sos.a1, sos.a2, sos.b1, sos.b2]
-                    .iter()
-                    .map(|&x| lit(x, &what))
-                    .collect::<Result<Vec<_>, _>>()?;
-                sections.push(SectionRow {
-                    values,
-                    comment: format!(
-                        "{} section {}: a1 = {}, a2 = {}, b1 = {}, b2 = {}",
-                        b.name,
-                        k + 1,
-                        original[0],
-                        original[1],
-                        original[2],
-                        original[3]
-                    ),
-                });
-            }
-        }
+        let (banks, sections) = bank_and_section_rows(&layout, &file)?;
         let drive = layout
             .drive
             .iter()
@@ -468,6 +433,66 @@ impl CodeModel {
             })?,
         })
     }
+}
+
+/// `x` as a C and Rust double literal, or an error naming the file and the value (`what`).
+fn literal(file: &str, x: f64, what: &dyn Fn() -> String) -> Result<String, Error> {
+    float_literal(x).ok_or_else(|| Error::Stage {
+        stage: "emit",
+        message: format!("{file}: {} is not a finite number ({x})", what()),
+    })
+}
+
+/// The bank table and the section table: per section its biquad constants, and foton's
+/// a1, a2, b1, b2 beside them in the comment.
+fn bank_and_section_rows(
+    layout: &Layout,
+    file: &str,
+) -> Result<(Vec<BankRow>, Vec<SectionRow>), Error> {
+    let lit = |x: f64, what: &dyn Fn() -> String| literal(file, x, what);
+    let mut banks = Vec::with_capacity(layout.banks.len());
+    let mut sections = Vec::with_capacity(layout.section_count());
+    for b in &layout.banks {
+        banks.push(BankRow {
+            gain: lit(b.gain, &|| format!("the gain of bank {}", b.name))?,
+            first: b.sections.start,
+            count: b.sections.len(),
+            input: b.input,
+            output: b.output,
+            comment: format!("{} ({}, {})", b.name, b.role.as_str(), b.signals),
+        });
+        for (k, (sos, q)) in b
+            .sos
+            .iter()
+            .zip(&layout.biquads[b.sections.clone()])
+            .enumerate()
+        {
+            let what = || format!("a coefficient of bank {} section {}", b.name, k + 1);
+            let values = q
+                .to_array()
+                .iter()
+                .map(|&x| lit(x, &what))
+                .collect::<Result<Vec<_>, _>>()?
+                .join(", ");
+            let original = [sos.a1, sos.a2, sos.b1, sos.b2]
+                .iter()
+                .map(|&x| lit(x, &what))
+                .collect::<Result<Vec<_>, _>>()?;
+            sections.push(SectionRow {
+                values,
+                comment: format!(
+                    "{} section {}: a1 = {}, a2 = {}, b1 = {}, b2 = {}",
+                    b.name,
+                    k + 1,
+                    original[0],
+                    original[1],
+                    original[2],
+                    original[3]
+                ),
+            });
+        }
+    }
+    Ok((banks, sections))
 }
 
 /// Names with their upper-cased forms, which become macro and const names: two names that

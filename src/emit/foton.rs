@@ -172,23 +172,8 @@ fn bank_block(bank: &Bank, notice: &str, ramp_samples: u32) -> Result<ModuleBloc
         (SWITCHING_TYPE, 0)
     };
     let name = &bank.name;
-    if name.is_empty()
-        || name.len() > MAX_MODULE_NAME_CHARS
-        || !name.bytes().all(|b| b.is_ascii_graphic())
-    {
-        return Err(error(format!(
-            "bank name `{name}` is not a foton module name: 1-{MAX_MODULE_NAME_CHARS} \
-             printable ASCII characters without spaces"
-        )));
-    }
+    check_bank(bank)?;
     let c = &bank.cascade;
-    let finite = c.gain.is_finite()
-        && c.sections
-            .iter()
-            .all(|s| [s.a1, s.a2, s.b1, s.b2].iter().all(|v| v.is_finite()));
-    if !finite {
-        return Err(error(format!("{name}: a coefficient is not finite")));
-    }
     let sections: Vec<Sos> = if c.sections.is_empty() {
         vec![Sos::IDENTITY]
     } else {
@@ -248,6 +233,29 @@ fn bank_block(bank: &Bank, notice: &str, ramp_samples: u32) -> Result<ModuleBloc
         items,
         line: 0,
     })
+}
+
+/// A bank is written only with a foton module name and finite coefficients.
+fn check_bank(bank: &Bank) -> Result<(), Error> {
+    let name = &bank.name;
+    if name.is_empty()
+        || name.len() > MAX_MODULE_NAME_CHARS
+        || !name.bytes().all(|b| b.is_ascii_graphic())
+    {
+        return Err(error(format!(
+            "bank name `{name}` is not a foton module name: 1-{MAX_MODULE_NAME_CHARS} \
+             printable ASCII characters without spaces"
+        )));
+    }
+    let c = &bank.cascade;
+    let finite = c.gain.is_finite()
+        && c.sections
+            .iter()
+            .all(|s| [s.a1, s.a2, s.b1, s.b2].iter().all(|v| v.is_finite()));
+    if !finite {
+        return Err(error(format!("{name}: a coefficient is not finite")));
+    }
+    Ok(())
 }
 
 /// A design string must fit on DESIGN comment lines: no line breaks or other control

@@ -8,6 +8,7 @@ use plotters::prelude::*;
 use serde_json::{Value, json};
 
 use super::evaluate::{self, Robustness};
+use super::knobs::Knobs;
 use super::search::Outcome;
 use crate::Error;
 use crate::analysis::closed_loop;
@@ -134,21 +135,48 @@ pub fn tuned_design_text(
         stage: "tune",
         message: format!("the design text is not JSON: {e}"),
     };
-    let not = |path: &'static str, what: &str| Error::Invalid {
+    let mut v: Value = serde_json::from_str(text).map_err(json_error)?;
+    let (k, k0) = (&outcome.best.knobs, &outcome.initial.knobs);
+    write_knobs(&mut v, k, k0)?;
+    let obj = v
+        .as_object_mut()
+        .ok_or_else(|| not_in_text("(root)", "an object"))?;
+    if let Some(n) = name {
+        obj.insert("name".into(), json!(n));
+    }
+    let changes = k.changes(k0);
+    let how = how_tuned(design, outcome, &changes);
+    let description = match &design.description {
+        Some(d) if !changes.is_empty() => format!("{how} Before tuning: {d}"),
+        Some(d) => d.clone(),
+        None => how,
+    };
+    if !changes.is_empty() || design.description.is_none() {
+        obj.insert("description".into(), json!(description));
+    }
+    let mut out = serde_json::to_string_pretty(&v).map_err(json_error)?;
+    out.push('\n');
+    Ok(out)
+}
+
+/// `text` was validated, so a missing or mistyped field means a caller passed another text.
+fn not_in_text(path: &'static str, what: &str) -> Error {
+    Error::Invalid {
         path,
         message: format!("is not {what} in the design text"),
-    };
-    let mut v: Value = serde_json::from_str(text).map_err(json_error)?;
-    let k = &outcome.best.knobs;
-    let k0 = &outcome.initial.knobs;
+    }
+}
+
+/// Writes the knobs of `k` that differ from `k0` into the design value `v`.
+fn write_knobs(v: &mut Value, k: &Knobs, k0: &Knobs) -> Result<(), Error> {
     let modes = v
         .pointer_mut("/control/modes")
         .and_then(Value::as_array_mut)
-        .ok_or_else(|| not("control.modes", "an array"))?;
+        .ok_or_else(|| not_in_text("control.modes", "an array"))?;
     for (i, m) in modes.iter_mut().enumerate() {
         let obj = m
             .as_object_mut()
-            .ok_or_else(|| not("control.modes[i]", "an object"))?;
+            .ok_or_else(|| not_in_text("control.modes[i]", "an object"))?;
         for (key, new, old) in [
             ("gain", k.gain[i], k0.gain[i]),
             ("pole_ratio", k.pole_ratio[i], k0.pole_ratio[i]),
@@ -162,7 +190,7 @@ pub fn tuned_design_text(
     let est = v
         .get_mut("estimator")
         .and_then(Value::as_object_mut)
-        .ok_or_else(|| not("estimator", "an object"))?;
+        .ok_or_else(|| not_in_text("estimator", "an object"))?;
     if k.state_weight != k0.state_weight {
         est.insert("state_weight".into(), json!(k.state_weight));
     }
@@ -172,15 +200,14 @@ pub fn tuned_design_text(
     if k.measurement_ratios != k0.measurement_ratios {
         est.insert("measurement_ratios".into(), json!(k.measurement_ratios));
     }
-    let obj = v
-        .as_object_mut()
-        .ok_or_else(|| not("(root)", "an object"))?;
-    if let Some(n) = name {
-        obj.insert("name".into(), json!(n));
-    }
-    let changes = k.changes(k0);
+    Ok(())
+}
+
+/// The sentence the tuned design's description starts with: the problem, whether it was
+/// met, and the knobs changed.
+fn how_tuned(design: &Design, outcome: &Outcome, changes: &[(String, f64, f64)]) -> String {
     let spec = &outcome.spec;
-    let how = format!(
+    format!(
         "Tuned by `modalgen tune` from design {} (sha256 {}): minimise the sensor noise at the \
          target at {} Hz subject to settling within {} s and a 95 % Wilson upper bound below \
          {} % of the Monte-Carlo unstable fraction at ±{} % ({} confirmation trials, {} \
@@ -213,18 +240,7 @@ pub fn tuned_design_text(
                     .join(", ")
             )
         }
-    );
-    let description = match &design.description {
-        Some(d) if !changes.is_empty() => format!("{how} Before tuning: {d}"),
-        Some(d) => d.clone(),
-        None => how,
-    };
-    if !changes.is_empty() || design.description.is_none() {
-        obj.insert("description".into(), json!(description));
-    }
-    let mut out = serde_json::to_string_pretty(&v).map_err(json_error)?;
-    out.push('\n');
-    Ok(out)
+    )
 }
 
 /// The fixed-point check of a candidate (`evaluate::fixed_point`), for the report; it runs
