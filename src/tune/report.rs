@@ -321,11 +321,19 @@ fn plot_err<E: std::fmt::Debug>(e: E) -> Error {
     }
 }
 
-/// SVG of noise (log) against the screening unstable fraction (%) for every screened
-/// candidate, the Pareto front joined, the initial and returned designs marked.
-pub fn pareto_svg(o: &Outcome) -> Result<String, Error> {
+/// What the Pareto plot shows, as (unstable % on the screening trials, noise).
+struct ParetoPoints {
+    /// Every screened candidate that met the nominal constraints.
+    candidates: Vec<(f64, f64)>,
+    front: Vec<(f64, f64)>,
+    /// The axes: the largest fraction (at least 1 %) and the noise range.
+    x_max: f64,
+    y_range: (f64, f64),
+}
+
+fn pareto_points(o: &Outcome) -> Result<ParetoPoints, Error> {
     let spec = &o.spec;
-    let pts: Vec<(f64, f64)> = o
+    let candidates: Vec<(f64, f64)> = o
         .history
         .iter()
         .filter(|h| h.candidate.nominal_ok(spec))
@@ -341,20 +349,38 @@ pub fn pareto_svg(o: &Outcome) -> Result<String, Error> {
             Some((100.0 * c.screen?.fraction(), c.noise()))
         })
         .collect();
-    let mark = |c: &evaluate::Candidate| c.screen.map(|s| (100.0 * s.fraction(), c.noise()));
     let (mut y0, mut y1) = (f64::MAX, f64::MIN);
     let mut x1 = 1.0f64;
-    for &(x, y) in &pts {
+    for &(x, y) in &candidates {
         y0 = y0.min(y);
         y1 = y1.max(y);
         x1 = x1.max(x);
     }
-    if pts.is_empty() || y0 <= 0.0 || !y1.is_finite() {
+    if candidates.is_empty() || y0 <= 0.0 || !y1.is_finite() {
         return Err(plot_err("no screened candidate to plot"));
     }
     if y1 <= y0 {
         y1 = 2.0 * y0;
     }
+    Ok(ParetoPoints {
+        candidates,
+        front,
+        x_max: x1,
+        y_range: (y0, y1),
+    })
+}
+
+/// SVG of noise (log) against the screening unstable fraction (%) for every screened
+/// candidate, the Pareto front joined, the initial and returned designs marked.
+pub fn pareto_svg(o: &Outcome) -> Result<String, Error> {
+    let spec = &o.spec;
+    let ParetoPoints {
+        candidates: pts,
+        front,
+        x_max: x1,
+        y_range: (y0, y1),
+    } = pareto_points(o)?;
+    let mark = |c: &evaluate::Candidate| c.screen.map(|s| (100.0 * s.fraction(), c.noise()));
     let mut out = String::new();
     {
         let root = SVGBackend::with_string(&mut out, (900, 600)).into_drawing_area();

@@ -553,85 +553,8 @@ fn run_in_pool(g: &Generated, spec: &TuneSpec, options: &Options) -> Result<Outc
     // set) each time a screened result fails its confirmation.
     let mut st = spec.clone();
 
-    // 1. Initial.
-    let mut initial = s
-        .evaluate_batch(vec![(base_knobs.clone(), None)], Stage::Initial, |_| true)?
-        .remove(0);
-    s.confirm(&mut initial)?;
-    s.say(&format!(
-        "initial: noise {:.4e}, settling worst {}, screen {}, confirm {}",
-        initial.noise(),
-        initial
-            .nominal
-            .as_ref()
-            .ok()
-            .and_then(|n| n.settling_worst())
-            .map_or("—".to_string(), |t| format!("{t:.2} s")),
-        fmt_rob(&initial.screen),
-        fmt_rob(&initial.confirm)
-    ));
-    let mut cur = initial.clone();
-    if !initial.confirmed(spec) {
-        // 2. Spread start.
-        let start = s.spread_start(&base_knobs, &frequency_spread_hz);
-        if start != base_knobs {
-            let c = s
-                .evaluate_batch(vec![(start, None)], Stage::SpreadStart, |_| true)?
-                .remove(0);
-            s.say(&format!(
-                "spread start: noise {:.4e}, violation {:.3}, screen {}",
-                c.noise(),
-                c.violation(&st),
-                fmt_rob(&c.screen)
-            ));
-            if c.violation(&st) < cur.violation(&st) {
-                cur = c;
-            }
-        }
-    }
-    let mut round = 0;
-    let (best, met, message) = loop {
-        // Re-screen the starting point on this stage's trials.
-        if cur.nominal.is_ok() && cur.screen.is_some_and(|r| r.trials != s.screen_trials) {
-            let k = cur.knobs.clone();
-            let change = s
-                .history
-                .iter()
-                .rev()
-                .find(|h| h.candidate.knobs == k)
-                .and_then(|h| h.change);
-            cur = s
-                .evaluate_batch(vec![(k, change)], Stage::Repair, |_| true)?
-                .remove(0);
-        }
-        // 3. Repair.
-        if let Some(verdict) = s.repair(&mut cur, &st, &mut round)? {
-            break verdict;
-        }
-        // 4. Descent (from a feasible point).
-        let mut path = s.descent(&mut cur, &st, &mut round)?;
-        // 5. Confirm.
-        if let Some(verdict) = s.confirm_path(&mut path, spec)? {
-            break verdict;
-        }
-        let last = path.len() - 1;
-        // Nothing on the path confirmed: a stricter screen, from the path's end.
-        if s.screen_trials >= spec.confirm_trials || !s.budget_left() {
-            break (
-                path[last].clone(),
-                false,
-                "feasible on the screening trials but not on the confirmation trials".to_string(),
-            );
-        }
-        s.screen_trials = (4 * s.screen_trials).min(spec.confirm_trials);
-        st.screen_trials = s.screen_trials;
-        s.say(&format!(
-            "confirmation failed ({}): screening on {} trials now",
-            fmt_rob(&path[last].confirm),
-            s.screen_trials
-        ));
-        cur = path[last].clone();
-    };
+    let (initial, cur) = s.start(&base_knobs, &frequency_spread_hz, &st)?;
+    let (best, met, message) = s.rounds(cur, &mut st)?;
     // Never return something worse than an initial design that already meets everything.
     let (best, met, message) =
         if initial.confirmed(spec) && !(met && best.noise() <= initial.noise()) {
@@ -658,6 +581,111 @@ fn run_in_pool(g: &Generated, spec: &TuneSpec, options: &Options) -> Result<Outc
         history: s.history,
         frequency_spread_hz,
     })
+}
+
+impl Search<'_> {
+    /// Steps 1 and 2: the initial design, confirmed, and the point the search starts from
+    /// (the spread start when it violates the constraints less than the initial design).
+    fn start(
+        &mut self,
+        base_knobs: &Knobs,
+        frequency_spread_hz: &[f64],
+        st: &TuneSpec,
+    ) -> Result<(Candidate, Candidate), Error> {
+        let spec = self.spec;
+        // 1. Initial.
+        let mut initial = self
+            .evaluate_batch(vec![(base_knobs.clone(), None)], Stage::Initial, |_| true)?
+            .remove(0);
+        self.confirm(&mut initial)?;
+        self.say(&format!(
+            "initial: noise {:.4e}, settling worst {}, screen {}, confirm {}",
+            initial.noise(),
+            initial
+                .nominal
+                .as_ref()
+                .ok()
+                .and_then(|n| n.settling_worst())
+                .map_or("—".to_string(), |t| format!("{t:.2} s")),
+            fmt_rob(&initial.screen),
+            fmt_rob(&initial.confirm)
+        ));
+        let mut cur = initial.clone();
+        if !initial.confirmed(spec) {
+            // 2. Spread start.
+            let start = self.spread_start(base_knobs, frequency_spread_hz);
+            if start != *base_knobs {
+                let c = self
+                    .evaluate_batch(vec![(start, None)], Stage::SpreadStart, |_| true)?
+                    .remove(0);
+                self.say(&format!(
+                    "spread start: noise {:.4e}, violation {:.3}, screen {}",
+                    c.noise(),
+                    c.violation(st),
+                    fmt_rob(&c.screen)
+                ));
+                if c.violation(st) < cur.violation(st) {
+                    cur = c;
+                }
+            }
+        }
+        Ok((initial, cur))
+    }
+
+    /// Steps 3 to 5 in rounds, each with a stricter screen than the last, until a path
+    /// confirms, the search gives up, or the budget is spent: (best, met, message).
+    fn rounds(
+        &mut self,
+        mut cur: Candidate,
+        st: &mut TuneSpec,
+    ) -> Result<(Candidate, bool, String), Error> {
+        let spec = self.spec;
+        let mut round = 0;
+        let (best, met, message) = loop {
+            // Re-screen the starting point on this stage's trials.
+            if cur.nominal.is_ok() && cur.screen.is_some_and(|r| r.trials != self.screen_trials) {
+                let k = cur.knobs.clone();
+                let change = self
+                    .history
+                    .iter()
+                    .rev()
+                    .find(|h| h.candidate.knobs == k)
+                    .and_then(|h| h.change);
+                cur = self
+                    .evaluate_batch(vec![(k, change)], Stage::Repair, |_| true)?
+                    .remove(0);
+            }
+            // 3. Repair.
+            if let Some(verdict) = self.repair(&mut cur, st, &mut round)? {
+                break verdict;
+            }
+            // 4. Descent (from a feasible point).
+            let mut path = self.descent(&mut cur, st, &mut round)?;
+            // 5. Confirm.
+            if let Some(verdict) = self.confirm_path(&mut path, spec)? {
+                break verdict;
+            }
+            let last = path.len() - 1;
+            // Nothing on the path confirmed: a stricter screen, from the path's end.
+            if self.screen_trials >= spec.confirm_trials || !self.budget_left() {
+                break (
+                    path[last].clone(),
+                    false,
+                    "feasible on the screening trials but not on the confirmation trials"
+                        .to_string(),
+                );
+            }
+            self.screen_trials = (4 * self.screen_trials).min(spec.confirm_trials);
+            st.screen_trials = self.screen_trials;
+            self.say(&format!(
+                "confirmation failed ({}): screening on {} trials now",
+                fmt_rob(&path[last].confirm),
+                self.screen_trials
+            ));
+            cur = path[last].clone();
+        };
+        Ok((best, met, message))
+    }
 }
 
 pub fn fmt_rob(r: &Option<evaluate::Robustness>) -> String {
