@@ -330,43 +330,23 @@ pub fn mode_transmission(g: &Generated) -> Result<String, Error> {
     )
 }
 
-/// Monte-Carlo pole map (paper Fig. 17) at ±`spread`, `trials` trials, `seed`.
+/// Monte-Carlo pole map (paper Fig. 17) at ±`spread`, `trials` trials, `seed`. The points
+/// are [`pole_map`]'s; the rest is one drawing sequence (legend, axes, boundary, the four
+/// point sets), kept in one piece to read in the order the figure is drawn.
 pub fn montecarlo_poles(
     g: &Generated,
     spread: f64,
     trials: usize,
     seed: u64,
 ) -> Result<String, Error> {
-    let mut o = super::montecarlo::Options::for_design(&g.design, trials, spread, seed);
-    o.keep_poles = true;
-    let (_, ts) = super::montecarlo::run(g, &o, None)?;
-    let fs = g.design.sample_rate_hz;
-    // s = fs ln z: frequency Im s / 2π (Hz), damping rate −Re s (1/s, > 0 decays). The
-    // upper half-plane only (poles come in conjugate pairs); the slow poles only.
-    let to_s = |z: &Complex64| -> Option<(f64, f64)> {
-        let f = fs * z.arg() / std::f64::consts::TAU;
-        let rate = -fs * z.norm().ln();
-        (z.im > 0.0 && (POLE_MAP_HZ.0..=POLE_MAP_HZ.1).contains(&f) && rate <= POLE_MAP_RATE)
-            .then_some((f, rate))
-    };
-    let nominal: Vec<(f64, f64)> = g.closed_loop_poles.iter().filter_map(to_s).collect();
-    let trial_poles = |stable: bool| -> Vec<(f64, f64)> {
-        ts.iter()
-            .filter(|t| t.stable == stable)
-            .flat_map(|t| t.poles.iter().filter_map(to_s))
-            .collect()
-    };
-    let (stable, unstable) = (trial_poles(true), trial_poles(false));
-    let growing: Vec<(f64, f64)> = unstable.iter().copied().filter(|p| p.1 < 0.0).collect();
-    if nominal.is_empty() && stable.is_empty() && unstable.is_empty() {
-        return Err(nothing_to_plot());
-    }
-    let all = || nominal.iter().chain(&stable).chain(&unstable);
-    let (x0, x1) = all().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
-    let (y0, y1) = all().fold((0.0f64, 0.0f64), |(a, b), p| (a.min(p.1), b.max(p.1)));
-    let (x0, x1) = (x0 / 1.2, x1 * 1.2);
-    let pad = 0.05 * (y1 - y0).max(1e-6);
-    let (y0, y1) = (y0 - pad, y1 + pad);
+    let PoleMap {
+        nominal,
+        stable,
+        unstable,
+        growing,
+        x: (x0, x1),
+        y: (y0, y1),
+    } = pole_map(g, spread, trials, seed)?;
     let red = RGBColor(214, 39, 40);
     let grey = RGBColor(170, 170, 170);
     let orange = RGBColor(255, 127, 14);
@@ -443,16 +423,66 @@ pub fn montecarlo_poles(
     })
 }
 
+/// The points of the Monte-Carlo pole map, (frequency Hz, damping rate 1/s), and its axes.
+struct PoleMap {
+    nominal: Vec<(f64, f64)>,
+    stable: Vec<(f64, f64)>,
+    unstable: Vec<(f64, f64)>,
+    /// The unstable trials' poles with a negative damping rate.
+    growing: Vec<(f64, f64)>,
+    x: (f64, f64),
+    y: (f64, f64),
+}
+
+fn pole_map(g: &Generated, spread: f64, trials: usize, seed: u64) -> Result<PoleMap, Error> {
+    let mut o = super::montecarlo::Options::for_design(&g.design, trials, spread, seed);
+    o.keep_poles = true;
+    let (_, ts) = super::montecarlo::run(g, &o, None)?;
+    let fs = g.design.sample_rate_hz;
+    // s = fs ln z: frequency Im s / 2π (Hz), damping rate −Re s (1/s, > 0 decays). The
+    // upper half-plane only (poles come in conjugate pairs); the slow poles only.
+    let to_s = |z: &Complex64| -> Option<(f64, f64)> {
+        let f = fs * z.arg() / std::f64::consts::TAU;
+        let rate = -fs * z.norm().ln();
+        (z.im > 0.0 && (POLE_MAP_HZ.0..=POLE_MAP_HZ.1).contains(&f) && rate <= POLE_MAP_RATE)
+            .then_some((f, rate))
+    };
+    let nominal: Vec<(f64, f64)> = g.closed_loop_poles.iter().filter_map(to_s).collect();
+    let trial_poles = |stable: bool| -> Vec<(f64, f64)> {
+        ts.iter()
+            .filter(|t| t.stable == stable)
+            .flat_map(|t| t.poles.iter().filter_map(to_s))
+            .collect()
+    };
+    let (stable, unstable) = (trial_poles(true), trial_poles(false));
+    let growing: Vec<(f64, f64)> = unstable.iter().copied().filter(|p| p.1 < 0.0).collect();
+    if nominal.is_empty() && stable.is_empty() && unstable.is_empty() {
+        return Err(nothing_to_plot());
+    }
+    let all = || nominal.iter().chain(&stable).chain(&unstable);
+    let (x0, x1) = all().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (y0, y1) = all().fold((0.0f64, 0.0f64), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    let (x0, x1) = (x0 / 1.2, x1 * 1.2);
+    let pad = 0.05 * (y1 - y0).max(1e-6);
+    let (y0, y1) = (y0 - pad, y1 + pad);
+    Ok(PoleMap {
+        nominal,
+        stable,
+        unstable,
+        growing,
+        x: (x0, x1),
+        y: (y0, y1),
+    })
+}
+
 /// The frequency band (Hz) and the largest damping rate (1/s) of the pole map: the slow
 /// poles, where mismatch makes the loop unstable.
 const POLE_MAP_HZ: (f64, f64) = (0.01, 30.0);
 const POLE_MAP_RATE: f64 = 10.0;
 
-/// Impulse responses per mode and of the target (paper Fig. 12/18), on the settling inputs
-/// of docs/method.md#analysis-definitions, sampled every 256 samples (exact powers of the
-/// closed-loop matrix) over 30 s, each normalised to its peak; the 10 % band marks the
-/// settling threshold.
-pub fn impulse_responses(g: &Generated) -> Result<String, Error> {
+/// Per mode (from the actuator that drives it hardest) and for the target, the normalised
+/// impulse response sampled every 256 samples over 30 s, as (time s, response).
+fn impulse_series(g: &Generated) -> Vec<(String, Vec<(f64, f64)>)> {
     let sys = closed_loop::nominal_modal(g);
     let n = sys.state_count();
     let nm = g.modes.len();
@@ -508,6 +538,15 @@ pub fn impulse_responses(g: &Generated) -> Result<String, Error> {
             sys.c_target.clone(),
         ),
     ));
+    series
+}
+
+/// Impulse responses per mode and of the target (paper Fig. 12/18), on the settling inputs
+/// of docs/method.md#analysis-definitions, sampled every 256 samples (exact powers of the
+/// closed-loop matrix) over 30 s, each normalised to its peak; the 10 % band marks the
+/// settling threshold.
+pub fn impulse_responses(g: &Generated) -> Result<String, Error> {
+    let series = impulse_series(g);
     let styles: Vec<LineStyle> = (0..series.len()).map(LineStyle::nth).collect();
     let band = LineStyle::new(MARK, Dash::Dotted, 1);
     let requirement = LineStyle::new(MARK, Dash::Dashed, 2);
@@ -787,6 +826,7 @@ fn semilogx(
 /// `sweep_noise.svg` (total sensor noise at the target at 20 Hz against R2, one line per
 /// R1; unstable points left out) and `sweep_settling.svg` (worst settling time against R1,
 /// one line per R2; points that do not settle in 100 s left out), with the 10 s mark.
+/// Long because it builds both figures from the same grid, one after the other.
 pub fn sweep_maps(g: &Generated, s: &super::sweep::Sweep) -> Result<Vec<(String, String)>, Error> {
     let mut r1s: Vec<f64> = s.points.iter().map(|p| p.r1).collect();
     let mut r2s: Vec<f64> = s.points.iter().map(|p| p.r2).collect();
@@ -921,7 +961,8 @@ struct TimeLine {
 }
 
 /// Two stacked panels against time: the target (µm or µrad) and the drives, with vertical
-/// marks at the events; one legend beside both.
+/// marks at the events; one legend beside both. One drawing sequence (both panels share
+/// the axis range and the event marks), kept in one piece.
 fn time_panels(
     title: &str,
     target_unit: &str,
@@ -1009,7 +1050,9 @@ fn time_panels(
     })
 }
 
-/// `engage.svg`, `saturation.svg`, `trip.svg`: the runs of `analysis::engage`.
+/// `engage.svg`, `saturation.svg`, `trip.svg`: the runs of `analysis::engage`. Long
+/// because it lists the three figures' lines one after the other (each drawn by
+/// [`time_panels`]), so that one figure's content reads in one place.
 pub fn engage_plots(
     g: &Generated,
     e: &super::engage::EngageAnalysis,
