@@ -3,10 +3,11 @@
 //! every output file.
 //!
 //! `modalgen design.json` (and `--check`) run [`build`]; `modalgen install` runs
-//! [`crate::generate`], [`robustness_gate`] and [`step_check`] itself, because it refuses the
-//! cheap cases (a file at another sample rate, an operator's section in a slot the design
-//! writes) before the step check, the slow part. A change to what generation produces goes
-//! here, not in `main.rs`.
+//! [`install::prepare`] and [`install::finish`], which call [`crate::generate`],
+//! [`robustness_gate`] and [`step_check`] themselves, because install refuses the cheap cases
+//! (a file at another sample rate, an operator's section in a slot the design writes) before
+//! the step check, the slow part. A change to what generation produces goes here, not in
+//! `main.rs`.
 
 use crate::Error;
 use crate::analysis::robustness::{self, Assessment};
@@ -15,6 +16,8 @@ use crate::analysis::{plots, report};
 use crate::design::Design;
 use crate::fixed::{self, FixedConfig, StepCheck};
 use crate::pipeline::{self, Generated};
+
+pub mod install;
 
 /// What the command line lets a user change about a generation.
 #[derive(Clone, Copy, Debug, Default)]

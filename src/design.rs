@@ -73,6 +73,33 @@ pub fn load_with_text(path: &Path) -> Result<(Design, String), DesignError> {
     Ok((parse(text, &file)?, text.to_string()))
 }
 
+/// How the outputs name the design file, whatever path was typed: relative to the root of
+/// the repository that holds it (the nearest directory above it with a `.git`), else its
+/// file name. Outputs then do not depend on the working directory or on where a checkout
+/// lives (`/abs/repo/designs/x.json`, `../designs/x.json` from `generated/`, and
+/// `designs/x.json` all give `designs/x.json`).
+pub fn provenance_path(path: &Path) -> String {
+    let real = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+    let file_name = || {
+        real.file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_else(|| path.to_string_lossy().into_owned())
+    };
+    for root in real.ancestors().skip(1) {
+        if root.join(".git").exists() {
+            return match real.strip_prefix(root) {
+                Ok(rel) => rel
+                    .components()
+                    .map(|c| c.as_os_str().to_string_lossy().into_owned())
+                    .collect::<Vec<_>>()
+                    .join("/"),
+                Err(_) => file_name(),
+            };
+        }
+    }
+    file_name()
+}
+
 /// The file's bytes, at most [`crate::limits::MAX_DESIGN_BYTES`]; an I/O error for a file
 /// (shown as `file`) that cannot be read or is larger.
 fn read_capped(path: &Path, file: &str) -> Result<Vec<u8>, DesignError> {

@@ -27,146 +27,166 @@ enum Tool {
     /// sections modalgen wrote, keeps an operator's sections in other slots and every other
     /// byte, adds missing modules in sorted order, keeps a timestamped backup
     /// (PATH.YYYYMMDD-HHMMSS.bak, UTC) and writes atomically, keeping owner, group and mode.
-    Install {
-        /// The design file.
-        design: PathBuf,
-        /// The site's foton filter file (e.g. chans/L1SUSMC1.txt).
-        #[arg(long)]
-        filter_file: PathBuf,
-        /// Install even when the closed loop is unstable.
-        #[arg(long)]
-        allow_unstable: bool,
-        /// Install without the fixed-point step check (output.fixed_point).
-        #[arg(long)]
-        skip_step_check: bool,
-        /// Install even when the robustness gate (the design's `robustness` block) finds the
-        /// design fragile.
-        #[arg(long)]
-        allow_fragile: bool,
-    },
+    Install(InstallArgs),
     /// Closed-loop analysis of a design (docs/method.md#analysis-definitions): sensor-noise
     /// and ground transmission to the target, noise at the target, settling times, per-mode
     /// contributions, the classic baseline, the robustness assessment, the engage, saturation
     /// and trip runs (docs/wiring.md#engage-saturation-and-trips), and optionally Monte-Carlo
     /// robustness at more spreads.
-    Analyze {
-        design: PathBuf,
-        /// Machine-readable report (schema modalgen/analysis/v1).
-        #[arg(long)]
-        json: bool,
-        /// Extra transmission frequencies in Hz, comma-separated (20 Hz is always included).
-        #[arg(long, value_delimiter = ',')]
-        frequencies: Vec<f64>,
-        /// Monte-Carlo spreads to add to the report, comma-separated (e.g. 0.05,0.1,0.2).
-        #[arg(long, value_delimiter = ',')]
-        montecarlo_spreads: Vec<f64>,
-        /// Trials per Monte-Carlo spread (at most 1000000).
-        #[arg(long, default_value_t = 1000, value_parser = trials_arg)]
-        trials: usize,
-        /// Monte-Carlo seed.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Analyse even when the closed loop is unstable.
-        #[arg(long)]
-        allow_unstable: bool,
-    },
+    Analyze(AnalyzeArgs),
     /// Monte-Carlo robustness (docs/method.md#analysis-definitions): plant parameters
     /// perturbed by U[1 − p, 1 + p], controller and estimator nominal; unstable fraction
     /// with a 95 % Wilson interval.
-    Montecarlo {
-        design: PathBuf,
-        /// Trials (at most 1000000).
-        #[arg(long, default_value_t = 1000, value_parser = trials_arg)]
-        trials: usize,
-        /// p: each factor is drawn from U[1 − p, 1 + p].
-        #[arg(long, default_value_t = 0.2)]
-        spread: f64,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Perturbed parameters, comma-separated (default: the design's
-        /// `robustness.parameters`): all, stage, calibration, masses, inertias, lengths,
-        /// break_offs, mass, pitch_inertia, wire_length, break_off_above, break_off_below,
-        /// wire_half_separation, wire_radius, youngs_modulus, sensor_gain, actuator_gain,
-        /// extra_delay_samples.
-        #[arg(long)]
-        parameters: Option<String>,
-        /// N of the extra drive delay 0…N samples (default: the design's
-        /// `robustness.max_extra_delay_samples`).
-        #[arg(long, value_parser = clap::value_parser!(u64).range(0..=64))]
-        max_extra_delay: Option<u64>,
-        /// Also compute the settling times of the stable trials (slower).
-        #[arg(long)]
-        settling: bool,
-        /// Worker threads, 1 to 256 (default: rayon's, one per core); results do not depend
-        /// on it.
-        #[arg(long, value_parser = threads_arg)]
-        threads: Option<usize>,
-        #[arg(long)]
-        json: bool,
-    },
+    Montecarlo(MontecarloArgs),
     /// Trade-off sweep over log grids of R1 and R2 (paper §5.3, Fig. 19–20), or of one mode's
     /// gain (`--mode I --gain A:B:N`, paper §5.2): noise at 20 Hz per sensor, settling, the
     /// 10 s mark, ±5 % Monte-Carlo unstable fraction, best point.
-    Sweep {
-        design: PathBuf,
-        /// R1 grid A:B:N (log-spaced, inclusive; N ≤ 1000, R1 × R2 points ≤ 10000).
-        #[arg(long, requires = "r2", conflicts_with_all = ["mode", "gain"], value_parser = grid_arg)]
-        r1: Option<String>,
-        /// R2 grid A:B:N (log-spaced, inclusive; N ≤ 1000); sets measurement_ratios =
-        /// [1, R2, R2, …].
-        #[arg(long, requires = "r1", value_parser = grid_arg)]
-        r2: Option<String>,
-        /// The mode (1-based) whose controller gain is swept (with --gain).
-        #[arg(long, requires = "gain")]
-        mode: Option<usize>,
-        /// Gain grid A:B:N (log-spaced, inclusive; N ≤ 1000) for --mode.
-        #[arg(long, requires = "mode", value_parser = grid_arg)]
-        gain: Option<String>,
-        /// Write the sweep maps (paper Fig. 19–20: sweep_noise.svg, sweep_settling.svg) of an
-        /// (R1, R2) sweep into this directory.
-        #[arg(long)]
-        plots: Option<PathBuf>,
-        /// Monte-Carlo trials per point at ±5 % (0 = none; points × trials ≤ 1000000).
-        #[arg(long, default_value_t = 50, value_parser = trials_arg)]
-        trials: usize,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        #[arg(long)]
-        json: bool,
-    },
+    Sweep(SweepArgs),
     /// Robustness-constrained co-design of modal gains, controller poles and estimator
     /// weights (the design's `tune` block, or its defaults): minimise the sensor noise at the
     /// target subject to settling and a Monte-Carlo unstable-fraction bound; writes the
     /// tuned design and prints a report (before/after, Pareto front, per-mode diagnostic).
-    Tune {
-        design: PathBuf,
-        /// Where to write the tuned design (default: print the report only).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Rename the tuned design (its `name`, hence its output folder).
-        #[arg(long)]
-        name: Option<String>,
-        /// Write the Pareto front as SVG.
-        #[arg(long)]
-        pareto_svg: Option<PathBuf>,
-        /// Write the report as markdown.
-        #[arg(long)]
-        report: Option<PathBuf>,
-        /// Worker threads, 1 to 256 (default: one per core); the result does not depend on it.
-        #[arg(long, value_parser = threads_arg)]
-        threads: Option<usize>,
-        /// Stop the search after this many candidate evaluations.
-        #[arg(long)]
-        max_evaluations: Option<usize>,
-        /// Machine-readable report (schema modalgen/tune/v1) on stdout.
-        #[arg(long)]
-        json: bool,
-    },
+    Tune(TuneArgs),
     /// foton filter-file tools.
     Foton {
         #[command(subcommand)]
         tool: FotonTool,
     },
+}
+
+// `modalgen install` (the variant's doc comment is its help).
+#[derive(Args, Debug)]
+struct InstallArgs {
+    /// The design file.
+    design: PathBuf,
+    /// The site's foton filter file (e.g. chans/L1SUSMC1.txt).
+    #[arg(long)]
+    filter_file: PathBuf,
+    /// Install even when the closed loop is unstable.
+    #[arg(long)]
+    allow_unstable: bool,
+    /// Install without the fixed-point step check (output.fixed_point).
+    #[arg(long)]
+    skip_step_check: bool,
+    /// Install even when the robustness gate (the design's `robustness` block) finds the
+    /// design fragile.
+    #[arg(long)]
+    allow_fragile: bool,
+}
+
+// `modalgen analyze` (the variant's doc comment is its help).
+#[derive(Args, Debug)]
+struct AnalyzeArgs {
+    design: PathBuf,
+    /// Machine-readable report (schema modalgen/analysis/v1).
+    #[arg(long)]
+    json: bool,
+    /// Extra transmission frequencies in Hz, comma-separated (20 Hz is always included).
+    #[arg(long, value_delimiter = ',')]
+    frequencies: Vec<f64>,
+    /// Monte-Carlo spreads to add to the report, comma-separated (e.g. 0.05,0.1,0.2).
+    #[arg(long, value_delimiter = ',')]
+    montecarlo_spreads: Vec<f64>,
+    /// Trials per Monte-Carlo spread (at most 1000000).
+    #[arg(long, default_value_t = 1000, value_parser = trials_arg)]
+    trials: usize,
+    /// Monte-Carlo seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Analyse even when the closed loop is unstable.
+    #[arg(long)]
+    allow_unstable: bool,
+}
+
+// `modalgen montecarlo` (the variant's doc comment is its help).
+#[derive(Args, Debug)]
+struct MontecarloArgs {
+    design: PathBuf,
+    /// Trials (at most 1000000).
+    #[arg(long, default_value_t = 1000, value_parser = trials_arg)]
+    trials: usize,
+    /// p: each factor is drawn from U[1 − p, 1 + p].
+    #[arg(long, default_value_t = 0.2)]
+    spread: f64,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Perturbed parameters, comma-separated (default: the design's
+    /// `robustness.parameters`): all, stage, calibration, masses, inertias, lengths,
+    /// break_offs, mass, pitch_inertia, wire_length, break_off_above, break_off_below,
+    /// wire_half_separation, wire_radius, youngs_modulus, sensor_gain, actuator_gain,
+    /// extra_delay_samples.
+    #[arg(long)]
+    parameters: Option<String>,
+    /// N of the extra drive delay 0…N samples (default: the design's
+    /// `robustness.max_extra_delay_samples`).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(0..=64))]
+    max_extra_delay: Option<u64>,
+    /// Also compute the settling times of the stable trials (slower).
+    #[arg(long)]
+    settling: bool,
+    /// Worker threads, 1 to 256 (default: rayon's, one per core); results do not depend
+    /// on it.
+    #[arg(long, value_parser = threads_arg)]
+    threads: Option<usize>,
+    #[arg(long)]
+    json: bool,
+}
+
+// `modalgen sweep` (the variant's doc comment is its help).
+#[derive(Args, Debug)]
+struct SweepArgs {
+    design: PathBuf,
+    /// R1 grid A:B:N (log-spaced, inclusive; N ≤ 1000, R1 × R2 points ≤ 10000).
+    #[arg(long, requires = "r2", conflicts_with_all = ["mode", "gain"], value_parser = grid_arg)]
+    r1: Option<String>,
+    /// R2 grid A:B:N (log-spaced, inclusive; N ≤ 1000); sets measurement_ratios =
+    /// [1, R2, R2, …].
+    #[arg(long, requires = "r1", value_parser = grid_arg)]
+    r2: Option<String>,
+    /// The mode (1-based) whose controller gain is swept (with --gain).
+    #[arg(long, requires = "gain")]
+    mode: Option<usize>,
+    /// Gain grid A:B:N (log-spaced, inclusive; N ≤ 1000) for --mode.
+    #[arg(long, requires = "mode", value_parser = grid_arg)]
+    gain: Option<String>,
+    /// Write the sweep maps (paper Fig. 19–20: sweep_noise.svg, sweep_settling.svg) of an
+    /// (R1, R2) sweep into this directory.
+    #[arg(long)]
+    plots: Option<PathBuf>,
+    /// Monte-Carlo trials per point at ±5 % (0 = none; points × trials ≤ 1000000).
+    #[arg(long, default_value_t = 50, value_parser = trials_arg)]
+    trials: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    #[arg(long)]
+    json: bool,
+}
+
+// `modalgen tune` (the variant's doc comment is its help).
+#[derive(Args, Debug)]
+struct TuneArgs {
+    design: PathBuf,
+    /// Where to write the tuned design (default: print the report only).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Rename the tuned design (its `name`, hence its output folder).
+    #[arg(long)]
+    name: Option<String>,
+    /// Write the Pareto front as SVG.
+    #[arg(long)]
+    pareto_svg: Option<PathBuf>,
+    /// Write the report as markdown.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Worker threads, 1 to 256 (default: one per core); the result does not depend on it.
+    #[arg(long, value_parser = threads_arg)]
+    threads: Option<usize>,
+    /// Stop the search after this many candidate evaluations.
+    #[arg(long)]
+    max_evaluations: Option<usize>,
+    /// Machine-readable report (schema modalgen/tune/v1) on stdout.
+    #[arg(long)]
+    json: bool,
 }
 
 /// `--trials`: a whole number within `modalgen::limits::MAX_TRIALS`.
@@ -269,13 +289,10 @@ struct Cli {
 /// file's name in front.
 fn run_one(cli: &Cli, path: &Path) -> Result<String, modalgen::Error> {
     let design = modalgen::design::load(path)?;
-    let shown = provenance_path(path);
+    let shown = modalgen::design::provenance_path(path);
     let with_file = |e: modalgen::Error| match e {
         modalgen::Error::Design(_) | modalgen::Error::Io { .. } => e,
-        other => modalgen::Error::InDesign {
-            file: shown.clone(),
-            source: Box::new(other),
-        },
+        other => in_design(&shown, other),
     };
     let options = modalgen::build::BuildOptions {
         allow_unstable: cli.allow_unstable,
@@ -283,7 +300,42 @@ fn run_one(cli: &Cli, path: &Path) -> Result<String, modalgen::Error> {
         allow_fragile: cli.allow_fragile,
     };
     let build = modalgen::build::build(&design, &shown, options).map_err(with_file)?;
-    for q in build.verdict.failed() {
+    print_verdict(&shown, &build.verdict);
+    if cli.strict && !build.verdict.all_met() {
+        return Err(in_design(&shown, strict_refusal(&build.verdict)));
+    }
+    let files: Vec<(&str, String)> = build
+        .files
+        .iter()
+        .map(|(n, c)| (n.as_str(), c.clone()))
+        .collect();
+    let dir = cli.out.join(&design.name);
+    if cli.check {
+        let regenerate = modalgen::emit::regenerate_command(&shown);
+        modalgen::output::check_up_to_date(&dir, &files, &regenerate)?;
+        return Ok(format!("{}: up to date", dir.display()));
+    }
+    let written = modalgen::output::publish_dir(&dir, &files)?;
+    Ok(summary_line(
+        &build.generated,
+        &dir,
+        written.len(),
+        files.len(),
+    ))
+}
+
+/// `error` about the design file `shown`.
+fn in_design(shown: &str, error: modalgen::Error) -> modalgen::Error {
+    modalgen::Error::InDesign {
+        file: shown.to_string(),
+        source: Box::new(error),
+    }
+}
+
+/// On stderr: each requirement of report.md's verdict that is not met, with its remedy, and
+/// each warning.
+fn print_verdict(shown: &str, verdict: &modalgen::analysis::verdict::Verdict) {
+    for q in verdict.failed() {
         eprintln!(
             "{shown}: requirement not met: {}: {}{}",
             q.name,
@@ -293,68 +345,44 @@ fn run_one(cli: &Cli, path: &Path) -> Result<String, modalgen::Error> {
                 .map_or(String::new(), |fix| format!(" ({fix})"))
         );
     }
-    for w in &build.verdict.warnings {
+    for w in &verdict.warnings {
         eprintln!("{shown}: warning: {w}");
     }
-    if cli.strict && !build.verdict.all_met() {
-        let failed: Vec<&str> = build.verdict.failed().map(|q| q.name.as_str()).collect();
-        return Err(modalgen::Error::InDesign {
-            file: shown.clone(),
-            source: Box::new(modalgen::Error::Stage {
-                stage: "verdict",
-                message: format!(
-                    "--strict: {} requirement(s) not met ({}); nothing written",
-                    failed.len(),
-                    failed.join(", ")
-                ),
-            }),
-        });
+}
+
+/// Why `--strict` writes nothing: the requirements not met.
+fn strict_refusal(verdict: &modalgen::analysis::verdict::Verdict) -> modalgen::Error {
+    let failed: Vec<&str> = verdict.failed().map(|q| q.name.as_str()).collect();
+    modalgen::Error::Stage {
+        stage: "verdict",
+        message: format!(
+            "--strict: {} requirement(s) not met ({}); nothing written",
+            failed.len(),
+            failed.join(", ")
+        ),
     }
-    let generated = &build.generated;
-    let files: Vec<(&str, String)> = build
-        .files
-        .iter()
-        .map(|(n, c)| (n.as_str(), c.clone()))
-        .collect();
-    let dir = cli.out.join(&design.name);
-    if cli.check {
-        if let Some(debris) = modalgen::output::interrupted_write(&dir) {
-            return Err(modalgen::Error::Io {
-                path: dir.display().to_string(),
-                message: format!(
-                    "interrupted write (a run was killed while publishing; left: {debris}): \
-                     rerun `{}` to finish it",
-                    modalgen::emit::regenerate_command(&shown)
-                ),
-            });
-        }
-        let stale = modalgen::output::stale_files(&dir, &files);
-        if stale.is_empty() {
-            return Ok(format!("{}: up to date", dir.display()));
-        }
-        return Err(modalgen::Error::Io {
-            path: dir.display().to_string(),
-            message: format!(
-                "stale or missing: {}; regenerate with `{}` and commit the result",
-                stale.join(", "),
-                modalgen::emit::regenerate_command(&shown)
-            ),
-        });
-    }
-    let written = modalgen::output::publish_dir(&dir, &files)?;
-    let classic = generated
-        .controller
-        .banks
+}
+
+/// The line printed for a generated design: its modes and banks, the closed loop's spectral
+/// radius, and how many of its `total` files in `dir` were `written`.
+fn summary_line(
+    generated: &modalgen::Generated,
+    dir: &Path,
+    written: usize,
+    total: usize,
+) -> String {
+    let banks = &generated.controller.banks;
+    let classic = banks
         .iter()
         .filter(|b| b.role == modalgen::banks::Role::Classic)
         .count();
-    Ok(format!(
+    format!(
         "{}: {} modes, {} banks ({} in the controller{}), closed-loop spectral radius {:.12}; \
          {}: {}",
-        design.name,
+        generated.design.name,
         generated.modes.len(),
-        generated.controller.banks.len(),
-        generated.controller.banks.len() - classic,
+        banks.len(),
+        banks.len() - classic,
         if classic > 0 {
             format!(", {classic} classic baseline")
         } else {
@@ -362,12 +390,12 @@ fn run_one(cli: &Cli, path: &Path) -> Result<String, modalgen::Error> {
         },
         generated.closed_loop_spectral_radius(),
         dir.display(),
-        if written.is_empty() {
+        if written == 0 {
             "up to date, nothing rewritten".to_string()
         } else {
-            format!("{} of {} files written", written.len(), files.len())
+            format!("{written} of {total} files written")
         }
-    ))
+    )
 }
 
 /// On stderr: a failed robustness gate that `--allow-fragile` let through, and an
@@ -389,138 +417,46 @@ fn warn_robustness(
     }
 }
 
-/// How the outputs name the design file, whatever path was typed: relative to the root of
-/// the repository that holds it (the nearest directory above it with a `.git`), else its
-/// file name. Outputs then do not depend on the working directory or on where a checkout
-/// lives (`/abs/repo/designs/x.json`, `../designs/x.json` from `generated/`, and
-/// `designs/x.json` all give `designs/x.json`).
-fn provenance_path(path: &Path) -> String {
-    let real = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
-    let file_name = || {
-        real.file_name()
-            .map(|f| f.to_string_lossy().into_owned())
-            .unwrap_or_else(|| path.to_string_lossy().into_owned())
+/// `modalgen install`: generate, render our filter file, merge it into the site's file
+/// ([`modalgen::build::install`], which says why the file is read twice).
+fn install(args: &InstallArgs) -> Result<(), modalgen::Error> {
+    use modalgen::build::install::{self, ATTEMPTS, Installed};
+    let design = modalgen::design::load(&args.design)?;
+    let shown = modalgen::design::provenance_path(&args.design);
+    let options = modalgen::build::BuildOptions {
+        allow_unstable: args.allow_unstable,
+        skip_step_check: args.skip_step_check,
+        allow_fragile: args.allow_fragile,
     };
-    for root in real.ancestors().skip(1) {
-        if root.join(".git").exists() {
-            return match real.strip_prefix(root) {
-                Ok(rel) => rel
-                    .components()
-                    .map(|c| c.as_os_str().to_string_lossy().into_owned())
-                    .collect::<Vec<_>>()
-                    .join("/"),
-                Err(_) => file_name(),
-            };
-        }
-    }
-    file_name()
-}
-
-fn io_error(path: &Path, e: std::io::Error) -> modalgen::Error {
-    modalgen::Error::Io {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    }
-}
-
-/// A site's filter file, as bytes and decoded ([`modalgen::foton::decode`]: UTF-8, or
-/// Latin-1 when only comment lines hold other bytes, so that they are written back as they
-/// were).
-fn read_filter_file(path: &Path) -> Result<(Vec<u8>, modalgen::foton::Decoded), modalgen::Error> {
-    use std::io::Read;
-    let limit = modalgen::foton::MAX_FILE_BYTES as u64;
-    let meta = std::fs::metadata(path).map_err(|e| io_error(path, e))?;
-    if !meta.is_file() {
-        return Err(modalgen::Error::Io {
-            path: path.display().to_string(),
-            message: "not a regular file: --filter-file takes the site's foton filter file \
-                      (e.g. chans/L1SUSMC1.txt)"
-                .into(),
-        });
-    }
-    let mut bytes = Vec::new();
-    std::fs::File::open(path)
-        .and_then(|f| f.take(limit + 1).read_to_end(&mut bytes))
-        .map_err(|e| io_error(path, e))?;
-    let decoded = modalgen::foton::decode(&bytes).map_err(|e| modalgen::Error::Io {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    })?;
-    Ok((bytes, decoded))
-}
-
-/// `modalgen install`: generate, render our filter file, merge it into the site's file.
-/// The file is read twice: once before the slow step check so that a file install would
-/// refuse is refused at once, and again just before writing, so that an edit saved in the
-/// meantime is merged rather than lost; [`modalgen::output::replace_file`] then refuses to
-/// replace a file that changed since that read, and the merge is redone on the new content.
-fn install(
-    design_path: &Path,
-    filter_file: &Path,
-    allow_unstable: bool,
-    skip_step_check: bool,
-    allow_fragile: bool,
-) -> Result<(), modalgen::Error> {
-    /// Merges attempted before install gives up on a file that keeps changing.
-    const ATTEMPTS: usize = 3;
-    let design = modalgen::design::load(design_path)?;
-    let shown = provenance_path(design_path);
-    let with_file = |e: modalgen::Error| modalgen::Error::InDesign {
-        file: shown.clone(),
-        source: Box::new(e),
+    let filter_file = args.filter_file.as_path();
+    let prepared = install::prepare(&design, &shown, filter_file, options)?;
+    warn_robustness(&shown, &prepared.robustness, &prepared.generated);
+    let on_retry = |attempt: usize| {
+        eprintln!(
+            "install: {} changed while install ran (attempt {attempt} of {ATTEMPTS}); \
+             merging again into the new content",
+            filter_file.display()
+        )
     };
-    let in_filter_file = |e: modalgen::foton::FotonError| modalgen::Error::Io {
-        path: filter_file.display().to_string(),
-        message: e.to_string(),
-    };
-    let generated =
-        modalgen::generate(&design, modalgen::Options { allow_unstable }).map_err(with_file)?;
-    let ours = modalgen::emit::foton::render(&generated, &shown)?;
-    // The cheap refusals (sample rate, file format, an operator's section in a slot the
-    // design writes) before the step check.
-    let (_, first) = read_filter_file(filter_file)?;
-    modalgen::foton::install(&first.text, &ours).map_err(in_filter_file)?;
-    let assessment = modalgen::build::robustness_gate(&generated, allow_fragile, allow_unstable)
-        .map_err(with_file)?;
-    warn_robustness(&shown, &assessment, &generated);
-    modalgen::build::step_check(&generated, skip_step_check).map_err(with_file)?;
-    for attempt in 1..=ATTEMPTS {
-        let (bytes, decoded) = read_filter_file(filter_file)?;
-        let (merged, changes) =
-            modalgen::foton::install(&decoded.text, &ours).map_err(in_filter_file)?;
-        if merged == decoded.text {
+    match install::finish(&prepared, &shown, filter_file, options, &on_retry)? {
+        Installed::Unchanged { changes } => {
             print_changes(&changes)?;
-            return say(&format!("{}: unchanged\n", filter_file.display()));
+            say(&format!("{}: unchanged\n", filter_file.display()))
         }
-        match modalgen::output::replace_file(
-            filter_file,
-            &bytes,
-            &modalgen::foton::encode(&merged, decoded.encoding).map_err(in_filter_file)?,
-            std::time::SystemTime::now(),
-        )? {
-            modalgen::output::Replacement::Replaced { file, backup } => {
-                print_changes(&changes)?;
-                return say(&format!(
-                    "{}: installed {} module(s); previous version in {}\n",
-                    file.display(),
-                    changes.len(),
-                    backup.display()
-                ));
-            }
-            modalgen::output::Replacement::Changed => eprintln!(
-                "install: {} changed while install ran (attempt {attempt} of {ATTEMPTS}); \
-                 merging again into the new content",
-                filter_file.display()
-            ),
+        Installed::Replaced {
+            file,
+            backup,
+            changes,
+        } => {
+            print_changes(&changes)?;
+            say(&format!(
+                "{}: installed {} module(s); previous version in {}\n",
+                file.display(),
+                changes.len(),
+                backup.display()
+            ))
         }
     }
-    Err(modalgen::Error::Io {
-        path: filter_file.display().to_string(),
-        message: format!(
-            "the file changed during each of {ATTEMPTS} attempts to install into it; nothing \
-             was changed: save and close it in foton, then install again"
-        ),
-    })
 }
 
 /// One line per installed module: what changed, and which sections were kept or removed.
@@ -637,17 +573,17 @@ impl Progress {
 }
 
 /// `modalgen analyze`.
-#[allow(clippy::too_many_arguments)]
-fn analyze(
-    path: &Path,
-    json: bool,
-    frequencies: &[f64],
-    spreads: &[f64],
-    trials: usize,
-    seed: u64,
-    allow_unstable: bool,
-) -> Result<(), modalgen::Error> {
+fn analyze(args: &AnalyzeArgs) -> Result<(), modalgen::Error> {
     use modalgen::analysis::{montecarlo, report};
+    let AnalyzeArgs {
+        design: ref path,
+        json,
+        ref frequencies,
+        montecarlo_spreads: ref spreads,
+        trials,
+        seed,
+        allow_unstable,
+    } = *args;
     let g = load_generated(path, allow_unstable)?;
     let mut options = report::AnalyzeOptions::default();
     options.frequencies_hz.extend_from_slice(frequencies);
@@ -702,19 +638,19 @@ fn analyze(
 }
 
 /// `modalgen montecarlo`.
-#[allow(clippy::too_many_arguments)]
-fn montecarlo(
-    path: &Path,
-    trials: usize,
-    spread: f64,
-    seed: u64,
-    parameters: Option<&str>,
-    max_extra_delay: Option<u64>,
-    settling: bool,
-    threads: Option<usize>,
-    json: bool,
-) -> Result<(), modalgen::Error> {
+fn montecarlo(args: &MontecarloArgs) -> Result<(), modalgen::Error> {
     use modalgen::analysis::montecarlo;
+    let MontecarloArgs {
+        design: ref path,
+        trials,
+        spread,
+        seed,
+        ref parameters,
+        max_extra_delay,
+        settling,
+        threads,
+        json,
+    } = *args;
     let g = load_generated(path, false)?;
     let mut options = montecarlo::Options::for_design(&g.design, trials, spread, seed);
     if let Some(parameters) = parameters {
@@ -753,15 +689,17 @@ enum SweepGrid<'a> {
 }
 
 /// `modalgen sweep`.
-fn sweep(
-    path: &Path,
-    grid: SweepGrid,
-    trials: usize,
-    seed: u64,
-    plots: Option<&Path>,
-    json: bool,
-) -> Result<(), modalgen::Error> {
+fn sweep(args: &SweepArgs) -> Result<(), modalgen::Error> {
     use modalgen::analysis::sweep;
+    let SweepArgs {
+        design: ref path,
+        trials,
+        seed,
+        ref plots,
+        json,
+        ..
+    } = *args;
+    let grid = args.grid()?;
     let parse = |text: &str, name: &'static str| {
         sweep::parse_grid(text).map_err(|source| modalgen::Error::Argument {
             option: name,
@@ -827,70 +765,39 @@ fn sweep(
     }
 }
 
+impl SweepArgs {
+    /// The grid asked for: --r1 and --r2, or --mode and --gain.
+    fn grid(&self) -> Result<SweepGrid<'_>, modalgen::Error> {
+        match (&self.r1, &self.r2, self.mode, &self.gain) {
+            (Some(r1), Some(r2), None, None) => Ok(SweepGrid::Weights { r1, r2 }),
+            (None, None, Some(mode), Some(gain)) => Ok(SweepGrid::Gain { mode, gain }),
+            _ => Err(modalgen::Error::Invalid {
+                path: "sweep",
+                message: "give either --r1 A:B:N --r2 A:B:N or --mode I --gain A:B:N".into(),
+            }),
+        }
+    }
+}
+
 /// `modalgen tune`.
-#[allow(clippy::too_many_arguments)]
-fn tune(
-    path: &Path,
-    out: Option<&Path>,
-    name: Option<&str>,
-    pareto_svg: Option<&Path>,
-    report_path: Option<&Path>,
-    threads: Option<usize>,
-    max_evaluations: Option<usize>,
-    json: bool,
-) -> Result<(), modalgen::Error> {
-    let (design, text) = modalgen::design::load_with_text(path)?;
-    let shown = path.display().to_string();
-    let g = modalgen::generate(
-        &design,
-        modalgen::Options {
-            allow_unstable: true,
-        },
-    )
-    .map_err(|e| modalgen::Error::InDesign {
-        file: shown.clone(),
-        source: Box::new(e),
-    })?;
-    let spec = design.tune.clone().unwrap_or_default();
+fn tune(args: &TuneArgs) -> Result<(), modalgen::Error> {
+    let (design, text) = modalgen::design::load_with_text(&args.design)?;
+    let shown = args.design.display().to_string();
     let t0 = std::time::Instant::now();
     let progress = |line: &str| eprintln!("tune: {line} [{:.1} s]", t0.elapsed().as_secs_f64());
     let options = modalgen::tune::Options {
-        threads,
-        max_evaluations,
+        threads: args.threads,
+        max_evaluations: args.max_evaluations,
         progress: Some(&progress),
     };
-    let outcome = modalgen::tune::run(&g, &spec, &options)?;
-    let tuned_text = modalgen::tune::report::tuned_design_text(&text, &design, &outcome, name)?;
-    // The tuned design is re-loaded and re-generated in full (banks included) for the report.
-    let tuned_design = modalgen::design::parse(&tuned_text, "(tuned design)")?;
-    let tuned = modalgen::generate(&tuned_design, modalgen::Options::default()).map_err(|e| {
-        modalgen::Error::Io {
-            path: "(tuned design)".into(),
-            message: e.to_string(),
-        }
-    })?;
-    let report = modalgen::tune::report::build(&g, &tuned, &outcome)?;
+    let tuned =
+        modalgen::tune::tune_design(&design, &text, &shown, args.name.as_deref(), &options)?;
     let elapsed = t0.elapsed().as_secs_f64();
-    let write = |p: &Path, content: String| -> Result<(), modalgen::Error> {
-        let dir = p
-            .parent()
-            .filter(|d| !d.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        let file = p
-            .file_name()
-            .and_then(|n| n.to_str())
-            .ok_or_else(|| modalgen::Error::Io {
-                path: p.display().to_string(),
-                message: "not a file name".into(),
-            })?;
-        modalgen::output::write_all(dir, &[(file, content)])?;
-        Ok(())
-    };
     // The Pareto chart is drawn before anything is written; if there is nothing to draw (no
     // candidate got as far as screening), the design and the report that explains why are
     // still written, and the chart is skipped with a warning.
-    let svg = match pareto_svg {
-        Some(p) => match modalgen::tune::report::pareto_svg(&outcome) {
+    let svg = match &args.pareto_svg {
+        Some(p) => match modalgen::tune::report::pareto_svg(&tuned.outcome) {
             Ok(svg) => Some((p, svg)),
             Err(e) => {
                 eprintln!("tune: {} not written: {e}", p.display());
@@ -899,24 +806,27 @@ fn tune(
         },
         None => None,
     };
-    if let Some(p) = out {
-        write(p, tuned_text)?;
+    if let Some(p) = &args.out {
+        modalgen::output::write_file(p, tuned.text)?;
     }
     if let Some((p, svg)) = svg {
-        write(p, svg)?;
+        modalgen::output::write_file(p, svg)?;
     }
-    let markdown = modalgen::tune::markdown::to_markdown(&report, &outcome)?;
-    if let Some(p) = report_path {
-        write(p, markdown.clone())?;
+    let markdown = modalgen::tune::markdown::to_markdown(&tuned.report, &tuned.outcome)?;
+    if let Some(p) = &args.report {
+        modalgen::output::write_file(p, markdown.clone())?;
     }
-    if json {
-        print_value(&modalgen::tune::report::to_json(&report, &outcome))?;
+    if args.json {
+        print_value(&modalgen::tune::report::to_json(
+            &tuned.report,
+            &tuned.outcome,
+        ))?;
     } else {
         say(&markdown)?;
     }
     eprintln!(
         "tune: {} candidates evaluated in {elapsed:.1} s",
-        outcome.history.len()
+        tuned.outcome.history.len()
     );
     Ok(())
 }
@@ -924,13 +834,14 @@ fn tune(
 /// `modalgen foton check`: exit 0 when the file passes, 1 when it fails, 2 when it cannot be
 /// read (clap exits 2 on invalid arguments).
 fn foton_check(path: &Path, sample_rate_hz: Option<f64>, tolerance: f64) -> ExitCode {
-    use std::io::{Read, Write};
-    let limit = modalgen::foton::MAX_FILE_BYTES as u64 + 1;
-    let mut bytes = Vec::new();
-    if let Err(e) = std::fs::File::open(path).and_then(|f| f.take(limit).read_to_end(&mut bytes)) {
-        eprintln!("error: {}: {e}", path.display());
-        return ExitCode::from(2);
-    }
+    use std::io::Write;
+    let bytes = match modalgen::output::read_capped(path, modalgen::foton::MAX_FILE_BYTES as u64) {
+        Ok(bytes) => bytes,
+        Err(e) => {
+            eprintln!("error: {}: {e}", path.display());
+            return ExitCode::from(2);
+        }
+    };
     let options = modalgen::foton::CheckOptions {
         expected_sample_rate_hz: sample_rate_hz,
         tolerance,
@@ -966,20 +877,7 @@ fn foton_check(path: &Path, sample_rate_hz: Option<f64>, tolerance: f64) -> Exit
 fn main() -> ExitCode {
     let command = Command::parse();
     let result = match &command.tool {
-        Some(Tool::Install {
-            design,
-            filter_file,
-            allow_unstable,
-            skip_step_check,
-            allow_fragile,
-        }) => install(
-            design,
-            filter_file,
-            *allow_unstable,
-            *skip_step_check,
-            *allow_fragile,
-        )
-        .map(|()| true),
+        None => return generate_all(&command.generate),
         Some(Tool::Foton {
             tool:
                 FotonTool::Check {
@@ -988,97 +886,14 @@ fn main() -> ExitCode {
                     tolerance,
                 },
         }) => return foton_check(path, *sample_rate_hz, *tolerance),
-        Some(Tool::Analyze {
-            design,
-            json,
-            frequencies,
-            montecarlo_spreads,
-            trials,
-            seed,
-            allow_unstable,
-        }) => analyze(
-            design,
-            *json,
-            frequencies,
-            montecarlo_spreads,
-            *trials,
-            *seed,
-            *allow_unstable,
-        )
-        .map(|()| true),
-        Some(Tool::Montecarlo {
-            design,
-            trials,
-            spread,
-            seed,
-            parameters,
-            max_extra_delay,
-            settling,
-            threads,
-            json,
-        }) => montecarlo(
-            design,
-            *trials,
-            *spread,
-            *seed,
-            parameters.as_deref(),
-            *max_extra_delay,
-            *settling,
-            *threads,
-            *json,
-        )
-        .map(|()| true),
-        Some(Tool::Sweep {
-            design,
-            r1,
-            r2,
-            mode,
-            gain,
-            plots,
-            trials,
-            seed,
-            json,
-        }) => {
-            let grid = match (r1, r2, mode, gain) {
-                (Some(r1), Some(r2), None, None) => Some(SweepGrid::Weights { r1, r2 }),
-                (None, None, Some(mode), Some(gain)) => Some(SweepGrid::Gain { mode: *mode, gain }),
-                _ => None,
-            };
-            match grid {
-                Some(grid) => {
-                    sweep(design, grid, *trials, *seed, plots.as_deref(), *json).map(|()| true)
-                }
-                None => Err(modalgen::Error::Invalid {
-                    path: "sweep",
-                    message: "give either --r1 A:B:N --r2 A:B:N or --mode I --gain A:B:N".into(),
-                }),
-            }
-        }
-        Some(Tool::Tune {
-            design,
-            out,
-            name,
-            pareto_svg,
-            report,
-            threads,
-            max_evaluations,
-            json,
-        }) => tune(
-            design,
-            out.as_deref(),
-            name.as_deref(),
-            pareto_svg.as_deref(),
-            report.as_deref(),
-            *threads,
-            *max_evaluations,
-            *json,
-        )
-        .map(|()| true),
-        None => return generate_all(&command.generate),
+        Some(Tool::Install(args)) => install(args),
+        Some(Tool::Analyze(args)) => analyze(args),
+        Some(Tool::Montecarlo(args)) => montecarlo(args),
+        Some(Tool::Sweep(args)) => sweep(args),
+        Some(Tool::Tune(args)) => tune(args),
     };
     match result {
-        Ok(true) => ExitCode::SUCCESS,
-        Ok(false) => ExitCode::FAILURE,
+        Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE

@@ -1,5 +1,6 @@
 //! Writing outputs, the only module that does (with `main.rs`). Three ways, by what is
-//! written:
+//! written (and the reads that go with them: [`read_filter_file`], the file
+//! [`replace_file`] replaces; [`check_up_to_date`], `--check`'s comparison):
 //! * [`publish_dir`]: a design's whole output set (`generated/<name>/`), published by one
 //!   directory swap, so that a reader or a killed run never sees a mix of old and new files;
 //!   what a killed run leaves is repaired by the next one and reported by `--check`
@@ -38,81 +39,105 @@ struct Staged {
 /// the files that changed.
 pub fn write_all(dir: &Path, files: &[(&str, String)]) -> Result<Vec<PathBuf>, Error> {
     fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
-    let pid = std::process::id();
     let mut staged: Vec<Staged> = Vec::new();
-    let discard = |staged: &[Staged]| {
-        for s in staged {
-            let _ = fs::remove_file(&s.tmp);
-            if let Some(p) = &s.previous {
-                let _ = fs::remove_file(p);
-            }
-        }
-    };
     for (name, content) in files {
-        let target = dir.join(name);
-        let parent = target.parent().unwrap_or(dir).to_path_buf();
-        let leaf = target
-            .file_name()
-            .map(|f| f.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        if !is_relative_name(name) || leaf.is_empty() {
-            discard(&staged);
-            return Err(io(
-                &target,
-                std::io::Error::new(
-                    std::io::ErrorKind::InvalidInput,
-                    "output names must be relative paths without `..`",
-                ),
-            ));
-        }
-        if let Err(e) = fs::create_dir_all(&parent) {
-            discard(&staged);
-            return Err(io(&parent, e));
-        }
-        if fs::read(&target)
-            .map(|old| old == content.as_bytes())
-            .unwrap_or(false)
-        {
-            continue;
-        }
-        remove_dead_temporaries(&parent, &leaf);
-        let tmp = parent.join(format!(".{leaf}.tmp-{pid}"));
-        let written = fs::File::create(&tmp).and_then(|mut f| {
-            f.write_all(content.as_bytes())?;
-            // A replaced file keeps its permissions (a site's filter file may be group-writable
-            // or read-only to others on purpose).
-            if let Ok(meta) = fs::metadata(&target) {
-                f.set_permissions(meta.permissions())?;
+        match stage_file(dir, name, content) {
+            Ok(Some(s)) => staged.push(s),
+            Ok(None) => {}
+            Err(e) => {
+                discard(&staged);
+                return Err(e);
             }
-            f.sync_all()
-        });
-        let previous = parent.join(format!(".{leaf}.old-{pid}"));
-        let _ = fs::remove_file(&previous);
-        let previous = match written {
+        }
+    }
+    rename_staged(&staged)?;
+    for s in &staged {
+        if let Some(p) = &s.previous {
+            let _ = fs::remove_file(p);
+        }
+    }
+    sync_parents(dir, &staged);
+    Ok(staged.into_iter().map(|s| s.target).collect())
+}
+
+/// Step 1 of [`write_all`] for one file: its content in a synced temporary beside it, and a
+/// hard link to its previous version (to put back if a later rename fails); `None` when the
+/// file already holds `content`. On an error, what this call created is removed (the caller
+/// discards what earlier calls staged).
+fn stage_file(dir: &Path, name: &str, content: &str) -> Result<Option<Staged>, Error> {
+    let target = dir.join(name);
+    let parent = target.parent().unwrap_or(dir).to_path_buf();
+    let leaf = target
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    if !is_relative_name(name) || leaf.is_empty() {
+        return Err(io(
+            &target,
+            std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "output names must be relative paths without `..`",
+            ),
+        ));
+    }
+    fs::create_dir_all(&parent).map_err(|e| io(&parent, e))?;
+    if fs::read(&target)
+        .map(|old| old == content.as_bytes())
+        .unwrap_or(false)
+    {
+        return Ok(None);
+    }
+    remove_dead_temporaries(&parent, &leaf);
+    let pid = std::process::id();
+    let tmp = parent.join(format!(".{leaf}.tmp-{pid}"));
+    let written = fs::File::create(&tmp).and_then(|mut f| {
+        f.write_all(content.as_bytes())?;
+        // A replaced file keeps its permissions (a site's filter file may be group-writable
+        // or read-only to others on purpose).
+        if let Ok(meta) = fs::metadata(&target) {
+            f.set_permissions(meta.permissions())?;
+        }
+        f.sync_all()
+    });
+    let previous = parent.join(format!(".{leaf}.old-{pid}"));
+    let _ = fs::remove_file(&previous);
+    let previous = match written {
+        Err(e) => {
+            let _ = fs::remove_file(&tmp);
+            return Err(io(&tmp, e));
+        }
+        Ok(()) if target.is_file() => match fs::hard_link(&target, &previous) {
+            Ok(()) => Some(previous),
             Err(e) => {
                 let _ = fs::remove_file(&tmp);
-                discard(&staged);
-                return Err(io(&tmp, e));
+                return Err(io(&previous, e));
             }
-            Ok(()) if target.is_file() => match fs::hard_link(&target, &previous) {
-                Ok(()) => Some(previous),
-                Err(e) => {
-                    let _ = fs::remove_file(&tmp);
-                    discard(&staged);
-                    return Err(io(&previous, e));
-                }
-            },
-            Ok(()) => None,
-        };
-        staged.push(Staged {
-            tmp,
-            target,
-            previous,
-        });
+        },
+        Ok(()) => None,
+    };
+    Ok(Some(Staged {
+        tmp,
+        target,
+        previous,
+    }))
+}
+
+/// Remove the temporaries and previous-version links of `staged` (nothing renamed yet).
+fn discard(staged: &[Staged]) {
+    for s in staged {
+        let _ = fs::remove_file(&s.tmp);
+        if let Some(p) = &s.previous {
+            let _ = fs::remove_file(p);
+        }
     }
+}
+
+/// Step 2 of [`write_all`]: every temporary renamed over its file. If a rename fails, the
+/// files already replaced are put back from their previous versions (a file that was new is
+/// removed again) and the rest discarded, so the directory is as it was.
+fn rename_staged(staged: &[Staged]) -> Result<(), Error> {
     for (k, s) in staged.iter().enumerate() {
         if let Err(e) = fs::rename(&s.tmp, &s.target) {
-            // Put back what was already replaced; a file that was new is removed again.
             for done in &staged[..k] {
                 match &done.previous {
                     Some(p) => {
@@ -127,11 +152,12 @@ pub fn write_all(dir: &Path, files: &[(&str, String)]) -> Result<Vec<PathBuf>, E
             return Err(io(&s.target, e));
         }
     }
-    for s in &staged {
-        if let Some(p) = &s.previous {
-            let _ = fs::remove_file(p);
-        }
-    }
+    Ok(())
+}
+
+/// Step 3 of [`write_all`]: the renames made durable, by syncing each directory that
+/// received a file, and `dir`.
+fn sync_parents(dir: &Path, staged: &[Staged]) {
     let mut parents: Vec<&Path> = staged.iter().filter_map(|s| s.target.parent()).collect();
     parents.sort();
     parents.dedup();
@@ -140,7 +166,24 @@ pub fn write_all(dir: &Path, files: &[(&str, String)]) -> Result<Vec<PathBuf>, E
             let _ = d.sync_all();
         }
     }
-    Ok(staged.into_iter().map(|s| s.target).collect())
+}
+
+/// One file the user named (`tune --out`, `--report`, `--pareto-svg`), written by
+/// [`write_all`] into its directory (the current one for a bare name).
+pub fn write_file(path: &Path, content: String) -> Result<(), Error> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let file = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .ok_or_else(|| Error::Io {
+            path: path.display().to_string(),
+            message: "not a file name".into(),
+        })?;
+    write_all(dir, &[(file, content)])?;
+    Ok(())
 }
 
 /// Remove `.<leaf>.tmp-<pid>` and `.<leaf>.old-<pid>` in `dir` left by runs of
@@ -635,6 +678,67 @@ pub fn stale_files(dir: &Path, files: &[(&str, String)]) -> Vec<String> {
     extra.sort();
     stale.extend(extra);
     stale
+}
+
+/// `--check` of one design's output directory: `Ok` when `dir` holds exactly `files`; else
+/// an error naming what an interrupted run left, or the stale, missing and extra files, and
+/// the command that regenerates them (`regenerate`).
+pub fn check_up_to_date(
+    dir: &Path,
+    files: &[(&str, String)],
+    regenerate: &str,
+) -> Result<(), Error> {
+    if let Some(debris) = interrupted_write(dir) {
+        return Err(Error::Io {
+            path: dir.display().to_string(),
+            message: format!(
+                "interrupted write (a run was killed while publishing; left: {debris}): \
+                 rerun `{regenerate}` to finish it"
+            ),
+        });
+    }
+    let stale = stale_files(dir, files);
+    if stale.is_empty() {
+        return Ok(());
+    }
+    Err(Error::Io {
+        path: dir.display().to_string(),
+        message: format!(
+            "stale or missing: {}; regenerate with `{regenerate}` and commit the result",
+            stale.join(", ")
+        ),
+    })
+}
+
+/// At most `max_bytes` + 1 bytes of the file `path` (one more than allowed, so that the
+/// reader can tell a file that is too large).
+pub fn read_capped(path: &Path, max_bytes: u64) -> std::io::Result<Vec<u8>> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    fs::File::open(path).and_then(|f| f.take(max_bytes + 1).read_to_end(&mut bytes))?;
+    Ok(bytes)
+}
+
+/// The site's filter file that `install` merges into and [`replace_file`] replaces, as bytes
+/// (what `replace_file` expects to find) and decoded ([`crate::foton::decode`]: UTF-8, or
+/// Latin-1 when only comment lines hold other bytes, so that they are written back as they
+/// were).
+pub fn read_filter_file(path: &Path) -> Result<(Vec<u8>, crate::foton::Decoded), Error> {
+    let meta = fs::metadata(path).map_err(|e| io(path, e))?;
+    if !meta.is_file() {
+        return Err(Error::Io {
+            path: path.display().to_string(),
+            message: "not a regular file: --filter-file takes the site's foton filter file \
+                      (e.g. chans/L1SUSMC1.txt)"
+                .into(),
+        });
+    }
+    let bytes = read_capped(path, crate::foton::MAX_FILE_BYTES as u64).map_err(|e| io(path, e))?;
+    let decoded = crate::foton::decode(&bytes).map_err(|e| Error::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    Ok((bytes, decoded))
 }
 
 #[cfg(test)]

@@ -19,3 +19,56 @@ pub mod report;
 pub mod search;
 
 pub use search::{Options, Outcome, run};
+
+use crate::Error;
+use crate::design::{self, Design};
+use crate::pipeline;
+
+/// A tuned design: everything `modalgen tune` writes or prints.
+#[derive(Debug)]
+pub struct Tuned {
+    /// The search: tuned knobs and every candidate.
+    pub outcome: Outcome,
+    /// The tuned design file ([`report::tuned_design_text`]).
+    pub text: String,
+    /// Before/after figures on full generations, the Pareto front.
+    pub report: report::Report,
+}
+
+/// Tune `design` (whose file text is `text`, named `shown` in errors; `name` renames the
+/// tuned design): generate it (unstable loops allowed, tuning may stabilise them), search
+/// with its `tune` block (or the defaults), then re-load and re-generate the tuned design in
+/// full, banks included, for the report.
+pub fn tune_design(
+    design: &Design,
+    text: &str,
+    shown: &str,
+    name: Option<&str>,
+    options: &Options,
+) -> Result<Tuned, Error> {
+    let g = pipeline::generate(
+        design,
+        pipeline::Options {
+            allow_unstable: true,
+        },
+    )
+    .map_err(|e| Error::InDesign {
+        file: shown.to_string(),
+        source: Box::new(e),
+    })?;
+    let spec = design.tune.clone().unwrap_or_default();
+    let outcome = run(&g, &spec, options)?;
+    let tuned_text = report::tuned_design_text(text, design, &outcome, name)?;
+    let tuned_design = design::parse(&tuned_text, "(tuned design)")?;
+    let tuned =
+        pipeline::generate(&tuned_design, pipeline::Options::default()).map_err(|e| Error::Io {
+            path: "(tuned design)".into(),
+            message: e.to_string(),
+        })?;
+    let report = report::build(&g, &tuned, &outcome)?;
+    Ok(Tuned {
+        outcome,
+        text: tuned_text,
+        report,
+    })
+}
