@@ -26,7 +26,7 @@ use std::collections::BTreeMap;
 
 use super::ZpkParseError;
 use super::error::{FotonError, escape, excerpt};
-use super::model::{FilterFile, Item, SamplingRate, modules_lines};
+use super::model::{FilterFile, Item, SamplingRate, Section, modules_lines};
 use super::parse::{MAX_MODULE_NAME_CHARS, parse_filter_file};
 use crate::limits::ValueError;
 use crate::sos::{Cascade, Sos};
@@ -289,71 +289,99 @@ pub fn deviation(computed: &Cascade, file: &Cascade, sample_rate_hz: f64) -> Dev
     } else {
         (computed.gain - file.gain).abs() / file.gain.abs()
     };
-    let scaled = |c: f64, f: f64| (c - f).abs() / f.abs().max(1.0);
+    let same_len = computed.sections.len() == file.sections.len();
+    Deviation {
+        gain,
+        rows_in_order: same_len.then(|| rows_in_order(computed, file)),
+        factors: same_len.then(|| factors(computed, file)),
+        polynomials: polynomial_deviation(computed, file, &|s| (s.b1, s.b2))
+            .max(polynomial_deviation(computed, file, &|s| (s.a1, s.a2))),
+        response: response_deviation(computed, file, sample_rate_hz),
+    }
+}
+
+/// A pair of coefficients of a row: its numerator's (b1, b2) or its denominator's (a1, a2).
+type Pick<'a> = &'a dyn Fn(&Sos) -> (f64, f64);
+
+/// The difference of two coefficients relative to the file's, or absolute below 1.
+fn scaled(c: f64, f: f64) -> f64 {
+    (c - f).abs() / f.abs().max(1.0)
+}
+
+/// [`Deviation::rows_in_order`] of two cascades with as many rows.
+fn rows_in_order(computed: &Cascade, file: &Cascade) -> f64 {
     let row_dev = |c: &Sos, f: &Sos| {
         scaled(c.a1, f.a1)
             .max(scaled(c.a2, f.a2))
             .max(scaled(c.b1, f.b1))
             .max(scaled(c.b2, f.b2))
     };
-    let same_len = computed.sections.len() == file.sections.len();
-    let rows_in_order = same_len.then(|| {
-        computed
-            .sections
-            .iter()
-            .zip(&file.sections)
-            .map(|(c, f)| row_dev(c, f))
-            .fold(0.0, f64::max)
-    });
-    let factors = same_len.then(|| {
-        let num = |s: &Sos| (s.b1, s.b2);
-        let den = |s: &Sos| (s.a1, s.a2);
-        let matched = |pick: &dyn Fn(&Sos) -> (f64, f64)| {
-            let mut used = vec![false; computed.sections.len()];
-            let mut worst: f64 = 0.0;
-            for f in &file.sections {
-                let (f1, f2) = pick(f);
-                let best = computed
-                    .sections
-                    .iter()
-                    .enumerate()
-                    .filter(|(k, _)| !used[*k])
-                    .map(|(k, c)| {
-                        let (c1, c2) = pick(c);
-                        (k, scaled(c1, f1).max(scaled(c2, f2)))
-                    })
-                    .min_by(|a, b| a.1.total_cmp(&b.1));
-                if let Some((k, d)) = best {
-                    used[k] = true;
-                    worst = worst.max(d);
-                }
+    computed
+        .sections
+        .iter()
+        .zip(&file.sections)
+        .map(|(c, f)| row_dev(c, f))
+        .fold(0.0, f64::max)
+}
+
+/// [`Deviation::factors`] of two cascades with as many rows: numerator and denominator
+/// factors each matched greedily, a file row to its closest unused computed row.
+fn factors(computed: &Cascade, file: &Cascade) -> f64 {
+    let matched = |pick: Pick| {
+        let mut used = vec![false; computed.sections.len()];
+        let mut worst: f64 = 0.0;
+        for f in &file.sections {
+            let (f1, f2) = pick(f);
+            let best = computed
+                .sections
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| !used[*k])
+                .map(|(k, c)| {
+                    let (c1, c2) = pick(c);
+                    (k, scaled(c1, f1).max(scaled(c2, f2)))
+                })
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((k, d)) = best {
+                used[k] = true;
+                worst = worst.max(d);
             }
-            worst
-        };
-        matched(&num).max(matched(&den))
-    });
-    let polynomial = |c: &Cascade, pick: &dyn Fn(&Sos) -> (f64, f64)| {
-        c.sections.iter().fold(vec![1.0], |p, s| {
-            let (c1, c2) = pick(s);
-            let mut q = vec![0.0; p.len() + 2];
-            for (k, v) in p.iter().enumerate() {
-                q[k] += v;
-                q[k + 1] += v * c1;
-                q[k + 2] += v * c2;
-            }
-            q
-        })
+        }
+        worst
     };
-    let poly_dev = |pick: &dyn Fn(&Sos) -> (f64, f64)| {
-        let (pc, pf) = (polynomial(computed, pick), polynomial(file, pick));
-        let scale = pf.iter().fold(0.0, |m: f64, v| m.max(v.abs()));
-        let diff = (0..pc.len().max(pf.len()))
-            .map(|k| (pc.get(k).unwrap_or(&0.0) - pf.get(k).unwrap_or(&0.0)).abs())
-            .fold(0.0, f64::max);
-        if diff == 0.0 { 0.0 } else { diff / scale }
-    };
-    let polynomials = poly_dev(&|s| (s.b1, s.b2)).max(poly_dev(&|s| (s.a1, s.a2)));
-    let response = (0..200)
+    matched(&|s| (s.b1, s.b2)).max(matched(&|s| (s.a1, s.a2)))
+}
+
+/// The product of the rows' `1 + c1 z⁻¹ + c2 z⁻²` (`pick` chooses numerator or denominator),
+/// coefficients in powers of z⁻¹.
+fn polynomial(c: &Cascade, pick: Pick) -> Vec<f64> {
+    c.sections.iter().fold(vec![1.0], |p, s| {
+        let (c1, c2) = pick(s);
+        let mut q = vec![0.0; p.len() + 2];
+        for (k, v) in p.iter().enumerate() {
+            q[k] += v;
+            q[k + 1] += v * c1;
+            q[k + 2] += v * c2;
+        }
+        q
+    })
+}
+
+/// One half of [`Deviation::polynomials`]: `max |Δcoefficient| / max |file coefficient|` of
+/// the numerators or denominators (`pick`).
+fn polynomial_deviation(computed: &Cascade, file: &Cascade, pick: Pick) -> f64 {
+    let (pc, pf) = (polynomial(computed, pick), polynomial(file, pick));
+    let scale = pf.iter().fold(0.0, |m: f64, v| m.max(v.abs()));
+    let diff = (0..pc.len().max(pf.len()))
+        .map(|k| (pc.get(k).unwrap_or(&0.0) - pf.get(k).unwrap_or(&0.0)).abs())
+        .fold(0.0, f64::max);
+    if diff == 0.0 { 0.0 } else { diff / scale }
+}
+
+/// [`Deviation::response`]: the largest relative difference of the frequency responses on
+/// 200 log-spaced frequencies from 0.01 Hz to 0.45 fs.
+fn response_deviation(computed: &Cascade, file: &Cascade, sample_rate_hz: f64) -> f64 {
+    (0..200)
         .map(|k| {
             let f = 0.01 * (0.45 * sample_rate_hz / 0.01).powf(k as f64 / 199.0);
             let hf = file.response(f, sample_rate_hz);
@@ -361,14 +389,7 @@ pub fn deviation(computed: &Cascade, file: &Cascade, sample_rate_hz: f64) -> Dev
             let diff = (hc - hf).norm();
             if diff == 0.0 { 0.0 } else { diff / hf.norm() }
         })
-        .fold(0.0, f64::max);
-    Deviation {
-        gain,
-        rows_in_order,
-        factors,
-        polynomials,
-        response,
-    }
+        .fold(0.0, f64::max)
 }
 
 /// What [`check`] found for one section.
@@ -586,35 +607,114 @@ fn modules_list_lines(file: &FilterFile) -> BTreeMap<&str, usize> {
     at
 }
 
-/// [`check`] on a parsed file.
+/// [`check`] on a parsed file: the file-wide checks (sampling rate, `# MODULES` list
+/// against module blocks, final newline, duplicated DESIGN lines), then each section's, then
+/// the DESIGN lines without a section and the sections without a DESIGN line.
 pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
-    let mut findings = Vec::new();
-    let mut error = |line: Option<usize>, message: String| {
-        findings.push(Finding {
+    let mut findings = Findings::default();
+    let rate = check_sampling_rate(file, options.expected_sample_rate_hz, &mut findings);
+    let fs = rate.or(options.expected_sample_rate_hz);
+    check_module_list(file, &mut findings);
+    check_final_newline(file, &mut findings);
+    let designs = first_designs(file, &mut findings);
+    let mut seen: BTreeMap<(&str, u8), usize> = BTreeMap::new();
+    let mut sections = Vec::new();
+    for (block, s) in file.sections() {
+        check_section(block, s, &mut seen, &mut findings);
+        let design = designs
+            .get(&(s.module.as_str(), s.index))
+            .map(|(_, t)| t.clone());
+        let outcome = section_outcome(design.as_deref(), fs, s);
+        sections.push(SectionCheck {
+            module: s.module.clone(),
+            index: s.index,
+            line: s.line,
+            design,
+            outcome,
+        });
+    }
+    for ((module, index), (line, _)) in &designs {
+        if !seen.contains_key(&(*module, *index)) {
+            findings.warn(
+                Some(*line),
+                format!(
+                    "DESIGN for {} section {index} but no coefficient line",
+                    excerpt(module)
+                ),
+            );
+        }
+    }
+    for s in &sections {
+        if s.outcome == SectionOutcome::NoDesign {
+            findings.warn(
+                Some(s.line),
+                format!(
+                    "{} section {} has no DESIGN line (foton warns, and autoquack notes it)",
+                    excerpt(&s.module),
+                    s.index
+                ),
+            );
+        }
+    }
+    CheckReport {
+        sample_rate_hz: rate,
+        module_count: file.modules.len(),
+        tolerance: options.tolerance,
+        sections,
+        findings: findings.sorted(),
+    }
+}
+
+/// The findings of [`check_file`]'s steps, errors and warnings each in the order found.
+#[derive(Default)]
+struct Findings {
+    errors: Vec<Finding>,
+    warnings: Vec<Finding>,
+}
+
+impl Findings {
+    fn error(&mut self, line: Option<usize>, message: String) {
+        self.errors.push(Finding {
             severity: Severity::Error,
             line,
             message,
-        })
-    };
-    let mut notes = Vec::new();
-    let mut warn = |line: Option<usize>, message: String| {
-        notes.push(Finding {
+        });
+    }
+
+    fn warn(&mut self, line: Option<usize>, message: String) {
+        self.warnings.push(Finding {
             severity: Severity::Warning,
             line,
             message,
-        })
-    };
+        });
+    }
 
+    /// All findings by line, errors before warnings on one line, otherwise in the order
+    /// found (a stable sort).
+    fn sorted(self) -> Vec<Finding> {
+        let mut all = self.errors;
+        all.extend(self.warnings);
+        all.sort_by_key(|f| (f.line.unwrap_or(0), f.severity));
+        all
+    }
+}
+
+/// The file's `# SAMPLING RATE` (the first), checked against `expected` and against any
+/// later `# SAMPLING RATE` line.
+fn check_sampling_rate(
+    file: &FilterFile,
+    expected: Option<f64>,
+    findings: &mut Findings,
+) -> Option<f64> {
     let rates: Vec<&SamplingRate> = file.sampling_rates().collect();
-    let rate = rates.first().map(|r| r.rate_hz);
-    match (rates.first(), options.expected_sample_rate_hz) {
-        (None, None) => warn(
+    match (rates.first(), expected) {
+        (None, None) => findings.warn(
             None,
             "no `# SAMPLING RATE` line: foton needs it, and the RCG cannot detect a file \
              designed for the wrong rate"
                 .to_string(),
         ),
-        (None, Some(e)) => error(
+        (None, Some(e)) => findings.error(
             None,
             format!(
                 "no `# SAMPLING RATE` line, so the file cannot be checked against the model's \
@@ -622,7 +722,7 @@ pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
                  lines if it is right"
             ),
         ),
-        (Some(r), Some(e)) if r.rate_hz != e => error(
+        (Some(r), Some(e)) if r.rate_hz != e => findings.error(
             Some(r.line),
             format!(
                 "`# SAMPLING RATE {}`: the file is for {} Hz, the model runs at {e} Hz \
@@ -632,22 +732,24 @@ pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
         ),
         _ => {}
     }
-    if let Some(first) = rates.first() {
-        for r in &rates[1..] {
-            if r.rate_hz != first.rate_hz {
-                error(
-                    Some(r.line),
-                    format!(
-                        "a second `# SAMPLING RATE` says {} Hz, line {} says {} Hz",
-                        r.rate_hz, first.line, first.rate_hz
-                    ),
-                );
-            }
+    let first = rates.first()?;
+    for r in &rates[1..] {
+        if r.rate_hz != first.rate_hz {
+            findings.error(
+                Some(r.line),
+                format!(
+                    "a second `# SAMPLING RATE` says {} Hz, line {} says {} Hz",
+                    r.rate_hz, first.line, first.rate_hz
+                ),
+            );
         }
     }
-    let fs = rate.or(options.expected_sample_rate_hz);
+    Some(first.rate_hz)
+}
 
-    // Module list against blocks.
+/// The `# MODULES` list against the module blocks: present and sorted, every block listed
+/// and listed once, every listed module with a block, module names within the RCG's limit.
+fn check_module_list(file: &FilterFile, findings: &mut Findings) {
     let listed = file.listed_modules();
     let listed_at = modules_list_lines(file);
     let modules_line = file.items().find_map(|(_, i)| match i {
@@ -655,7 +757,7 @@ pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
         _ => None,
     });
     if listed.is_empty() {
-        error(
+        findings.error(
             None,
             "no `# MODULES` list: foton and install need it (open and save the file with foton \
              once)"
@@ -666,7 +768,7 @@ pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
         .windows(2)
         .any(|w| w[0].as_bytes() >= w[1].as_bytes())
     {
-        warn(
+        findings.warn(
             modules_line,
             "the `# MODULES` list is not sorted or has duplicates (foton writes it sorted)"
                 .to_string(),
@@ -676,7 +778,7 @@ pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
     for m in &file.modules {
         blocks.entry(m.name.as_str()).or_default().push(m.line);
         if m.name.len() > MAX_MODULE_NAME_CHARS {
-            error(
+            findings.error(
                 Some(m.line),
                 format!(
                     "module {} has {} characters; RCG module names have at most 39",
@@ -688,7 +790,7 @@ pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
     }
     for (name, lines) in &blocks {
         if lines.len() > 1 {
-            error(
+            findings.error(
                 Some(lines[1]),
                 format!(
                     "module {} has {} blocks (banners at lines {lines:?}): the RCG's partial \
@@ -699,7 +801,7 @@ pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
             );
         }
         if !listed.is_empty() && !listed.contains(name) {
-            error(
+            findings.error(
                 lines.first().copied(),
                 format!(
                     "module {} has a block but is not in the `# MODULES` list",
@@ -710,7 +812,7 @@ pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
     }
     for name in &listed {
         if !blocks.contains_key(name) {
-            error(
+            findings.error(
                 listed_at.get(name).copied().or(modules_line),
                 format!(
                     "module {} is listed in `# MODULES` but has no block (a truncated file?)",
@@ -719,32 +821,44 @@ pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
             );
         }
     }
-    if !file.final_newline {
-        let last = file
-            .items()
-            .last()
-            .map(|(_, item)| matches!(item, Item::Section(_)));
-        if last == Some(true) {
-            error(
-                None,
-                "the file ends in a coefficient line without a final newline: a truncated \
-                 copy looks like this, with its last number cut short (foton ends every file \
-                 with a newline)"
-                    .to_string(),
-            );
-        } else {
-            warn(
-                None,
-                "the file does not end with a newline (foton's files do)".to_string(),
-            );
-        }
-    }
+}
 
-    // DESIGN lines by (module, index): the first one counts.
+/// A file without a final newline: an error when it ends in a coefficient line (what a
+/// truncated copy looks like), else a warning.
+fn check_final_newline(file: &FilterFile, findings: &mut Findings) {
+    if file.final_newline {
+        return;
+    }
+    let last = file
+        .items()
+        .last()
+        .map(|(_, item)| matches!(item, Item::Section(_)));
+    if last == Some(true) {
+        findings.error(
+            None,
+            "the file ends in a coefficient line without a final newline: a truncated \
+             copy looks like this, with its last number cut short (foton ends every file \
+             with a newline)"
+                .to_string(),
+        );
+    } else {
+        findings.warn(
+            None,
+            "the file does not end with a newline (foton's files do)".to_string(),
+        );
+    }
+}
+
+/// DESIGN lines by (module, index) → (line, text): the first one counts, a second one is an
+/// error.
+fn first_designs<'f>(
+    file: &'f FilterFile,
+    findings: &mut Findings,
+) -> BTreeMap<(&'f str, u8), (usize, String)> {
     let mut designs: BTreeMap<(&str, u8), (usize, String)> = BTreeMap::new();
     for (_, d) in file.designs() {
         match designs.entry((d.module.as_str(), d.index)) {
-            std::collections::btree_map::Entry::Occupied(first) => error(
+            std::collections::btree_map::Entry::Occupied(first) => findings.error(
                 Some(d.line),
                 format!(
                     "a second DESIGN line for {} section {} (the first is on line {}): only one \
@@ -759,128 +873,97 @@ pub fn check_file(file: &FilterFile, options: &CheckOptions) -> CheckReport {
             }
         }
     }
+    designs
+}
 
-    let mut seen: BTreeMap<(&str, u8), usize> = BTreeMap::new();
-    let mut sections = Vec::new();
-    for (block, s) in file.sections() {
-        let key = (s.module.as_str(), s.index);
-        let module = excerpt(&s.module);
-        if let Some(first) = seen.get(&key) {
-            error(
-                Some(s.line),
-                format!(
-                    "{module} section {} is declared again (first on line {first}): only one \
-                     can take effect, delete the other",
-                    s.index
-                ),
-            );
-        } else {
-            seen.insert(key, s.line);
-        }
-        match block {
-            Some(b) if b == s.module => {}
-            Some(b) => error(
-                Some(s.line),
-                format!(
-                    "section of module {module} inside the block of {}",
-                    excerpt(b)
-                ),
+/// One section's findings: declared twice (`seen`: the line of each section's first
+/// declaration, updated), outside its module's block, gain 0, poles outside or on the unit
+/// circle.
+fn check_section<'f>(
+    block: Option<&str>,
+    s: &'f Section,
+    seen: &mut BTreeMap<(&'f str, u8), usize>,
+    findings: &mut Findings,
+) {
+    let key = (s.module.as_str(), s.index);
+    let module = excerpt(&s.module);
+    if let Some(first) = seen.get(&key) {
+        findings.error(
+            Some(s.line),
+            format!(
+                "{module} section {} is declared again (first on line {first}): only one \
+                 can take effect, delete the other",
+                s.index
             ),
-            None => error(
-                Some(s.line),
-                format!("section of module {module} before the first module block"),
+        );
+    } else {
+        seen.insert(key, s.line);
+    }
+    match block {
+        Some(b) if b == s.module => {}
+        Some(b) => findings.error(
+            Some(s.line),
+            format!(
+                "section of module {module} inside the block of {}",
+                excerpt(b)
             ),
-        }
-        if s.gain == 0.0 {
-            warn(
-                Some(s.line),
-                format!(
-                    "{module} section {} has gain 0: it outputs nothing",
-                    s.index
-                ),
-            );
-        }
-        let radius = s.rows.iter().map(pole_radius).fold(0.0, f64::max);
-        if radius > 1.0 + 1e-12 {
-            error(
-                Some(s.line),
-                format!(
-                    "{module} section {} is unstable: a pole at |z| = {radius}",
-                    s.index
-                ),
-            );
-        } else if radius >= 1.0 - 1e-12 {
-            warn(
-                Some(s.line),
-                format!(
-                    "{module} section {} has a pole on the unit circle (integrator or undamped \
-                     resonance)",
-                    s.index
-                ),
-            );
-        }
-        let design = designs.get(&key).map(|(_, t)| t.clone());
-        let outcome = match &design {
-            None => SectionOutcome::NoDesign,
-            Some(text) => match fs {
-                None => SectionOutcome::NotRecomputed(
-                    if text.trim_start().to_ascii_lowercase().starts_with("sos") {
-                        DesignKind::Sos
-                    } else {
-                        DesignKind::Zpk
-                    },
-                    "no sampling rate (no `# SAMPLING RATE` line and none expected)".to_string(),
-                ),
-                Some(fs) => match evaluate_design(text, fs) {
-                    Ok((kind, computed)) => {
-                        SectionOutcome::Compared(kind, deviation(&computed, &s.cascade(), fs))
-                    }
-                    Err(DesignProblem::Unsupported(why)) => SectionOutcome::Unsupported(why),
-                    Err(DesignProblem::Failed(kind, why)) => {
-                        SectionOutcome::NotRecomputed(kind, why)
-                    }
-                },
+        ),
+        None => findings.error(
+            Some(s.line),
+            format!("section of module {module} before the first module block"),
+        ),
+    }
+    if s.gain == 0.0 {
+        findings.warn(
+            Some(s.line),
+            format!(
+                "{module} section {} has gain 0: it outputs nothing",
+                s.index
+            ),
+        );
+    }
+    let radius = s.rows.iter().map(pole_radius).fold(0.0, f64::max);
+    if radius > 1.0 + 1e-12 {
+        findings.error(
+            Some(s.line),
+            format!(
+                "{module} section {} is unstable: a pole at |z| = {radius}",
+                s.index
+            ),
+        );
+    } else if radius >= 1.0 - 1e-12 {
+        findings.warn(
+            Some(s.line),
+            format!(
+                "{module} section {} has a pole on the unit circle (integrator or undamped \
+                 resonance)",
+                s.index
+            ),
+        );
+    }
+}
+
+/// Section `s` recomputed from its DESIGN text (`design`) at `fs` and compared, or why not.
+fn section_outcome(design: Option<&str>, fs: Option<f64>, s: &Section) -> SectionOutcome {
+    let Some(text) = design else {
+        return SectionOutcome::NoDesign;
+    };
+    let Some(fs) = fs else {
+        return SectionOutcome::NotRecomputed(
+            if text.trim_start().to_ascii_lowercase().starts_with("sos") {
+                DesignKind::Sos
+            } else {
+                DesignKind::Zpk
             },
-        };
-        sections.push(SectionCheck {
-            module: s.module.clone(),
-            index: s.index,
-            line: s.line,
-            design,
-            outcome,
-        });
-    }
-    for ((module, index), (line, _)) in &designs {
-        if !seen.contains_key(&(*module, *index)) {
-            warn(
-                Some(*line),
-                format!(
-                    "DESIGN for {} section {index} but no coefficient line",
-                    excerpt(module)
-                ),
-            );
+            "no sampling rate (no `# SAMPLING RATE` line and none expected)".to_string(),
+        );
+    };
+    match evaluate_design(text, fs) {
+        Ok((kind, computed)) => {
+            SectionOutcome::Compared(kind, deviation(&computed, &s.cascade(), fs))
         }
-    }
-    for s in &sections {
-        if s.outcome == SectionOutcome::NoDesign {
-            warn(
-                Some(s.line),
-                format!(
-                    "{} section {} has no DESIGN line (foton warns, and autoquack notes it)",
-                    excerpt(&s.module),
-                    s.index
-                ),
-            );
-        }
-    }
-    findings.append(&mut notes);
-    findings.sort_by_key(|f| (f.line.unwrap_or(0), f.severity));
-    CheckReport {
-        sample_rate_hz: rate,
-        module_count: file.modules.len(),
-        tolerance: options.tolerance,
-        sections,
-        findings,
+        Err(DesignProblem::Unsupported(why)) => SectionOutcome::Unsupported(why),
+        Err(DesignProblem::Failed(kind, why)) => SectionOutcome::NotRecomputed(kind, why),
     }
 }
 

@@ -501,178 +501,35 @@ impl<'a> Reader<'a> {
         })
     }
 
+    /// The section declared on the current line and its continuation lines (the comments
+    /// between them kept); afterwards the reader is on the line after its last row.
+    /// `previous_section` (declared on, nsos) explains a line that looks like a continuation
+    /// line of the section before.
     fn section(&mut self, previous_section: Option<(usize, usize)>) -> Result<Section, FotonError> {
         let start = self.i;
         let line = self.lines[start];
-        let err = |problem| line_error(start, problem);
-        if line.ends_with('\r') {
-            return Err(err(LineProblem::CarriageReturn));
-        }
-        let f = fields(line);
-        if f.len() < 12 {
-            let hint = match previous_section {
-                Some((declared_on, nsos)) if f.len() >= 4 => format!(
-                    "; if this is meant as a continuation line, the section declared on line \
-                     {declared_on} has nsos = {nsos}, so it takes only {} continuation line(s)",
-                    nsos - 1
-                ),
-                _ => String::new(),
-            };
-            return Err(err(LineProblem::FieldCount {
-                found: f.len(),
-                hint,
-            }));
-        }
-        let module = f[0];
-        if module.len() > MAX_MODULE_NAME_CHARS {
-            return Err(err(LineProblem::ModuleNameTooLong {
-                name: module.to_string(),
-                length: module.len(),
-            }));
-        }
-        let index = parse_index(f[1]).ok_or_else(|| {
-            err(LineProblem::Index {
-                found: f[1].to_string(),
-            })
-        })?;
-        let switching = f[2]
-            .parse::<i64>()
-            .ok()
-            .filter(|t| matches!(t, 11..=14 | 21..=24))
-            .ok_or_else(|| {
-                err(LineProblem::SwitchingType {
-                    found: f[2].to_string(),
-                })
-            })? as u8;
-        let nsos = f[3]
-            .parse::<i64>()
-            .ok()
-            .filter(|n| (1..=MAX_SOS as i64).contains(n))
-            .ok_or_else(|| {
-                err(LineProblem::SosCount {
-                    found: f[3].to_string(),
-                })
-            })? as usize;
-        let integer = |k: usize, what: &'static str| {
-            f[k].parse::<i64>()
-                .ok()
-                .and_then(|v| u32::try_from(v).ok())
-                .filter(|&v| v <= i32::MAX as u32)
-                .ok_or_else(|| {
-                    err(LineProblem::NotAnInteger {
-                        field: k + 1,
-                        what,
-                        found: f[k].to_string(),
-                    })
-                })
-        };
-        let ramp = integer(4, "ramp")?;
-        let timeout = integer(5, "timeout")?;
-        let name = f[6];
-        if name.len() > MAX_SECTION_NAME_CHARS {
-            return Err(err(LineProblem::SectionNameTooLong {
-                name: name.to_string(),
-                length: name.len(),
-            }));
-        }
-        let number = |k: usize, what: &str| {
-            parse_number(f[k]).ok_or_else(|| {
-                err(LineProblem::NotANumber {
-                    field: k + 1,
-                    what: what.to_string(),
-                    found: f[k].to_string(),
-                })
-            })
-        };
-        let gain = number(7, "gain")?;
-        let first = Sos {
-            a1: number(8, "a1")?,
-            a2: number(9, "a2")?,
-            b1: number(10, "b1")?,
-            b2: number(11, "b2")?,
-        };
+        let d = declaration(start, line, previous_section)?;
         self.i += 1;
-        let mut rows = vec![first];
+        let mut rows = vec![d.first];
         let mut row_layouts = Vec::new();
-        while rows.len() < nsos {
-            let mut comments = Vec::new();
-            let reached = loop {
-                match self.lines.get(self.i) {
-                    None => break Some("the end of the file"),
-                    Some(_) if self.banner_at(self.i).is_some() => break Some("a module banner"),
-                    Some(l) if is_comment(l) => {
-                        comments.push(l.to_string());
-                        self.i += 1;
-                    }
-                    Some(_) => break None,
-                }
-            };
-            if let Some(reached) = reached {
-                return Err(line_error(
-                    self.i.min(self.lines.len().saturating_sub(1)),
-                    LineProblem::MissingContinuation {
-                        module: module.to_string(),
-                        index,
-                        declared_on: start + 1,
-                        nsos,
-                        expected: nsos - 1,
-                        found: rows.len() - 1,
-                        reached,
-                    },
-                ));
-            }
-            let at = self.i;
-            let l = self.lines[at];
-            let cf = fields(l);
-            let row = rows.len() + 1;
-            if cf.len() < 4 {
-                return Err(line_error(
-                    at,
-                    LineProblem::ContinuationFieldCount {
-                        module: module.to_string(),
-                        index,
-                        declared_on: start + 1,
-                        row,
-                        found: cf.len(),
-                    },
-                ));
-            }
-            if cf.len() == 4 && l.ends_with('\r') {
-                return Err(line_error(at, LineProblem::CarriageReturn));
-            }
-            let value = |k: usize, what: &str| {
-                parse_number(cf[k]).ok_or_else(|| {
-                    line_error(
-                        at,
-                        LineProblem::NotANumber {
-                            field: k + 1,
-                            what: format!("{what} of SOS {row}"),
-                            found: cf[k].to_string(),
-                        },
-                    )
-                })
-            };
-            let sos = Sos {
-                a1: value(0, "a1")?,
-                a2: value(1, "a2")?,
-                b1: value(2, "b1")?,
-                b2: value(3, "b2")?,
-            };
+        while rows.len() < d.nsos {
+            let comments_before = self.comments_before_row(&d, start, rows.len() - 1)?;
+            let (sos, verbatim) = self.continuation_row(&d, start, rows.len() + 1)?;
             row_layouts.push(RowLayout {
-                comments_before: comments,
-                verbatim: (continuation_line(&sos) != l).then(|| l.to_string()),
+                comments_before,
+                verbatim,
             });
             rows.push(sos);
             self.i += 1;
         }
         let mut section = Section {
-            module: module.to_string(),
-            index,
-            switching,
-            ramp,
-            timeout,
-            name: name.to_string(),
-            gain,
+            module: d.module.to_string(),
+            index: d.index,
+            switching: d.switching,
+            ramp: d.ramp,
+            timeout: d.timeout,
+            name: d.name.to_string(),
+            gain: d.gain,
             rows,
             layout: SectionLayout::default(),
             line: start + 1,
@@ -685,6 +542,212 @@ impl<'a> Reader<'a> {
         }
         Ok(section)
     }
+
+    /// The comment lines before the next continuation line of `d` (declared on line index
+    /// `start`, `found` continuation lines read so far); the reader stops on that line. An
+    /// error when the file or the module ends first.
+    fn comments_before_row(
+        &mut self,
+        d: &Declaration,
+        start: usize,
+        found: usize,
+    ) -> Result<Vec<String>, FotonError> {
+        let mut comments = Vec::new();
+        let reached = loop {
+            match self.lines.get(self.i) {
+                None => break "the end of the file",
+                Some(_) if self.banner_at(self.i).is_some() => break "a module banner",
+                Some(l) if is_comment(l) => {
+                    comments.push(l.to_string());
+                    self.i += 1;
+                }
+                Some(_) => return Ok(comments),
+            }
+        };
+        Err(line_error(
+            self.i.min(self.lines.len().saturating_sub(1)),
+            LineProblem::MissingContinuation {
+                module: d.module.to_string(),
+                index: d.index,
+                declared_on: start + 1,
+                nsos: d.nsos,
+                expected: d.nsos - 1,
+                found,
+                reached,
+            },
+        ))
+    }
+
+    /// SOS number `row` of `d` from the current line, a continuation line (a1 a2 b1 b2),
+    /// and the line itself when our writer would print the row differently.
+    fn continuation_row(
+        &self,
+        d: &Declaration,
+        start: usize,
+        row: usize,
+    ) -> Result<(Sos, Option<String>), FotonError> {
+        let at = self.i;
+        let l = self.lines[at];
+        let cf = fields(l);
+        if cf.len() < 4 {
+            return Err(line_error(
+                at,
+                LineProblem::ContinuationFieldCount {
+                    module: d.module.to_string(),
+                    index: d.index,
+                    declared_on: start + 1,
+                    row,
+                    found: cf.len(),
+                },
+            ));
+        }
+        if cf.len() == 4 && l.ends_with('\r') {
+            return Err(line_error(at, LineProblem::CarriageReturn));
+        }
+        let value = |k: usize, what: &str| {
+            parse_number(cf[k]).ok_or_else(|| {
+                line_error(
+                    at,
+                    LineProblem::NotANumber {
+                        field: k + 1,
+                        what: format!("{what} of SOS {row}"),
+                        found: cf[k].to_string(),
+                    },
+                )
+            })
+        };
+        let sos = Sos {
+            a1: value(0, "a1")?,
+            a2: value(1, "a2")?,
+            b1: value(2, "b1")?,
+            b2: value(3, "b2")?,
+        };
+        let verbatim = (continuation_line(&sos) != l).then(|| l.to_string());
+        Ok((sos, verbatim))
+    }
+}
+
+/// A section's declaration line, field by field: module, index, switching type, SOS count,
+/// ramp, timeout, name, gain and the first SOS.
+struct Declaration<'a> {
+    module: &'a str,
+    index: u8,
+    switching: u8,
+    nsos: usize,
+    ramp: u32,
+    timeout: u32,
+    name: &'a str,
+    gain: f64,
+    first: Sos,
+}
+
+/// The declaration `line` (line index `start`), each field checked as the RCG reads it; a
+/// table of field checks in file order, kept as one function for that reason (each check's
+/// error names the field). `previous_section` (declared on, nsos) adds a hint when a short
+/// line looks like one continuation line too many.
+fn declaration(
+    start: usize,
+    line: &str,
+    previous_section: Option<(usize, usize)>,
+) -> Result<Declaration<'_>, FotonError> {
+    let err = |problem| line_error(start, problem);
+    if line.ends_with('\r') {
+        return Err(err(LineProblem::CarriageReturn));
+    }
+    let f = fields(line);
+    if f.len() < 12 {
+        let hint = match previous_section {
+            Some((declared_on, nsos)) if f.len() >= 4 => format!(
+                "; if this is meant as a continuation line, the section declared on line \
+                 {declared_on} has nsos = {nsos}, so it takes only {} continuation line(s)",
+                nsos - 1
+            ),
+            _ => String::new(),
+        };
+        return Err(err(LineProblem::FieldCount {
+            found: f.len(),
+            hint,
+        }));
+    }
+    let module = f[0];
+    if module.len() > MAX_MODULE_NAME_CHARS {
+        return Err(err(LineProblem::ModuleNameTooLong {
+            name: module.to_string(),
+            length: module.len(),
+        }));
+    }
+    let index = parse_index(f[1]).ok_or_else(|| {
+        err(LineProblem::Index {
+            found: f[1].to_string(),
+        })
+    })?;
+    let switching = f[2]
+        .parse::<i64>()
+        .ok()
+        .filter(|t| matches!(t, 11..=14 | 21..=24))
+        .ok_or_else(|| {
+            err(LineProblem::SwitchingType {
+                found: f[2].to_string(),
+            })
+        })? as u8;
+    let nsos = f[3]
+        .parse::<i64>()
+        .ok()
+        .filter(|n| (1..=MAX_SOS as i64).contains(n))
+        .ok_or_else(|| {
+            err(LineProblem::SosCount {
+                found: f[3].to_string(),
+            })
+        })? as usize;
+    let integer = |k: usize, what: &'static str| {
+        f[k].parse::<i64>()
+            .ok()
+            .and_then(|v| u32::try_from(v).ok())
+            .filter(|&v| v <= i32::MAX as u32)
+            .ok_or_else(|| {
+                err(LineProblem::NotAnInteger {
+                    field: k + 1,
+                    what,
+                    found: f[k].to_string(),
+                })
+            })
+    };
+    let ramp = integer(4, "ramp")?;
+    let timeout = integer(5, "timeout")?;
+    let name = f[6];
+    if name.len() > MAX_SECTION_NAME_CHARS {
+        return Err(err(LineProblem::SectionNameTooLong {
+            name: name.to_string(),
+            length: name.len(),
+        }));
+    }
+    let number = |k: usize, what: &str| {
+        parse_number(f[k]).ok_or_else(|| {
+            err(LineProblem::NotANumber {
+                field: k + 1,
+                what: what.to_string(),
+                found: f[k].to_string(),
+            })
+        })
+    };
+    let gain = number(7, "gain")?;
+    let first = Sos {
+        a1: number(8, "a1")?,
+        a2: number(9, "a2")?,
+        b1: number(10, "b1")?,
+        b2: number(11, "b2")?,
+    };
+    Ok(Declaration {
+        module,
+        index,
+        switching,
+        nsos,
+        ramp,
+        timeout,
+        name,
+        gain,
+        first,
+    })
 }
 
 /// A section index as the RCG reads it: the whole field an integer (`strtol`), 0–9.
