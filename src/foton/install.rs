@@ -70,89 +70,20 @@ pub struct ModuleChange {
 /// the new text of the filter file and one [`ModuleChange`] per module of `ours`, in the
 /// order of `ours`. See the module documentation for the rules.
 pub fn install(existing: &str, ours: &str) -> Result<(String, Vec<ModuleChange>), FotonError> {
-    let within = |which: &'static str| {
-        move |e: FotonError| FotonError::In {
-            which,
-            source: Box::new(e),
-        }
-    };
-    let mut file = parse(existing).map_err(within("the filter file"))?;
-    let ours = parse(ours).map_err(within("the generated file"))?;
-    let existing_hz = file.sample_rate_hz().ok_or(FotonError::NoSampleRate {
-        which: "the filter file",
-    })?;
-    let ours_hz = ours.sample_rate_hz().ok_or(FotonError::NoSampleRate {
-        which: "the generated file",
-    })?;
-    if existing_hz != ours_hz {
-        return Err(FotonError::SampleRateMismatch {
-            existing_hz,
-            ours_hz,
-        });
-    }
-    for block in &ours.modules {
-        check_owned(&ours, &block.name).map_err(within("the generated file"))?;
-        check_owned(&file, &block.name)?;
-    }
-
+    let (mut file, ours) = parse_compatible(existing, ours)?;
     let mut changes = Vec::new();
     let mut added_names = Vec::new();
     let mut touched: BTreeSet<String> = BTreeSet::new();
     for block in &ours.modules {
         let name = &block.name;
-        match file.modules.iter().position(|m| &m.name == name) {
-            Some(at) => {
-                let old = &file.modules[at];
-                let merged = merge_block(old, block)?;
-                // Unchanged when the text is (a DESIGN line ending in `\\` can swallow the
-                // separator on reading, so the items may differ where the bytes do not) or
-                // when only comment lines differ.
-                let same_text = write_block(old) == write_block(&merged.block);
-                let kind = if same_text || without_comments(old) == without_comments(&merged.block)
-                {
-                    ChangeKind::Unchanged
-                } else {
-                    ChangeKind::Replaced
-                };
-                let change = match kind {
-                    ChangeKind::Replaced => coefficient_change(old, &merged.block),
-                    _ => 0.0,
-                };
-                changes.push(ModuleChange {
-                    module: name.clone(),
-                    kind,
-                    max_relative_change: Some(change),
-                    kept: merged.kept,
-                    removed: merged.removed,
-                });
-                if kind == ChangeKind::Replaced {
-                    file.modules[at] = merged.block;
-                    touched.insert(name.clone());
-                }
-            }
-            None => {
-                let at = file
-                    .modules
-                    .iter()
-                    .position(|m| m.name.as_bytes() > name.as_bytes())
-                    .unwrap_or(file.modules.len());
-                // The same layout a replaced block gets, so that installing again finds
-                // nothing to change whatever the layout of `ours`.
-                let empty = ModuleBlock {
-                    items: Vec::new(),
-                    ..block.clone()
-                };
-                file.modules.insert(at, merge_block(&empty, block)?.block);
-                touched.insert(name.clone());
-                changes.push(ModuleChange {
-                    module: name.clone(),
-                    kind: ChangeKind::Added,
-                    max_relative_change: None,
-                    kept: Vec::new(),
-                    removed: Vec::new(),
-                });
-            }
+        let change = match file.modules.iter().position(|m| &m.name == name) {
+            Some(at) => replace_module(&mut file, at, block)?,
+            None => add_module(&mut file, block)?,
+        };
+        if change.kind != ChangeKind::Unchanged {
+            touched.insert(name.clone());
         }
+        changes.push(change);
         if !file.listed_modules().contains(&name.as_str()) {
             added_names.push(name.clone());
         }
@@ -173,6 +104,93 @@ pub fn install(existing: &str, ours: &str) -> Result<(String, Vec<ModuleChange>)
     let text = write(&file);
     reads_back_as_built(&file, &text)?;
     Ok((text, changes))
+}
+
+/// The site's file (`existing`) and the generated one (`ours`), parsed; refused unless both
+/// have the same sample rate and neither has a module block install cannot own.
+fn parse_compatible(existing: &str, ours: &str) -> Result<(FilterFile, FilterFile), FotonError> {
+    let within = |which: &'static str| {
+        move |e: FotonError| FotonError::In {
+            which,
+            source: Box::new(e),
+        }
+    };
+    let file = parse(existing).map_err(within("the filter file"))?;
+    let ours = parse(ours).map_err(within("the generated file"))?;
+    let existing_hz = file.sample_rate_hz().ok_or(FotonError::NoSampleRate {
+        which: "the filter file",
+    })?;
+    let ours_hz = ours.sample_rate_hz().ok_or(FotonError::NoSampleRate {
+        which: "the generated file",
+    })?;
+    if existing_hz != ours_hz {
+        return Err(FotonError::SampleRateMismatch {
+            existing_hz,
+            ours_hz,
+        });
+    }
+    for block in &ours.modules {
+        check_owned(&ours, &block.name).map_err(within("the generated file"))?;
+        check_owned(&file, &block.name)?;
+    }
+    Ok((file, ours))
+}
+
+/// Merge the generated `block` into the file's module block number `at` (same name); the
+/// file's block is replaced only when more than its comment lines change.
+fn replace_module(
+    file: &mut FilterFile,
+    at: usize,
+    block: &ModuleBlock,
+) -> Result<ModuleChange, FotonError> {
+    let old = &file.modules[at];
+    let merged = merge_block(old, block)?;
+    // Unchanged when the text is (a DESIGN line ending in `\\` can swallow the separator on
+    // reading, so the items may differ where the bytes do not) or when only comment lines
+    // differ.
+    let same_text = write_block(old) == write_block(&merged.block);
+    let kind = if same_text || without_comments(old) == without_comments(&merged.block) {
+        ChangeKind::Unchanged
+    } else {
+        ChangeKind::Replaced
+    };
+    let change = match kind {
+        ChangeKind::Replaced => coefficient_change(old, &merged.block),
+        _ => 0.0,
+    };
+    if kind == ChangeKind::Replaced {
+        file.modules[at] = merged.block;
+    }
+    Ok(ModuleChange {
+        module: block.name.clone(),
+        kind,
+        max_relative_change: Some(change),
+        kept: merged.kept,
+        removed: merged.removed,
+    })
+}
+
+/// Insert the generated `block`, a module the file lacks, in sorted order.
+fn add_module(file: &mut FilterFile, block: &ModuleBlock) -> Result<ModuleChange, FotonError> {
+    let at = file
+        .modules
+        .iter()
+        .position(|m| m.name.as_bytes() > block.name.as_bytes())
+        .unwrap_or(file.modules.len());
+    // The same layout a replaced block gets, so that installing again finds nothing to
+    // change whatever the layout of `ours`.
+    let empty = ModuleBlock {
+        items: Vec::new(),
+        ..block.clone()
+    };
+    file.modules.insert(at, merge_block(&empty, block)?.block);
+    Ok(ModuleChange {
+        module: block.name.clone(),
+        kind: ChangeKind::Added,
+        max_relative_change: None,
+        kept: Vec::new(),
+        removed: Vec::new(),
+    })
 }
 
 /// Refuse a result that would not read back as the blocks install built: kept comment lines
@@ -230,8 +248,9 @@ fn written_by_modalgen(name: &str, ours: &[&Section]) -> bool {
 /// Merge the generated block `ours` into the installed block `old` of the same module:
 /// modalgen's sections (and their DESIGN lines) are replaced by the design's, an operator's
 /// sections in other slots are kept with their DESIGN lines, the block's free comments (and
-/// any `# MODULES` or `# SAMPLING RATE` line in it) are kept after the generated notice. The result has foton's block layout: comments, DESIGN
-/// lines by section index, the separator, sections by index, a blank line.
+/// any `# MODULES` or `# SAMPLING RATE` line in it) are kept after the generated notice.
+/// The result has foton's block layout: comments, DESIGN lines by section index, the
+/// separator, sections by index, a blank line.
 fn merge_block(old: &ModuleBlock, ours: &ModuleBlock) -> Result<Merged, FotonError> {
     let our_sections: Vec<&Section> = ours
         .items
@@ -241,46 +260,11 @@ fn merge_block(old: &ModuleBlock, ours: &ModuleBlock) -> Result<Merged, FotonErr
             _ => None,
         })
         .collect();
-    let slots: BTreeSet<u8> = our_sections.iter().map(|s| s.index).collect();
-    let mut kept = Vec::new();
-    let mut removed = Vec::new();
-    let mut kept_slots = BTreeSet::new();
-    let mut old_sections: BTreeSet<u8> = BTreeSet::new();
-    for item in &old.items {
-        let Item::Section(s) = item else { continue };
-        old_sections.insert(s.index);
-        let mine = written_by_modalgen(&s.name, &our_sections);
-        let section = KeptSection {
-            index: s.index,
-            name: s.name.clone(),
-        };
-        match (slots.contains(&s.index), mine) {
-            (true, false) => {
-                return Err(FotonError::ForeignSectionInSlot {
-                    module: old.name.clone(),
-                    fm: s.index + 1,
-                    name: s.name.clone(),
-                    line: s.line,
-                    slots: slots
-                        .iter()
-                        .map(|i| format!("FM{}", i + 1))
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                });
-            }
-            (false, false) => {
-                kept_slots.insert(s.index);
-                kept.push(section);
-            }
-            (false, true) => removed.push(section),
-            (true, true) => {}
-        }
-    }
-    // A DESIGN line goes with its slot: kept with a kept section, or alone in a slot that
-    // has no section and that the design does not write (foton always writes both, but a
-    // hand-edited file may not).
+    let slots = sort_old_sections(old, &our_sections)?;
     // A slot where the design writes a DESIGN line (foton always writes one with each
-    // section; a hand-made file may have one alone) gets the design's line only.
+    // section; a hand-made file may have one alone) gets the design's line only; otherwise
+    // a DESIGN line goes with its slot: kept with a kept section, or alone in a slot that
+    // has no section and that the design does not write.
     let design_slots: BTreeSet<u8> = ours
         .items
         .iter()
@@ -291,28 +275,10 @@ fn merge_block(old: &ModuleBlock, ours: &ModuleBlock) -> Result<Merged, FotonErr
         .collect();
     let keep_design = |index: u8| {
         !design_slots.contains(&index)
-            && (kept_slots.contains(&index)
-                || (!slots.contains(&index) && !old_sections.contains(&index)))
+            && (slots.kept_slots.contains(&index)
+                || (!slots.ours.contains(&index) && !slots.old.contains(&index)))
     };
-    let is_notice = |c: &str| c.starts_with("# Generated by modalgen");
-    let is_layout = |c: &str| c.trim().is_empty() || c == separator();
-
-    let mut items: Vec<Item> = ours
-        .items
-        .iter()
-        .take_while(|i| matches!(i, Item::Comment(_)))
-        .cloned()
-        .collect();
-    // Free comments, and a `# MODULES` list or `# SAMPLING RATE` line found inside the block
-    // (foton keeps them in the header, a hand-edited file may not): kept, in order.
-    let leading = items.clone();
-    items.extend(old.items.iter().filter_map(|i| match i {
-        Item::Comment(c) if !is_notice(c) && !is_layout(c) && !leading.contains(i) => {
-            Some(i.clone())
-        }
-        Item::Modules(_) | Item::SamplingRate(_) => Some(i.clone()),
-        _ => None,
-    }));
+    let mut items = merged_comments(old, ours);
     let mut designs: Vec<&Item> = ours
         .items
         .iter()
@@ -331,7 +297,7 @@ fn merge_block(old: &ModuleBlock, ours: &ModuleBlock) -> Result<Merged, FotonErr
     items.push(Item::Comment(separator()));
     let mut sections: Vec<&Section> = our_sections.clone();
     sections.extend(old.items.iter().filter_map(|i| match i {
-        Item::Section(s) if kept_slots.contains(&s.index) => Some(s),
+        Item::Section(s) if slots.kept_slots.contains(&s.index) => Some(s),
         _ => None,
     }));
     sections.sort_by_key(|s| s.index);
@@ -344,9 +310,91 @@ fn merge_block(old: &ModuleBlock, ours: &ModuleBlock) -> Result<Merged, FotonErr
             items,
             line: 0,
         },
-        kept,
-        removed,
+        kept: slots.kept,
+        removed: slots.removed,
     })
+}
+
+/// The installed block's sections sorted by [`sort_old_sections`], and the slots involved.
+struct Slots {
+    /// Sections modalgen did not write, in slots the design does not write: kept.
+    kept: Vec<KeptSection>,
+    /// Sections modalgen wrote, in slots the design no longer writes: removed.
+    removed: Vec<KeptSection>,
+    /// The slots of `kept`.
+    kept_slots: BTreeSet<u8>,
+    /// The slots the design writes.
+    ours: BTreeSet<u8>,
+    /// The slots that held a section in the installed block.
+    old: BTreeSet<u8>,
+}
+
+/// Each section of the installed block `old`: replaced (modalgen's, in a slot the design
+/// writes), kept (an operator's, in another slot), removed (modalgen's, in a slot the design
+/// no longer writes), or refused (an operator's in a slot the design writes).
+fn sort_old_sections(old: &ModuleBlock, our_sections: &[&Section]) -> Result<Slots, FotonError> {
+    let mut slots = Slots {
+        kept: Vec::new(),
+        removed: Vec::new(),
+        kept_slots: BTreeSet::new(),
+        ours: our_sections.iter().map(|s| s.index).collect(),
+        old: BTreeSet::new(),
+    };
+    for item in &old.items {
+        let Item::Section(s) = item else { continue };
+        slots.old.insert(s.index);
+        let mine = written_by_modalgen(&s.name, our_sections);
+        let section = KeptSection {
+            index: s.index,
+            name: s.name.clone(),
+        };
+        match (slots.ours.contains(&s.index), mine) {
+            (true, false) => {
+                return Err(FotonError::ForeignSectionInSlot {
+                    module: old.name.clone(),
+                    fm: s.index + 1,
+                    name: s.name.clone(),
+                    line: s.line,
+                    slots: slots
+                        .ours
+                        .iter()
+                        .map(|i| format!("FM{}", i + 1))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                });
+            }
+            (false, false) => {
+                slots.kept_slots.insert(s.index);
+                slots.kept.push(section);
+            }
+            (false, true) => slots.removed.push(section),
+            (true, true) => {}
+        }
+    }
+    Ok(slots)
+}
+
+/// The merged block's leading comment lines: the generated notice of `ours`, then the
+/// installed block's free comments and any `# MODULES` list or `# SAMPLING RATE` line found
+/// inside it (foton keeps them in the header, a hand-edited file may not), in order.
+fn merged_comments(old: &ModuleBlock, ours: &ModuleBlock) -> Vec<Item> {
+    let is_notice = |c: &str| c.starts_with("# Generated by modalgen");
+    let is_layout = |c: &str| c.trim().is_empty() || c == separator();
+    let mut items: Vec<Item> = ours
+        .items
+        .iter()
+        .take_while(|i| matches!(i, Item::Comment(_)))
+        .cloned()
+        .collect();
+    let leading = items.clone();
+    items.extend(old.items.iter().filter_map(|i| match i {
+        Item::Comment(c) if !is_notice(c) && !is_layout(c) && !leading.contains(i) => {
+            Some(i.clone())
+        }
+        Item::Modules(_) | Item::SamplingRate(_) => Some(i.clone()),
+        _ => None,
+    }));
+    items
 }
 
 /// The block's text without its comment lines: what the RCG and foton read of it.
