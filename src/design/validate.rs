@@ -48,73 +48,10 @@ fn is_keyword(name: &str) -> bool {
 pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Design, DesignError> {
     let v = Checker { file };
 
-    v.identifier("name", &raw.name)?;
-    if is_keyword(&raw.name) {
-        return Err(v.err(
-            "name",
-            format!(
-                "must not be a Rust or C keyword (the name is the Rust module name and the C \
-                 prefix), found {}",
-                quote(&raw.name)
-            ),
-        ));
-    }
-    let name_len = raw.name.chars().count();
-    if name_len > MAX_NAME_LEN {
-        return Err(v.err(
-            "name",
-            format!(
-                "must be at most {MAX_NAME_LEN} characters (it prefixes the generated C \
-                 identifiers such as <name>_step_fixed, of which C99 keeps 31 characters \
-                 significant), found {}",
-                quote_with_length(&raw.name)
-            ),
-        ));
-    }
-    let sample_rate_hz = v.positive("sample_rate_hz", raw.sample_rate_hz)?;
-    // Front-end rates are whole numbers of Hz (foton's `# SAMPLING RATE` is an integer); the
-    // bound keeps the 100 s settling simulation finite.
-    if sample_rate_hz.fract() != 0.0 || sample_rate_hz > MAX_SAMPLE_RATE_HZ {
-        return Err(v.err(
-            "sample_rate_hz",
-            format!(
-                "must be a whole number of Hz no larger than 1000000 (front-end rates such as \
-                 16384), found {}",
-                num(sample_rate_hz)
-            ),
-        ));
-    }
-
-    let modal_damping_ratio =
-        v.finite("plant.modal_damping_ratio", raw.plant.modal_damping_ratio)?;
-    if !(0.0..1.0).contains(&modal_damping_ratio) {
-        return Err(v.err(
-            "plant.modal_damping_ratio",
-            format!("must be in [0, 1), found {}", num(modal_damping_ratio)),
-        ));
-    }
-    let (plant, coordinates) = match (raw.plant.pendulum, raw.plant.matrices) {
-        (Some(p), None) => {
-            let (spec, coordinates) = v.pendulum(p)?;
-            (PlantSpec::Pendulum(spec), coordinates)
-        }
-        (None, Some(m)) => {
-            let (spec, coordinates) = v.matrices(m)?;
-            (PlantSpec::Matrices(spec), coordinates)
-        }
-        (Some(_), Some(_)) => {
-            return Err(v.err(
-                "plant",
-                "must have exactly one of pendulum and matrices, found both",
-            ));
-        }
-        (None, None) => {
-            return Err(v.err(
-                "plant",
-                "must have one of pendulum and matrices, found neither",
-            ));
-        }
-    };
+    v.design_name(&raw.name)?;
+    let sample_rate_hz = v.sample_rate(raw.sample_rate_hz)?;
+    let modal_damping_ratio = v.damping_ratio(raw.plant.modal_damping_ratio)?;
+    let (plant, coordinates) = v.plant(raw.plant.pendulum, raw.plant.matrices)?;
     let modes = coordinates.len();
 
     let sensors = v.channels(raw.sensors, "sensors", "sensor", &coordinates)?;
@@ -130,19 +67,7 @@ pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Des
         sample_rate_hz,
     )?;
     let output = v.output(raw.output, &raw.name, modes, sensors.len(), actuators.len())?;
-    let ramp_samples = output.engage_ramp_s * sample_rate_hz;
-    if ramp_samples > 0.0 && ramp_samples < 0.5 {
-        return Err(v.err(
-            "output.engage_ramp_s",
-            format!(
-                "rounds to 0 samples at {} Hz (the ramp is round(engage_ramp_s · fs) \
-                 samples): give 0 to switch at once, or at least {} s, found {}",
-                num(sample_rate_hz),
-                num(0.5 / sample_rate_hz),
-                num(output.engage_ramp_s)
-            ),
-        ));
-    }
+    v.engage_ramp(output.engage_ramp_s, sample_rate_hz)?;
     let tune = raw
         .tune
         .map(|t| v.tune(t, sensors.len(), sample_rate_hz))
@@ -168,6 +93,110 @@ pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Des
         tune,
         robustness,
     })
+}
+
+impl Checker<'_> {
+    /// `name`: an identifier, not a Rust or C keyword, short enough for C identifiers.
+    fn design_name(&self, name: &str) -> Result<(), DesignError> {
+        self.identifier("name", name)?;
+        if is_keyword(name) {
+            return Err(self.err(
+                "name",
+                format!(
+                    "must not be a Rust or C keyword (the name is the Rust module name and the C \
+                     prefix), found {}",
+                    quote(name)
+                ),
+            ));
+        }
+        let name_len = name.chars().count();
+        if name_len > MAX_NAME_LEN {
+            return Err(self.err(
+                "name",
+                format!(
+                    "must be at most {MAX_NAME_LEN} characters (it prefixes the generated C \
+                     identifiers such as <name>_step_fixed, of which C99 keeps 31 characters \
+                     significant), found {}",
+                    quote_with_length(name)
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// `sample_rate_hz`: a whole number of Hz within the limit.
+    fn sample_rate(&self, rate: f64) -> Result<f64, DesignError> {
+        let sample_rate_hz = self.positive("sample_rate_hz", rate)?;
+        // Front-end rates are whole numbers of Hz (foton's `# SAMPLING RATE` is an integer); the
+        // bound keeps the 100 s settling simulation finite.
+        if sample_rate_hz.fract() != 0.0 || sample_rate_hz > MAX_SAMPLE_RATE_HZ {
+            return Err(self.err(
+                "sample_rate_hz",
+                format!(
+                    "must be a whole number of Hz no larger than 1000000 (front-end rates such as \
+                     16384), found {}",
+                    num(sample_rate_hz)
+                ),
+            ));
+        }
+        Ok(sample_rate_hz)
+    }
+
+    /// `plant.modal_damping_ratio`: in [0, 1).
+    fn damping_ratio(&self, ratio: f64) -> Result<f64, DesignError> {
+        let modal_damping_ratio = self.finite("plant.modal_damping_ratio", ratio)?;
+        if !(0.0..1.0).contains(&modal_damping_ratio) {
+            return Err(self.err(
+                "plant.modal_damping_ratio",
+                format!("must be in [0, 1), found {}", num(modal_damping_ratio)),
+            ));
+        }
+        Ok(modal_damping_ratio)
+    }
+
+    /// `plant`: exactly one of `pendulum` and `matrices`, and the coordinates it defines.
+    fn plant(
+        &self,
+        pendulum: Option<RawPendulum>,
+        matrices: Option<RawMatrices>,
+    ) -> Result<(PlantSpec, Vec<String>), DesignError> {
+        match (pendulum, matrices) {
+            (Some(p), None) => {
+                let (spec, coordinates) = self.pendulum(p)?;
+                Ok((PlantSpec::Pendulum(spec), coordinates))
+            }
+            (None, Some(m)) => {
+                let (spec, coordinates) = self.matrices(m)?;
+                Ok((PlantSpec::Matrices(spec), coordinates))
+            }
+            (Some(_), Some(_)) => Err(self.err(
+                "plant",
+                "must have exactly one of pendulum and matrices, found both",
+            )),
+            (None, None) => Err(self.err(
+                "plant",
+                "must have one of pendulum and matrices, found neither",
+            )),
+        }
+    }
+
+    /// `output.engage_ramp_s` at the design's rate: 0, or at least half a sample.
+    fn engage_ramp(&self, engage_ramp_s: f64, sample_rate_hz: f64) -> Result<(), DesignError> {
+        let ramp_samples = engage_ramp_s * sample_rate_hz;
+        if ramp_samples > 0.0 && ramp_samples < 0.5 {
+            return Err(self.err(
+                "output.engage_ramp_s",
+                format!(
+                    "rounds to 0 samples at {} Hz (the ramp is round(engage_ramp_s · fs) \
+                     samples): give 0 to switch at once, or at least {} s, found {}",
+                    num(sample_rate_hz),
+                    num(0.5 / sample_rate_hz),
+                    num(engage_ramp_s)
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// Why a classic filter may not be emitted, if it may not: a pole with a positive real
@@ -459,7 +488,9 @@ impl Checker<'_> {
 
     /// One stage at `base`. For `x_pitch` every field is required except the last stage's
     /// `break_off_below_m`; for `x` the pitch fields are optional (checked when given, 0 when
-    /// omitted) and a missing `wire_splay_cosine` reads as 1.
+    /// omitted) and a missing `wire_splay_cosine` reads as 1. Long, and kept as one: it is a
+    /// table of field checks in the order of the stage's fields, each naming its field in its
+    /// error; the length is rustfmt's layout of one call per field.
     fn stage(
         &self,
         s: RawStage,
@@ -996,7 +1027,40 @@ impl Checker<'_> {
             ),
             None => (None, None, None, None, None),
         };
-        let module_prefix = match module_prefix {
+        let module_prefix = self.module_prefix(module_prefix, name)?;
+        let sections_per_bank = self.sections_per_bank(sections, modes)?;
+        let actuator_limits = match limits {
+            Some(l) => Some(self.full_scales(
+                "output.actuator_limits",
+                Some(l),
+                actuators,
+                "actuator",
+                limits::DEFAULT_FULL_SCALE,
+            )?),
+            None => None,
+        };
+        let engage_ramp_s = match ramp {
+            Some(t) => self.in_range("output.engage_ramp_s", t, &limits::ENGAGE_RAMP_S)?,
+            None => limits::DEFAULT_ENGAGE_RAMP_S,
+        };
+        let fixed_point =
+            self.fixed_point(fixed_point, sensors, actuators, actuator_limits.as_deref())?;
+        if let Some(limits) = &actuator_limits {
+            self.limits_within_full_scales(limits, &fixed_point.actuator_full_scale)?;
+        }
+        Ok(OutputSpec {
+            module_prefix,
+            sections_per_bank: usize::try_from(sections_per_bank).unwrap_or(10),
+            actuator_limits,
+            engage_ramp_s,
+            fixed_point,
+        })
+    }
+
+    /// `output.module_prefix`: an identifier short enough for RCG module names; the design's
+    /// name in capitals when absent.
+    fn module_prefix(&self, prefix: Option<String>, name: &str) -> Result<String, DesignError> {
+        match prefix {
             Some(p) => {
                 self.identifier("output.module_prefix", &p)?;
                 if p.len() > MAX_MODULE_PREFIX_LEN {
@@ -1009,11 +1073,15 @@ impl Checker<'_> {
                         ),
                     ));
                 }
-                p
+                Ok(p)
             }
             // At most MAX_NAME_LEN ≤ MAX_MODULE_PREFIX_LEN characters (checked first).
-            None => name.to_ascii_uppercase(),
-        };
+            None => Ok(name.to_ascii_uppercase()),
+        }
+    }
+
+    /// `output.sections_per_bank`: at most foton's 10, at least one per mode.
+    fn sections_per_bank(&self, sections: Option<u64>, modes: usize) -> Result<u64, DesignError> {
         let sections_per_bank = match sections {
             Some(n) => self.integer_in(
                 "output.sections_per_bank",
@@ -1033,50 +1101,31 @@ impl Checker<'_> {
                 ),
             ));
         }
-        let actuator_limits = match limits {
-            Some(l) => Some(self.full_scales(
-                "output.actuator_limits",
-                Some(l),
-                actuators,
-                "actuator",
-                limits::DEFAULT_FULL_SCALE,
-            )?),
-            None => None,
-        };
-        let engage_ramp_s = match ramp {
-            Some(t) => self.in_range("output.engage_ramp_s", t, &limits::ENGAGE_RAMP_S)?,
-            None => limits::DEFAULT_ENGAGE_RAMP_S,
-        };
-        let fixed_point =
-            self.fixed_point(fixed_point, sensors, actuators, actuator_limits.as_deref())?;
-        if let Some(limits) = &actuator_limits {
-            for (l, (&limit, &full)) in limits
-                .iter()
-                .zip(&fixed_point.actuator_full_scale)
-                .enumerate()
-            {
-                if limit > full {
-                    return Err(self.err(
-                        format!("output.actuator_limits[{l}]"),
-                        format!(
-                            "must be at most the actuator's fixed-point full scale \
-                             (output.fixed_point.actuator_full_scale[{l}] = {}): the \
-                             fixed-point drive saturates at its full scale first; raise the \
-                             full scale or lower the limit, found {}",
-                            num(full),
-                            num(limit)
-                        ),
-                    ));
-                }
+        Ok(sections_per_bank)
+    }
+
+    /// `output.actuator_limits`, each at most its actuator's fixed-point full scale.
+    fn limits_within_full_scales(
+        &self,
+        limits: &[f64],
+        full_scales: &[f64],
+    ) -> Result<(), DesignError> {
+        for (l, (&limit, &full)) in limits.iter().zip(full_scales).enumerate() {
+            if limit > full {
+                return Err(self.err(
+                    format!("output.actuator_limits[{l}]"),
+                    format!(
+                        "must be at most the actuator's fixed-point full scale \
+                         (output.fixed_point.actuator_full_scale[{l}] = {}): the \
+                         fixed-point drive saturates at its full scale first; raise the \
+                         full scale or lower the limit, found {}",
+                        num(full),
+                        num(limit)
+                    ),
+                ));
             }
         }
-        Ok(OutputSpec {
-            module_prefix,
-            sections_per_bank: usize::try_from(sections_per_bank).unwrap_or(10),
-            actuator_limits,
-            engage_ramp_s,
-            fixed_point,
-        })
+        Ok(())
     }
 
     /// `output.fixed_point`, every field optional (defaults: `crate::limits::DEFAULT_*`).
@@ -1201,9 +1250,91 @@ impl Checker<'_> {
         sample_rate_hz: f64,
     ) -> Result<TuneSpec, DesignError> {
         let d = TuneSpec::default();
-        let frequency_hz = match t.frequency_hz {
+        let frequency_hz = self.tune_frequency(t.frequency_hz, d.frequency_hz, sample_rate_hz)?;
+        let settling_s = self.tune_settling(t.settling_s, d.settling_s)?;
+        let spread = self.open_unit("tune.spread", t.spread, d.spread)?;
+        let threshold = self.open_unit("tune.threshold", t.threshold, d.threshold)?;
+        let (screen_trials, confirm_trials) = self.tune_trials(&t, &d, threshold)?;
+        let seed = t.seed.unwrap_or(d.seed);
+        let knobs = match t.knobs {
+            None => d.knobs,
+            Some(names) => self.tune_knobs(&names, sensors)?,
+        };
+        let bounds = self.tune_bounds(t.bounds)?;
+        Ok(TuneSpec {
+            frequency_hz,
+            settling_s,
+            spread,
+            threshold,
+            screen_trials,
+            confirm_trials,
+            seed,
+            knobs,
+            bounds,
+        })
+    }
+
+    /// `robustness` (docs/design-file.md#robustness); `has_stages` = a pendulum plant.
+    fn robustness(
+        &self,
+        r: Option<RawRobustness>,
+        has_stages: bool,
+    ) -> Result<RobustnessSpec, DesignError> {
+        let d = RobustnessSpec::default_for(has_stages);
+        let Some(r) = r else { return Ok(d) };
+        let spread = self.open_unit("robustness.spread", r.spread, d.spread)?;
+        let threshold = self.open_unit("robustness.threshold", r.threshold, d.threshold)?;
+        let needed = minimum_trials(threshold);
+        if needed > limits::MAX_TRIALS {
+            return Err(self.err(
+                "robustness.threshold",
+                format!(
+                    "too small to be shown with at most {} trials (0 unstable trials of n give \
+                     a 95 % Wilson upper bound of z²/(n + z²), 3.8e-6 at the limit), found {}",
+                    limits::MAX_TRIALS,
+                    num(threshold)
+                ),
+            ));
+        }
+        let trials = match r.trials {
+            None => default_trials(threshold),
+            Some(n) => self.robustness_trials(n, threshold, needed)?,
+        };
+        let seed = r.seed.unwrap_or(d.seed);
+        let parameters = match r.parameters {
+            None => d.parameters,
+            Some(names) => self.robustness_parameters(&names, has_stages)?,
+        };
+        let max_extra_delay_samples = match r.max_extra_delay_samples {
+            None => d.max_extra_delay_samples,
+            Some(n) => usize::try_from(self.integer_in(
+                "robustness.max_extra_delay_samples",
+                n,
+                0..=crate::design::MAX_EXTRA_DELAY_SAMPLES as u64,
+                " (each sample of delay adds a state per actuator to every trial)",
+            )?)
+            .unwrap_or(usize::MAX),
+        };
+        Ok(RobustnessSpec {
+            spread,
+            threshold,
+            trials,
+            seed,
+            parameters,
+            max_extra_delay_samples,
+        })
+    }
+
+    /// `tune.frequency_hz`: positive, below half the sample rate.
+    fn tune_frequency(
+        &self,
+        frequency_hz: Option<f64>,
+        default: f64,
+        sample_rate_hz: f64,
+    ) -> Result<f64, DesignError> {
+        let frequency_hz = match frequency_hz {
             Some(f) => self.positive("tune.frequency_hz", f)?,
-            None => d.frequency_hz,
+            None => default,
         };
         // The objective is evaluated at z = e^{j2πf/fs}: above fs/2 it would silently be the
         // noise at an aliased frequency.
@@ -1217,25 +1348,37 @@ impl Checker<'_> {
                 ),
             ));
         }
-        let settling_s = match t.settling_s {
-            Some(s) => {
-                self.positive("tune.settling_s", s)?;
-                if s > SETTLING_WINDOW_S {
-                    return Err(self.err(
-                        "tune.settling_s",
-                        format!(
-                            "must be at most {SETTLING_WINDOW_S} (the settling window of the \
-                             analysis), found {}",
-                            num(s)
-                        ),
-                    ));
-                }
-                s
-            }
-            None => d.settling_s,
+        Ok(frequency_hz)
+    }
+
+    /// `tune.settling_s`: positive, within the analysis' settling window.
+    fn tune_settling(&self, settling_s: Option<f64>, default: f64) -> Result<f64, DesignError> {
+        let Some(s) = settling_s else {
+            return Ok(default);
         };
-        let spread = self.open_unit("tune.spread", t.spread, d.spread)?;
-        let threshold = self.open_unit("tune.threshold", t.threshold, d.threshold)?;
+        self.positive("tune.settling_s", s)?;
+        if s > SETTLING_WINDOW_S {
+            return Err(self.err(
+                "tune.settling_s",
+                format!(
+                    "must be at most {SETTLING_WINDOW_S} (the settling window of the \
+                     analysis), found {}",
+                    num(s)
+                ),
+            ));
+        }
+        Ok(s)
+    }
+
+    /// `tune.screen_trials` and `tune.confirm_trials`: within the trial limit, the
+    /// confirmation set at least the screening set and large enough to show an unstable
+    /// fraction below `threshold`.
+    fn tune_trials(
+        &self,
+        t: &RawTune,
+        d: &TuneSpec,
+        threshold: f64,
+    ) -> Result<(usize, usize), DesignError> {
         let trials = |path: &str, x: Option<u64>, default: usize| -> Result<usize, DesignError> {
             match x {
                 None => Ok(default),
@@ -1278,176 +1421,130 @@ impl Checker<'_> {
                 ),
             ));
         }
-        let seed = t.seed.unwrap_or(d.seed);
-        let knobs = match t.knobs {
-            None => d.knobs,
-            Some(names) => {
-                let mut knobs = Vec::new();
-                for (i, name) in names.iter().enumerate() {
-                    let path = format!("tune.knobs[{i}]");
-                    let Some(k) = TuneKnob::ALL.iter().find(|k| k.as_str() == name) else {
-                        return Err(self.err(
-                            path,
-                            format!(
-                                "must be one of {}, found {}",
-                                TuneKnob::ALL.map(|k| quote(k.as_str())).join(", "),
-                                quote(name)
-                            ),
-                        ));
-                    };
-                    if knobs.contains(k) {
-                        return Err(self.err(
-                            path,
-                            format!("knob {} is given more than once", quote(name)),
-                        ));
-                    }
-                    if *k == TuneKnob::MeasurementRatio && sensors < 2 {
-                        return Err(self.err(
-                            path,
-                            format!(
-                                "measurement_ratio (R2) scales the measurement weight of the \
-                                 sensors after the first; the design has {sensors} sensor"
-                            ),
-                        ));
-                    }
-                    knobs.push(*k);
-                }
-                if knobs.is_empty() {
-                    return Err(self.err(
-                        "tune.knobs",
-                        "must list at least one knob (omit the field for all of them), found none",
-                    ));
-                }
-                knobs.sort();
-                knobs
-            }
-        };
-        let bounds = self.tune_bounds(t.bounds)?;
-        Ok(TuneSpec {
-            frequency_hz,
-            settling_s,
-            spread,
-            threshold,
-            screen_trials,
-            confirm_trials,
-            seed,
-            knobs,
-            bounds,
-        })
+        Ok((screen_trials, confirm_trials))
     }
 
-    /// `robustness` (docs/design-file.md#robustness); `has_stages` = a pendulum plant.
-    fn robustness(
-        &self,
-        r: Option<RawRobustness>,
-        has_stages: bool,
-    ) -> Result<RobustnessSpec, DesignError> {
-        let d = RobustnessSpec::default_for(has_stages);
-        let Some(r) = r else { return Ok(d) };
-        let spread = self.open_unit("robustness.spread", r.spread, d.spread)?;
-        let threshold = self.open_unit("robustness.threshold", r.threshold, d.threshold)?;
-        let needed = minimum_trials(threshold);
-        if needed > limits::MAX_TRIALS {
+    /// `tune.knobs` as given: known names, each once, R2 only with two sensors or more, at
+    /// least one; sorted.
+    fn tune_knobs(&self, names: &[String], sensors: usize) -> Result<Vec<TuneKnob>, DesignError> {
+        let mut knobs = Vec::new();
+        for (i, name) in names.iter().enumerate() {
+            let path = format!("tune.knobs[{i}]");
+            let Some(k) = TuneKnob::ALL.iter().find(|k| k.as_str() == name) else {
+                return Err(self.err(
+                    path,
+                    format!(
+                        "must be one of {}, found {}",
+                        TuneKnob::ALL.map(|k| quote(k.as_str())).join(", "),
+                        quote(name)
+                    ),
+                ));
+            };
+            if knobs.contains(k) {
+                return Err(self.err(
+                    path,
+                    format!("knob {} is given more than once", quote(name)),
+                ));
+            }
+            if *k == TuneKnob::MeasurementRatio && sensors < 2 {
+                return Err(self.err(
+                    path,
+                    format!(
+                        "measurement_ratio (R2) scales the measurement weight of the \
+                         sensors after the first; the design has {sensors} sensor"
+                    ),
+                ));
+            }
+            knobs.push(*k);
+        }
+        if knobs.is_empty() {
             return Err(self.err(
-                "robustness.threshold",
+                "tune.knobs",
+                "must list at least one knob (omit the field for all of them), found none",
+            ));
+        }
+        knobs.sort();
+        Ok(knobs)
+    }
+
+    /// `robustness.trials` as given: within the trial limit and at least `needed` to show an
+    /// unstable fraction below `threshold`.
+    fn robustness_trials(
+        &self,
+        n: u64,
+        threshold: f64,
+        needed: usize,
+    ) -> Result<usize, DesignError> {
+        let n = self.integer_in(
+            "robustness.trials",
+            n,
+            1..=limits::MAX_TRIALS as u64,
+            " (the Monte-Carlo trial limit)",
+        )?;
+        let n = usize::try_from(n).unwrap_or(usize::MAX);
+        if n < needed {
+            return Err(self.err(
+                "robustness.trials",
                 format!(
-                    "too small to be shown with at most {} trials (0 unstable trials of n give \
-                     a 95 % Wilson upper bound of z²/(n + z²), 3.8e-6 at the limit), found {}",
-                    limits::MAX_TRIALS,
-                    num(threshold)
+                    "too few to show an unstable fraction below robustness.threshold = \
+                     {}: with 0 unstable trials the 95 % Wilson upper bound is \
+                     z²/(n + z²) = {}; use at least {needed}, found {n}",
+                    num(threshold),
+                    num(Z95 * Z95 / (n as f64 + Z95 * Z95))
                 ),
             ));
         }
-        let trials = match r.trials {
-            None => default_trials(threshold),
-            Some(n) => {
-                let n = self.integer_in(
-                    "robustness.trials",
-                    n,
-                    1..=limits::MAX_TRIALS as u64,
-                    " (the Monte-Carlo trial limit)",
-                )?;
-                let n = usize::try_from(n).unwrap_or(usize::MAX);
-                if n < needed {
-                    return Err(self.err(
-                        "robustness.trials",
-                        format!(
-                            "too few to show an unstable fraction below robustness.threshold = \
-                             {}: with 0 unstable trials the 95 % Wilson upper bound is \
-                             z²/(n + z²) = {}; use at least {needed}, found {n}",
-                            num(threshold),
-                            num(Z95 * Z95 / (n as f64 + Z95 * Z95))
-                        ),
-                    ));
-                }
-                n
+        Ok(n)
+    }
+
+    /// `robustness.parameters` as given: known names, each once, stage parameters only for a
+    /// pendulum plant (`has_stages`), at least one; sorted.
+    fn robustness_parameters(
+        &self,
+        names: &[String],
+        has_stages: bool,
+    ) -> Result<Vec<Parameter>, DesignError> {
+        let mut out = Vec::new();
+        for (i, name) in names.iter().enumerate() {
+            let path = format!("robustness.parameters[{i}]");
+            let Some(p) = Parameter::from_name(name) else {
+                return Err(self.err(
+                    path,
+                    format!(
+                        "must be one of {}, found {}",
+                        Parameter::ALL.map(|p| quote(p.as_str())).join(", "),
+                        quote(name)
+                    ),
+                ));
+            };
+            if out.contains(&p) {
+                return Err(self.err(
+                    path,
+                    format!("parameter {} is given more than once", quote(name)),
+                ));
             }
-        };
-        let seed = r.seed.unwrap_or(d.seed);
-        let parameters = match r.parameters {
-            None => d.parameters,
-            Some(names) => {
-                let mut out = Vec::new();
-                for (i, name) in names.iter().enumerate() {
-                    let path = format!("robustness.parameters[{i}]");
-                    let Some(p) = Parameter::from_name(name) else {
-                        return Err(self.err(
-                            path,
-                            format!(
-                                "must be one of {}, found {}",
-                                Parameter::ALL.map(|p| quote(p.as_str())).join(", "),
-                                quote(name)
-                            ),
-                        ));
-                    };
-                    if out.contains(&p) {
-                        return Err(self.err(
-                            path,
-                            format!("parameter {} is given more than once", quote(name)),
-                        ));
-                    }
-                    if p.is_stage() && !has_stages {
-                        return Err(self.err(
-                            path,
-                            format!(
-                                "{} is a pendulum stage parameter, and a plant.matrices design \
-                                 has none; allowed here: {}",
-                                quote(name),
-                                Parameter::NON_STAGE.map(|p| quote(p.as_str())).join(", ")
-                            ),
-                        ));
-                    }
-                    out.push(p);
-                }
-                if out.is_empty() {
-                    return Err(self.err(
-                        "robustness.parameters",
-                        "must list at least one parameter (omit the field for all of them), \
-                         found none",
-                    ));
-                }
-                out.sort();
-                out
+            if p.is_stage() && !has_stages {
+                return Err(self.err(
+                    path,
+                    format!(
+                        "{} is a pendulum stage parameter, and a plant.matrices design \
+                         has none; allowed here: {}",
+                        quote(name),
+                        Parameter::NON_STAGE.map(|p| quote(p.as_str())).join(", ")
+                    ),
+                ));
             }
-        };
-        let max_extra_delay_samples = match r.max_extra_delay_samples {
-            None => d.max_extra_delay_samples,
-            Some(n) => usize::try_from(self.integer_in(
-                "robustness.max_extra_delay_samples",
-                n,
-                0..=crate::design::MAX_EXTRA_DELAY_SAMPLES as u64,
-                " (each sample of delay adds a state per actuator to every trial)",
-            )?)
-            .unwrap_or(usize::MAX),
-        };
-        Ok(RobustnessSpec {
-            spread,
-            threshold,
-            trials,
-            seed,
-            parameters,
-            max_extra_delay_samples,
-        })
+            out.push(p);
+        }
+        if out.is_empty() {
+            return Err(self.err(
+                "robustness.parameters",
+                "must list at least one parameter (omit the field for all of them), \
+                 found none",
+            ));
+        }
+        out.sort();
+        Ok(out)
     }
 
     fn tune_bounds(&self, b: Option<RawTuneBounds>) -> Result<TuneBounds, DesignError> {
