@@ -282,43 +282,12 @@ pub fn foton_bilinear_with(
         completed.gain *= -two_fs;
         return foton_bilinear_with(&completed, sample_rate_hz, Improper::Refuse);
     }
-    if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
-        return Err(DiscretiseError::InvalidSampleRate { sample_rate_hz });
-    }
-    if !filter.gain.is_finite() {
-        return Err(DiscretiseError::NonFinite {
-            what: "gain".to_string(),
-            value: Complex64::new(filter.gain, 0.0),
-        });
-    }
+    check_discretisable(filter, sample_rate_hz)?;
+    let (nz, np) = (filter.zeros.len(), filter.poles.len());
     let lists = [
         (RootKind::Zero, &filter.zeros),
         (RootKind::Pole, &filter.poles),
     ];
-    for (kind, roots) in lists {
-        if let Some((index, &root)) = roots.iter().enumerate().find(|(_, r)| !is_finite(**r)) {
-            return Err(DiscretiseError::NonFinite {
-                what: format!("{kind} at index {index}"),
-                value: root,
-            });
-        }
-    }
-    let (nz, np) = (filter.zeros.len(), filter.poles.len());
-    if nz > np {
-        return Err(DiscretiseError::Improper {
-            zeros: nz,
-            poles: np,
-        });
-    }
-    for (kind, roots) in lists {
-        if let Some(&index) = pair_conjugates(roots, CONJUGATE_TOLERANCE).unpaired.first() {
-            return Err(DiscretiseError::UnpairedRoot {
-                kind,
-                index,
-                root: roots[index],
-            });
-        }
-    }
 
     // Step 1: prewarp, K ← K/g (zeros), K ← K·g (poles).
     let mut gain = filter.gain;
@@ -361,6 +330,50 @@ pub fn foton_bilinear_with(
         });
     }
     Ok(ZZpk { zeros, poles, gain })
+}
+
+/// What [`foton_bilinear_with`] refuses before discretising: a sample rate that is not a
+/// finite positive number, a non-finite gain or root, more zeros than poles, a complex root
+/// without its conjugate.
+fn check_discretisable(filter: &SZpk, sample_rate_hz: f64) -> Result<(), DiscretiseError> {
+    if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
+        return Err(DiscretiseError::InvalidSampleRate { sample_rate_hz });
+    }
+    if !filter.gain.is_finite() {
+        return Err(DiscretiseError::NonFinite {
+            what: "gain".to_string(),
+            value: Complex64::new(filter.gain, 0.0),
+        });
+    }
+    let lists = [
+        (RootKind::Zero, &filter.zeros),
+        (RootKind::Pole, &filter.poles),
+    ];
+    for (kind, roots) in lists {
+        if let Some((index, &root)) = roots.iter().enumerate().find(|(_, r)| !is_finite(**r)) {
+            return Err(DiscretiseError::NonFinite {
+                what: format!("{kind} at index {index}"),
+                value: root,
+            });
+        }
+    }
+    let (nz, np) = (filter.zeros.len(), filter.poles.len());
+    if nz > np {
+        return Err(DiscretiseError::Improper {
+            zeros: nz,
+            poles: np,
+        });
+    }
+    for (kind, roots) in lists {
+        if let Some(&index) = pair_conjugates(roots, CONJUGATE_TOLERANCE).unpaired.first() {
+            return Err(DiscretiseError::UnpairedRoot {
+                kind,
+                index,
+                root: roots[index],
+            });
+        }
+    }
+    Ok(())
 }
 
 /// One group of roots that becomes the numerator or denominator of one section.

@@ -248,21 +248,7 @@ fn responses(
         .iter()
         .map(|g| g.iter().fold(0.0f64, |a, &b| a.max(b)))
         .collect();
-    let mut wanted = vec![false; g_count];
-    for w in wanted.iter_mut().take(2) {
-        *w = true;
-    }
-    wanted[g_count - 1] = true;
-    for (g, &gmax) in grid.iter().zip(&peaks) {
-        for k in 0..g_count {
-            if g[k] >= PEAK_RATIO * gmax {
-                wanted[k] = true;
-                if k > 0 {
-                    wanted[k - 1] = true;
-                }
-            }
-        }
-    }
+    let wanted = peak_intervals(&grid, &peaks, g_count);
     let mut samples_seen: Vec<(usize, Vec<f64>)> = Vec::new();
     {
         let peaks = &mut peaks;
@@ -276,21 +262,7 @@ fn responses(
     }
     // Last crossing of output o: between K1 (last grid point ≥ 10 % of the peak) and K + 1
     // (K: last grid point ≥ 5 %).
-    let mut wanted = vec![false; g_count];
-    for (g, &pk) in grid.iter().zip(&peaks) {
-        if pk == 0.0 {
-            continue;
-        }
-        let th = SETTLING_FRACTION * pk;
-        let k1 = g.iter().rposition(|&v| v >= th).unwrap_or(0);
-        let low = CROSSING_RATIO * th;
-        let k = g.iter().rposition(|&v| v >= low).unwrap_or(0).max(k1);
-        for j in k1..=k {
-            if g[j] >= low || g.get(j + 1).is_some_and(|&v| v >= low) {
-                wanted[j] = true;
-            }
-        }
-    }
+    let wanted = crossing_intervals(&grid, &peaks, g_count);
     scan_set(&wanted, &mut done, &mut |i, x| {
         samples_seen.push((i, outputs.iter().map(|c| dot(c, x).abs()).collect()));
     });
@@ -312,6 +284,50 @@ fn responses(
             if i >= last { None } else { Some(i as f64 / fs) }
         })
         .collect()
+}
+
+/// The grid intervals [`responses`] scans for the peaks: the first two, the last one, and
+/// those next to grid points within `PEAK_RATIO` of an output's grid maximum (`peaks`), of
+/// the `g_count` intervals.
+fn peak_intervals(grid: &[Vec<f64>], peaks: &[f64], g_count: usize) -> Vec<bool> {
+    let mut wanted = vec![false; g_count];
+    for w in wanted.iter_mut().take(2) {
+        *w = true;
+    }
+    wanted[g_count - 1] = true;
+    for (g, &gmax) in grid.iter().zip(peaks) {
+        for k in 0..g_count {
+            if g[k] >= PEAK_RATIO * gmax {
+                wanted[k] = true;
+                if k > 0 {
+                    wanted[k - 1] = true;
+                }
+            }
+        }
+    }
+    wanted
+}
+
+/// The grid intervals [`responses`] scans for the last crossing of each output: between
+/// K1 (the last grid point ≥ 10 % of its peak) and K + 1 (K: the last grid point ≥ 5 %), of
+/// the `g_count` intervals.
+fn crossing_intervals(grid: &[Vec<f64>], peaks: &[f64], g_count: usize) -> Vec<bool> {
+    let mut wanted = vec![false; g_count];
+    for (g, &pk) in grid.iter().zip(peaks) {
+        if pk == 0.0 {
+            continue;
+        }
+        let th = SETTLING_FRACTION * pk;
+        let k1 = g.iter().rposition(|&v| v >= th).unwrap_or(0);
+        let low = CROSSING_RATIO * th;
+        let k = g.iter().rposition(|&v| v >= low).unwrap_or(0).max(k1);
+        for j in k1..=k {
+            if g[j] >= low || g.get(j + 1).is_some_and(|&v| v >= low) {
+                wanted[j] = true;
+            }
+        }
+    }
+    wanted
 }
 
 /// Settling times of a closed loop per docs/method.md#analysis-definitions: per mode, the
@@ -421,88 +437,123 @@ pub fn modal_settling_times(
     sample_rate_hz: f64,
     grid: usize,
 ) -> Option<Vec<Option<f64>>> {
-    let n = a_minus_identity.nrows();
     let samples = (SETTLING_WINDOW_S * sample_rate_hz).round() as usize + 1;
     let last = samples - 1;
     let y0 = eig.lu.solve(&x0.map(Complex64::from))?;
+    let (em, m) = grid_step_matrix(a_minus_identity, grid);
+    let lam_m: Vec<Complex64> = eig.mu.iter().map(|&u| power(u, m as f64)).collect();
+    let modal = ModalGrid {
+        lam: eig.mu.iter().map(|&u| u + 1.0).collect(),
+        abs_m: lam_m.iter().map(|l| l.norm()).collect(),
+        lam_m,
+        m,
+        last,
+    };
+    let bs = output_coefficients(eig, outputs);
+    let checks = (last / m + 1).min(256);
+    if !decomposition_agrees(x0, &y0, &em, &modal.lam_m, &bs, outputs, checks) {
+        return None;
+    }
+    let out = bs
+        .iter()
+        .map(|b| {
+            let a: Vec<Complex64> = b.iter().zip(y0.iter()).map(|(b, y)| b * y).collect();
+            modal.settling_time(&a, sample_rate_hz)
+        })
+        .collect();
+    Some(out)
+}
+
+/// `(A − I)` raised to the grid step: `E_m = (I + (A − I))^m − I` by repeated doubling
+/// (`E_2m = 2 E_m + E_m²`, no cancellation near z = 1), with `m` the first power of two ≥
+/// `grid`.
+fn grid_step_matrix(a_minus_identity: &DMatrix<f64>, grid: usize) -> (DMatrix<f64>, usize) {
     let mut em = a_minus_identity.clone();
     let mut m = 1;
     while m < grid {
         em = &em * 2.0 + &em * &em;
         m *= 2;
     }
-    let lam: Vec<Complex64> = eig.mu.iter().map(|&u| u + 1.0).collect();
-    let lam_m: Vec<Complex64> = eig.mu.iter().map(|&u| power(u, m as f64)).collect();
-    let abs_m: Vec<f64> = lam_m.iter().map(|l| l.norm()).collect();
-    let bs: Vec<Vec<Complex64>> = (0..outputs.nrows())
+    (em, m)
+}
+
+/// Each output row in eigen-coordinates: `b_o[i] = Σ_j V[j, i] c_o[j]`.
+fn output_coefficients(eig: &EigenLoop, outputs: &DMatrix<f64>) -> Vec<Vec<Complex64>> {
+    let n = eig.vectors.nrows();
+    (0..outputs.nrows())
         .map(|o| {
             (0..n)
                 .map(|i| (0..n).map(|j| eig.vectors[(j, i)] * outputs[(o, j)]).sum())
                 .collect()
         })
-        .collect();
-    // Check: every output at the first 256 grid points (≥ 1 s) against exact powers. Allowed:
-    // 1e-8 of the output's largest value there, plus 1e-12 of |c|·|x| (1e4 × the rounding
-    // floor of the exact method's own dot products).
-    {
-        let checks = (last / m + 1).min(256);
-        let mut x = x0.clone();
-        let mut y = y0.clone();
-        let mut worst = vec![0.0f64; outputs.nrows()];
-        let mut scale = vec![0.0f64; outputs.nrows()];
-        let mut floor = vec![0.0f64; outputs.nrows()];
-        for _ in 0..checks {
-            let xn = x.norm();
-            for (o, b) in bs.iter().enumerate() {
-                let exact = outputs.row(o).transpose().dot(&x);
-                let modal: f64 = b.iter().zip(y.iter()).map(|(b, y)| (b * y).re).sum();
-                worst[o] = worst[o].max((exact - modal).abs());
-                scale[o] = scale[o].max(exact.abs());
-                floor[o] = floor[o].max(outputs.row(o).norm() * xn);
-            }
-            x += &em * &x;
-            for (v, l) in y.iter_mut().zip(&lam_m) {
-                *v *= l;
-            }
+        .collect()
+}
+
+/// The check of [`modal_settling_times`]: every output at the first `checks` grid points
+/// (256, ≥ 1 s) by the eigen-coordinates against exact powers (`x ← x + E_m x`). Allowed:
+/// 1e-8 of the output's largest value there, plus 1e-12 of |c|·|x| (1e4 × the rounding floor
+/// of the exact method's own dot products).
+fn decomposition_agrees(
+    x0: &DVector<f64>,
+    y0: &DVector<Complex64>,
+    em: &DMatrix<f64>,
+    lam_m: &[Complex64],
+    bs: &[Vec<Complex64>],
+    outputs: &DMatrix<f64>,
+    checks: usize,
+) -> bool {
+    let mut x = x0.clone();
+    let mut y = y0.clone();
+    let mut worst = vec![0.0f64; outputs.nrows()];
+    let mut scale = vec![0.0f64; outputs.nrows()];
+    let mut floor = vec![0.0f64; outputs.nrows()];
+    for _ in 0..checks {
+        let xn = x.norm();
+        for (o, b) in bs.iter().enumerate() {
+            let exact = outputs.row(o).transpose().dot(&x);
+            let modal: f64 = b.iter().zip(y.iter()).map(|(b, y)| (b * y).re).sum();
+            worst[o] = worst[o].max((exact - modal).abs());
+            scale[o] = scale[o].max(exact.abs());
+            floor[o] = floor[o].max(outputs.row(o).norm() * xn);
         }
-        for o in 0..outputs.nrows() {
-            let tol = 1e-8 * scale[o] + 1e-12 * floor[o];
-            if worst[o].is_nan() || worst[o] > tol {
-                return None;
-            }
+        x += em * &x;
+        for (v, l) in y.iter_mut().zip(lam_m) {
+            *v *= l;
         }
     }
-    let mut out = Vec::with_capacity(outputs.nrows());
-    for b in &bs {
-        let a: Vec<Complex64> = b.iter().zip(y0.iter()).map(|(b, y)| b * y).collect();
-        // The grid, with the envelope stop.
-        let g_total = last / m + 1;
-        let mut grid_vals: Vec<f64> = Vec::new();
-        let mut grid_states: Vec<Vec<Complex64>> = Vec::new();
-        let mut y = a.clone();
-        let mut env: Vec<f64> = a.iter().map(|v| v.norm()).collect();
-        let mut peak = 0.0f64;
-        let mut stopped = false;
-        for k in 0..g_total {
-            let r: f64 = y.iter().map(|v| v.re).sum();
-            peak = peak.max(r.abs());
-            grid_vals.push(r.abs());
-            grid_states.push(y.clone());
-            if k > 0 && env.iter().sum::<f64>() < 0.05 * peak {
-                stopped = true;
-                break;
-            }
-            for ((v, l), (e, al)) in y.iter_mut().zip(&lam_m).zip(env.iter_mut().zip(&abs_m)) {
-                *v *= l;
-                *e *= al;
-            }
-        }
+    (0..outputs.nrows()).all(|o| {
+        let tol = 1e-8 * scale[o] + 1e-12 * floor[o];
+        !(worst[o].is_nan() || worst[o] > tol)
+    })
+}
+
+/// The eigenvalues of the closed loop and the grid [`modal_settling_times`] steps on.
+struct ModalGrid {
+    /// `λ_i`: one full-rate step.
+    lam: Vec<Complex64>,
+    /// `λ_i^m`: one grid step.
+    lam_m: Vec<Complex64>,
+    /// `|λ_i^m|`: one grid step of the envelope.
+    abs_m: Vec<f64>,
+    /// The grid step in samples.
+    m: usize,
+    /// The last sample of the settling window.
+    last: usize,
+}
+
+impl ModalGrid {
+    /// The settling time of the output `r(k) = Re Σ_i a_i λ_i^k`: the grid with the envelope
+    /// stop, full-rate scans of the intervals near the peak, then around the last 10 %
+    /// crossing.
+    fn settling_time(&self, a: &[Complex64], sample_rate_hz: f64) -> Option<f64> {
+        let m = self.m;
+        let (grid_vals, grid_states, stopped) = self.envelope_grid(a);
         let g_count = grid_vals.len();
         let end_of = |k: usize| {
             if k + 1 == g_count && stopped {
                 k * m
             } else {
-                ((k + 1) * m).min(last)
+                ((k + 1) * m).min(self.last)
             }
         };
         let mut seen: Vec<(usize, f64)> = Vec::new();
@@ -521,33 +572,20 @@ pub fn modal_settling_times(
                 if i >= to {
                     break;
                 }
-                for (v, l) in y.iter_mut().zip(&lam) {
+                for (v, l) in y.iter_mut().zip(&self.lam) {
                     *v *= l;
                 }
                 i += 1;
             }
         };
         let gmax = grid_vals.iter().fold(0.0f64, |x, &y| x.max(y));
-        let mut wanted = vec![false; g_count];
-        for w in wanted.iter_mut().take(2) {
-            *w = true;
-        }
-        wanted[g_count - 1] = true;
-        for k in 0..g_count {
-            if grid_vals[k] >= PEAK_RATIO * gmax {
-                wanted[k] = true;
-                if k > 0 {
-                    wanted[k - 1] = true;
-                }
-            }
-        }
+        let wanted = peak_intervals(std::slice::from_ref(&grid_vals), &[gmax], g_count);
         for (k, _) in wanted.iter().enumerate().filter(|(_, w)| **w) {
             scan(k, &mut done, &mut seen);
         }
         let pk = seen.iter().fold(gmax, |x, s| x.max(s.1));
         if pk == 0.0 {
-            out.push(None);
-            continue;
+            return None;
         }
         let th = SETTLING_FRACTION * pk;
         let low = CROSSING_RATIO * th;
@@ -564,10 +602,38 @@ pub fn modal_settling_times(
         }
         let from_scan = seen.iter().filter(|s| s.1 >= th).map(|s| s.0).max();
         let from_grid = grid_vals.iter().rposition(|&v| v >= th).map(|k| k * m);
-        out.push(match from_scan.max(from_grid) {
-            Some(i) if i < last => Some(i as f64 / sample_rate_hz),
+        match from_scan.max(from_grid) {
+            Some(i) if i < self.last => Some(i as f64 / sample_rate_hz),
             _ => None,
-        });
+        }
     }
-    Some(out)
+
+    /// `|r|` and the eigen-state on the grid, stopped (`true`) after the first grid point
+    /// past the start where the envelope `Σ_i |a_i| |λ_i|^k` is below 5 % of the peak so far.
+    fn envelope_grid(&self, a: &[Complex64]) -> (Vec<f64>, Vec<Vec<Complex64>>, bool) {
+        let g_total = self.last / self.m + 1;
+        let mut grid_vals: Vec<f64> = Vec::new();
+        let mut grid_states: Vec<Vec<Complex64>> = Vec::new();
+        let mut y = a.to_vec();
+        let mut env: Vec<f64> = a.iter().map(|v| v.norm()).collect();
+        let mut peak = 0.0f64;
+        for k in 0..g_total {
+            let r: f64 = y.iter().map(|v| v.re).sum();
+            peak = peak.max(r.abs());
+            grid_vals.push(r.abs());
+            grid_states.push(y.clone());
+            if k > 0 && env.iter().sum::<f64>() < 0.05 * peak {
+                return (grid_vals, grid_states, true);
+            }
+            for ((v, l), (e, al)) in y
+                .iter_mut()
+                .zip(&self.lam_m)
+                .zip(env.iter_mut().zip(&self.abs_m))
+            {
+                *v *= l;
+                *e *= al;
+            }
+        }
+        (grid_vals, grid_states, false)
+    }
 }

@@ -315,14 +315,16 @@ pub fn controller_step(g: &Generated, cfg: &FixedConfig) -> Vec<PairStep> {
     controller_step_with(g, &FixedController::new(g, cfg), cfg)
 }
 
-/// [`controller_step`] of a controller already built from `cfg`.
+/// [`controller_step`] of a controller already built from `cfg`: per sensor j, in parallel,
+/// 1. the f64 loop with a step of step_fraction × full scale, drives stored;
+/// 2. the step actually applied, kept within step_fraction of every full scale;
+/// 3. the fixed-point loop with that step, its drives compared with the f64 loop's scaled.
 pub fn controller_step_with(
     g: &Generated,
     fc: &FixedController,
     cfg: &FixedConfig,
 ) -> Vec<PairStep> {
-    let model = &g.estimator.model;
-    let n = model.state_count();
+    let plant = ZohPlant::new(g, fc);
     let rho = g.closed_loop_spectral_radius();
     let tau = if rho < 1.0 {
         -1.0 / rho.ln()
@@ -330,30 +332,6 @@ pub fn controller_step_with(
         f64::INFINITY
     };
     let samples = samples_for(tau, 5.0);
-    let am: Vec<f64> = model.a_minus_identity.transpose().iter().copied().collect();
-    let bm: Vec<f64> = model.b.transpose().iter().copied().collect();
-    let cm: Vec<f64> = model.c.transpose().iter().copied().collect();
-    let (ny, nu) = (fc.sensor_count, fc.actuator_count);
-    // x' = x + (A − I) x + B u (row-major copies of the matrices), through `next` (no
-    // allocation per sample).
-    let advance = |x: &mut [f64], next: &mut [f64], u: &[f64]| {
-        for (i, out) in next.iter_mut().enumerate() {
-            let mut s = x[i];
-            for j in 0..n {
-                s += am[i * n + j] * x[j];
-            }
-            for (l, &u_l) in u.iter().enumerate() {
-                s += bm[i * nu + l] * u_l;
-            }
-            *out = s;
-        }
-        x.copy_from_slice(next);
-    };
-    let output = |x: &[f64], y: &mut [f64]| {
-        for (j, y_j) in y.iter_mut().enumerate() {
-            *y_j = (0..n).map(|i| cm[j * n + i] * x[i]).sum();
-        }
-    };
     let d = &g.design;
     // A drive never exceeds its limit where the design has one (both controllers clamp
     // there): the step is kept within step_fraction of it, so the check compares the linear
@@ -364,96 +342,202 @@ pub fn controller_step_with(
         .enumerate()
         .map(|(l, &f)| g.controller.drive_limit(l, f))
         .collect();
-    (0..ny)
+    (0..fc.sensor_count)
         .into_par_iter()
         .flat_map_iter(|j| {
-            // 1. The f64 loop with a step of step_fraction × full scale, drives stored.
             let a0 = cfg.step_fraction * cfg.sensor_full_scale[j];
-            // Unclamped: the drives of this pass scale the step (a linear loop), so no
-            // clamp may act in it.
-            let mut layout = crate::simulate::Layout::new(&g.controller);
-            layout.actuator_limits = None;
-            let mut rt = crate::simulate::RtController::from_layout(layout);
-            let mut xa = vec![0.0; n];
-            let mut scratch = vec![0.0; n];
-            let mut ya = vec![0.0; ny];
-            let mut ua = vec![0.0; samples * nu];
-            let mut y_peak = vec![0.0f64; ny];
-            for k in 0..samples {
-                output(&xa, &mut ya);
-                ya[j] += a0;
-                for (p, v) in y_peak.iter_mut().zip(&ya) {
-                    *p = p.max(v.abs());
-                }
-                let uk = &mut ua[k * nu..(k + 1) * nu];
-                rt.step_into(&ya, uk);
-                advance(&mut xa, &mut scratch, uk);
-            }
-            let mut peak = vec![0.0f64; nu];
-            for uk in ua.chunks_exact(nu) {
-                for (p, v) in peak.iter_mut().zip(uk) {
-                    *p = p.max(v.abs());
-                }
-            }
-            // 2. The step actually applied: at most step_fraction × full scale on every drive
-            // and every sensor, on the sensor's count grid; the f64 drives scale with it (a
-            // linear loop).
-            let mut factor = 1.0f64;
-            for (p, &fs) in peak
-                .iter()
-                .zip(&drive_range)
-                .chain(y_peak.iter().zip(&cfg.sensor_full_scale))
-            {
-                if *p > 0.0 {
-                    factor = factor.min(cfg.step_fraction * fs / p);
-                }
-            }
-            let e_y = fc.sensor_exp[j];
-            let step = f64::from(to_counts(a0 * factor, e_y)) * 2f64.powi(e_y);
+            let reference = plant.f64_run(g, j, a0, samples);
+            let step = applied_step(&reference, &drive_range, cfg, fc.sensor_exp[j], a0);
             let ratio = step / a0;
-            // 3. The fixed-point loop.
-            let mut st = fc.new_state();
-            let mut xb = vec![0.0; n];
-            let mut yb = vec![0.0; ny];
-            let mut yb_counts = vec![0i32; ny];
-            let mut ub_counts = vec![0i32; nu];
-            let mut ub = vec![0.0; nu];
-            let mut max_diff = vec![0.0f64; nu];
-            let mut last = vec![0.0f64; nu];
-            for k in 0..samples {
-                output(&xb, &mut yb);
-                yb[j] += step;
-                for ((c, &v), &e) in yb_counts.iter_mut().zip(&yb).zip(&fc.sensor_exp) {
-                    *c = to_counts(v, e);
-                }
-                fc.step_into(&mut st, &yb_counts, &mut ub_counts);
-                for ((v, &c), &e) in ub.iter_mut().zip(&ub_counts).zip(&fc.actuator_exp) {
-                    *v = f64::from(c) * 2f64.powi(e);
-                }
-                for l in 0..nu {
-                    let dl = (ub[l] - ratio * ua[k * nu + l]).abs();
-                    max_diff[l] = max_diff[l].max(dl);
-                    last[l] = dl;
-                }
-                advance(&mut xb, &mut scratch, &ub);
-            }
-            let sat = st.saturations;
-            (0..nu)
+            let fixed = plant.fixed_run(fc, j, step, ratio, &reference.drives, samples);
+            (0..plant.nu)
                 .map(|l| {
-                    let pk = ratio * peak[l];
+                    let pk = ratio * reference.peak[l];
                     let norm = |v: f64| if pk > 0.0 { v / pk } else { v };
                     PairStep {
                         sensor: d.sensors[j].name.clone(),
                         actuator: d.actuators[l].name.clone(),
                         step,
-                        max_error: norm(max_diff[l]),
-                        final_error: norm(last[l]),
+                        max_error: norm(fixed.max_diff[l]),
+                        final_error: norm(fixed.last[l]),
                         peak: pk,
                         samples,
-                        saturations: sat,
+                        saturations: fixed.saturations,
                     }
                 })
                 .collect::<Vec<_>>()
         })
         .collect()
+}
+
+/// The ZOH plant of the step check (`estimator.model`, f64), row-major copies of its
+/// matrices.
+struct ZohPlant {
+    am: Vec<f64>,
+    bm: Vec<f64>,
+    cm: Vec<f64>,
+    /// States, sensors, actuators.
+    n: usize,
+    ny: usize,
+    nu: usize,
+}
+
+/// Step 1 of [`controller_step_with`]: the f64 loop's drives (`samples × nu`, row by row),
+/// each drive's peak and each sensor signal's peak.
+struct Reference {
+    drives: Vec<f64>,
+    peak: Vec<f64>,
+    y_peak: Vec<f64>,
+}
+
+/// Step 3 of [`controller_step_with`]: per drive, the largest and the last |u_fixed − ratio ·
+/// u_f64|, and the fixed-point controller's saturations.
+struct FixedRun {
+    max_diff: Vec<f64>,
+    last: Vec<f64>,
+    saturations: u64,
+}
+
+impl ZohPlant {
+    /// The plant of `g`, with the controller's sensor and actuator counts.
+    fn new(g: &Generated, fc: &FixedController) -> ZohPlant {
+        let model = &g.estimator.model;
+        ZohPlant {
+            am: model.a_minus_identity.transpose().iter().copied().collect(),
+            bm: model.b.transpose().iter().copied().collect(),
+            cm: model.c.transpose().iter().copied().collect(),
+            n: model.state_count(),
+            ny: fc.sensor_count,
+            nu: fc.actuator_count,
+        }
+    }
+
+    /// x' = x + (A − I) x + B u, through `next` (no allocation per sample).
+    fn advance(&self, x: &mut [f64], next: &mut [f64], u: &[f64]) {
+        let (n, nu) = (self.n, self.nu);
+        for (i, out) in next.iter_mut().enumerate() {
+            let mut s = x[i];
+            for (j, &x_j) in x.iter().enumerate() {
+                s += self.am[i * n + j] * x_j;
+            }
+            for (l, &u_l) in u.iter().enumerate() {
+                s += self.bm[i * nu + l] * u_l;
+            }
+            *out = s;
+        }
+        x.copy_from_slice(next);
+    }
+
+    /// y = C x.
+    fn output(&self, x: &[f64], y: &mut [f64]) {
+        let n = self.n;
+        for (j, y_j) in y.iter_mut().enumerate() {
+            *y_j = (0..n).map(|i| self.cm[j * n + i] * x[i]).sum();
+        }
+    }
+
+    /// Step 1: the f64 loop (`simulate::RtController`, unclamped: the drives of this pass
+    /// scale the step, a linear loop, so no clamp may act in it) with `a0` added to sensor j.
+    fn f64_run(&self, g: &Generated, j: usize, a0: f64, samples: usize) -> Reference {
+        let (n, ny, nu) = (self.n, self.ny, self.nu);
+        let mut layout = crate::simulate::Layout::new(&g.controller);
+        layout.actuator_limits = None;
+        let mut rt = crate::simulate::RtController::from_layout(layout);
+        let mut xa = vec![0.0; n];
+        let mut scratch = vec![0.0; n];
+        let mut ya = vec![0.0; ny];
+        let mut ua = vec![0.0; samples * nu];
+        let mut y_peak = vec![0.0f64; ny];
+        for k in 0..samples {
+            self.output(&xa, &mut ya);
+            ya[j] += a0;
+            for (p, v) in y_peak.iter_mut().zip(&ya) {
+                *p = p.max(v.abs());
+            }
+            let uk = &mut ua[k * nu..(k + 1) * nu];
+            rt.step_into(&ya, uk);
+            self.advance(&mut xa, &mut scratch, uk);
+        }
+        let mut peak = vec![0.0f64; nu];
+        for uk in ua.chunks_exact(nu) {
+            for (p, v) in peak.iter_mut().zip(uk) {
+                *p = p.max(v.abs());
+            }
+        }
+        Reference {
+            drives: ua,
+            peak,
+            y_peak,
+        }
+    }
+
+    /// Step 3: the fixed-point loop with `step` added to sensor j, the plant's output through
+    /// an ideal ADC (rounded to the sensor's counts) and the drives through an ideal DAC,
+    /// compared with the f64 drives `ua` scaled by `ratio`.
+    fn fixed_run(
+        &self,
+        fc: &FixedController,
+        j: usize,
+        step: f64,
+        ratio: f64,
+        ua: &[f64],
+        samples: usize,
+    ) -> FixedRun {
+        let (n, ny, nu) = (self.n, self.ny, self.nu);
+        let mut st = fc.new_state();
+        let mut xb = vec![0.0; n];
+        let mut scratch = vec![0.0; n];
+        let mut yb = vec![0.0; ny];
+        let mut yb_counts = vec![0i32; ny];
+        let mut ub_counts = vec![0i32; nu];
+        let mut ub = vec![0.0; nu];
+        let mut max_diff = vec![0.0f64; nu];
+        let mut last = vec![0.0f64; nu];
+        for k in 0..samples {
+            self.output(&xb, &mut yb);
+            yb[j] += step;
+            for ((c, &v), &e) in yb_counts.iter_mut().zip(&yb).zip(&fc.sensor_exp) {
+                *c = to_counts(v, e);
+            }
+            fc.step_into(&mut st, &yb_counts, &mut ub_counts);
+            for ((v, &c), &e) in ub.iter_mut().zip(&ub_counts).zip(&fc.actuator_exp) {
+                *v = f64::from(c) * 2f64.powi(e);
+            }
+            for l in 0..nu {
+                let dl = (ub[l] - ratio * ua[k * nu + l]).abs();
+                max_diff[l] = max_diff[l].max(dl);
+                last[l] = dl;
+            }
+            self.advance(&mut xb, &mut scratch, &ub);
+        }
+        FixedRun {
+            max_diff,
+            last,
+            saturations: st.saturations,
+        }
+    }
+}
+
+/// Step 2 of [`controller_step_with`]: the step actually applied, at most step_fraction ×
+/// full scale on every drive (`drive_range`) and every sensor, on the sensor's count grid
+/// (exponent `e_y`); the f64 drives scale with it (a linear loop).
+fn applied_step(
+    reference: &Reference,
+    drive_range: &[f64],
+    cfg: &FixedConfig,
+    e_y: i32,
+    a0: f64,
+) -> f64 {
+    let mut factor = 1.0f64;
+    for (p, &fs) in reference
+        .peak
+        .iter()
+        .zip(drive_range)
+        .chain(reference.y_peak.iter().zip(&cfg.sensor_full_scale))
+    {
+        if *p > 0.0 {
+            factor = factor.min(cfg.step_fraction * fs / p);
+        }
+    }
+    f64::from(to_counts(a0 * factor, e_y)) * 2f64.powi(e_y)
 }
