@@ -4,7 +4,8 @@
 //! realise → pipeline (the pure whole) → checks, fixed, analysis → emit (every output as
 //! text) → output (atomic writes). ARCHITECTURE.md lists the layers; `tests/layering.rs`
 //! enforces that no module uses one above it. Only `output` and `main.rs` touch the
-//! filesystem (and `design::load`, which reads).
+//! filesystem (and `design`, whose `load` reads design files and `provenance_path` resolves
+//! their path).
 
 pub mod analysis;
 pub mod banks;

@@ -7,7 +7,7 @@
 //! closed loop is not formed. The loop is closed with the state-space estimator (equal to its
 //! banks to ~1e-9, which `checks` and tests/banks.rs verify on every generation) and the
 //! emitted controller sections (`analysis::closed_loop::modal_loop`). The tuned design is
-//! re-generated in full before it is written (`modalgen tune` in main.rs, and the tests).
+//! re-generated in full before it is written (`tune::tune_design`, and the tests).
 //!
 //! Figures (docs/method.md#analysis-definitions): the objective is the total sensor-noise
 //! ASD at the target at the tune frequency, `sqrt(Σ_j (|z/v_j| ASD_j)²)` (the bare
