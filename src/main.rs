@@ -783,6 +783,7 @@ impl SweepArgs {
 fn tune(args: &TuneArgs) -> Result<(), modalgen::Error> {
     let (design, text) = modalgen::design::load_with_text(&args.design)?;
     let shown = args.design.display().to_string();
+    let g = modalgen::tune::generate_for_tuning(&design, &shown)?;
     let t0 = std::time::Instant::now();
     let progress = |line: &str| eprintln!("tune: {line} [{:.1} s]", t0.elapsed().as_secs_f64());
     let options = modalgen::tune::Options {
@@ -790,8 +791,7 @@ fn tune(args: &TuneArgs) -> Result<(), modalgen::Error> {
         max_evaluations: args.max_evaluations,
         progress: Some(&progress),
     };
-    let tuned =
-        modalgen::tune::tune_design(&design, &text, &shown, args.name.as_deref(), &options)?;
+    let tuned = modalgen::tune::tune_design(&g, &design, &text, args.name.as_deref(), &options)?;
     let elapsed = t0.elapsed().as_secs_f64();
     // The Pareto chart is drawn before anything is written; if there is nothing to draw (no
     // candidate got as far as screening), the design and the report that explains why are

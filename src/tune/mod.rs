@@ -22,7 +22,7 @@ pub use search::{Options, Outcome, run};
 
 use crate::Error;
 use crate::design::{self, Design};
-use crate::pipeline;
+use crate::pipeline::{self, Generated};
 
 /// A tuned design: everything `modalgen tune` writes or prints.
 #[derive(Debug)]
@@ -35,18 +35,10 @@ pub struct Tuned {
     pub report: report::Report,
 }
 
-/// Tune `design` (whose file text is `text`, named `shown` in errors; `name` renames the
-/// tuned design): generate it (unstable loops allowed, tuning may stabilise them), search
-/// with its `tune` block (or the defaults), then re-load and re-generate the tuned design in
-/// full, banks included, for the report.
-pub fn tune_design(
-    design: &Design,
-    text: &str,
-    shown: &str,
-    name: Option<&str>,
-    options: &Options,
-) -> Result<Tuned, Error> {
-    let g = pipeline::generate(
+/// `design` generated for tuning: unstable loops allowed (tuning may stabilise them); an
+/// error names the design file `shown`.
+pub fn generate_for_tuning(design: &Design, shown: &str) -> Result<Generated, Error> {
+    pipeline::generate(
         design,
         pipeline::Options {
             allow_unstable: true,
@@ -55,9 +47,22 @@ pub fn tune_design(
     .map_err(|e| Error::InDesign {
         file: shown.to_string(),
         source: Box::new(e),
-    })?;
+    })
+}
+
+/// Tune `g`, the generation of `design` by [`generate_for_tuning`] (`text` is the design
+/// file's text; `name` renames the tuned design): search with the design's `tune` block (or
+/// the defaults), then re-load and re-generate the tuned design in full, banks included, for
+/// the report.
+pub fn tune_design(
+    g: &Generated,
+    design: &Design,
+    text: &str,
+    name: Option<&str>,
+    options: &Options,
+) -> Result<Tuned, Error> {
     let spec = design.tune.clone().unwrap_or_default();
-    let outcome = run(&g, &spec, options)?;
+    let outcome = run(g, &spec, options)?;
     let tuned_text = report::tuned_design_text(text, design, &outcome, name)?;
     let tuned_design = design::parse(&tuned_text, "(tuned design)")?;
     let tuned =
@@ -65,7 +70,7 @@ pub fn tune_design(
             path: "(tuned design)".into(),
             message: e.to_string(),
         })?;
-    let report = report::build(&g, &tuned, &outcome)?;
+    let report = report::build(g, &tuned, &outcome)?;
     Ok(Tuned {
         outcome,
         text: tuned_text,
