@@ -9,7 +9,10 @@
 //! * before/after of issue 15, in the same run: the bank step checks as bounds
 //!   (`fixed::bank_step`) against the integer simulation they replaced
 //!   (`fixed::bank_step_simulated`), and the closed-loop pairs with the plain-addition
-//!   sections against the saturating ones (`FixedBank::use_saturating_sums`), one thread each.
+//!   sections against the saturating ones (`FixedBank::use_saturating_sums`), one thread each;
+//!   and 300 Monte-Carlo trials (±20 %, the design's uncertainty model) decided by faer's
+//!   eigenvalues (`montecarlo::trial_by_eigenvalues`, as before) against the fast decision
+//!   (`montecarlo::run`, `summary_only`), one thread.
 
 use std::time::{Duration, Instant};
 
@@ -115,6 +118,26 @@ fn main() {
         |fc: &modalgen::fixed::FixedController| modalgen::fixed::controller_step_with(&g, fc, &cfg);
     let (t_pairs_sat, t_pairs_narrow) =
         one.install(|| time_ab(5, || pairs(&saturating), || pairs(&narrow)));
+    let mc =
+        modalgen::analysis::montecarlo::Options::for_design(&g.design, 300, 0.2, 1).summary_only();
+    let (t_mc_old, t_mc_new) = one.install(|| {
+        time_ab(
+            5,
+            || {
+                (0..mc.trials)
+                    .filter(|&i| {
+                        !modalgen::analysis::montecarlo::trial_by_eigenvalues(&g, &mc, i).stable
+                    })
+                    .count()
+            },
+            || {
+                modalgen::analysis::montecarlo::run(&g, &mc, None)
+                    .unwrap()
+                    .0
+                    .unstable
+            },
+        )
+    });
     println!("triple_xp, medians of {runs} runs:");
     println!("  parse + validate          {t_parse:>10.3?}");
     println!("  generate (incl. closed-loop eigenvalues) {t_generate:>10.3?}");
@@ -129,5 +152,8 @@ fn main() {
     );
     println!(
         "  closed-loop pairs: saturating sums {t_pairs_sat:>10.3?} → plain sums {t_pairs_narrow:>10.3?}"
+    );
+    println!(
+        "  Monte-Carlo, 300 trials: faer eigenvalues {t_mc_old:>10.3?} → fast decision {t_mc_new:>10.3?}"
     );
 }

@@ -593,7 +593,7 @@ fn analyze(args: &AnalyzeArgs) -> Result<(), modalgen::Error> {
         let bar = Progress::new(trials);
         let (s, _) = montecarlo::run_with_progress(
             &g,
-            &montecarlo::Options::for_design(&g.design, trials, p, seed),
+            &montecarlo::Options::for_design(&g.design, trials, p, seed).summary_only(),
             None,
             &|d| bar.update(d),
         )?;
@@ -652,7 +652,8 @@ fn montecarlo(args: &MontecarloArgs) -> Result<(), modalgen::Error> {
         json,
     } = *args;
     let g = load_generated(path, false)?;
-    let mut options = montecarlo::Options::for_design(&g.design, trials, spread, seed);
+    let mut options =
+        montecarlo::Options::for_design(&g.design, trials, spread, seed).summary_only();
     if let Some(parameters) = parameters {
         options.parameters = montecarlo::Parameter::parse_list(parameters).map_err(|source| {
             modalgen::Error::Argument {

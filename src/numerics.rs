@@ -6,6 +6,9 @@ use faer::{Mat, Side};
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 
+mod francis;
+pub use francis::Deflation;
+
 /// A numerical routine that did not converge or got invalid input.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("{0}")]
@@ -32,6 +35,18 @@ pub fn symmetric_eigen(a: &DMatrix<f64>) -> Result<(Vec<f64>, DMatrix<f64>), Num
 /// power-of-two scaling, exact): neither crate balances, and F = A − L C or a user's M, K
 /// need not be well scaled.
 pub fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<Complex64>, NumericsError> {
+    let (balanced, unscale) = scaled_balanced(a)?;
+    Ok(to_faer(&balanced)
+        .eigenvalues()
+        .map_err(|e| NumericsError(format!("eigenvalue solver did not converge: {e:?}")))?
+        .into_iter()
+        .map(|v: Complex64| v * unscale)
+        .collect())
+}
+
+/// `a` scaled by a power of two and balanced (both exact similarities up to the power of
+/// two), and the factor that undoes the scaling of its eigenvalues.
+fn scaled_balanced(a: &DMatrix<f64>) -> Result<(DMatrix<f64>, f64), NumericsError> {
     if a.iter().any(|x| !x.is_finite()) {
         return Err(NumericsError("matrix has non-finite entries".into()));
     }
@@ -47,13 +62,80 @@ pub fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<Complex64>, NumericsError> {
     };
     let mut balanced = a * 2f64.powi(-exponent);
     nalgebra::linalg::balancing::balance_parlett_reinsch(&mut balanced);
+    Ok((balanced, 2f64.powi(exponent)))
+}
+
+/// Eigenvalues of a general real (square) matrix, preprocessed as in [`eigenvalues`]
+/// (power-of-two scaling, balancing), by this crate's own Householder–Hessenberg reduction
+/// and Francis double-shift QR iteration (`numerics/francis.rs`: Golub & Van Loan
+/// Algorithms 7.4.2 and 7.5.1 as LAPACK's `dlahqr` runs them for eigenvalues only), calling
+/// `stop` on each eigenvalue as it deflates and returning the first one it accepts.
+///
+/// Meant for small matrices (tens of states) whose eigenvalues are wanted many times and
+/// perhaps not all of them (the Monte-Carlo's stability decision). Both this routine and
+/// faer's are backward stable, so their eigenvalues agree to within the eigenvalues'
+/// condition numbers times a small multiple of ε ‖A‖, not bit for bit: a caller that needs
+/// [`eigenvalues`]'s exact values, or a decision that is not clear by a margin, calls it.
+pub fn eigenvalues_until(
+    a: &DMatrix<f64>,
+    stop: &mut dyn FnMut(Complex64) -> bool,
+) -> Result<Deflation, NumericsError> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::evd::hessenberg;
+    if !a.is_square() {
+        return Err(NumericsError("matrix is not square".into()));
+    }
+    if a.iter().any(|x| !x.is_finite()) {
+        return Err(NumericsError("matrix has non-finite entries".into()));
+    }
+    let n = a.nrows();
+    if n == 0 {
+        return Ok(Deflation::All(Vec::new()));
+    }
+    // The power-of-two scaling of `scaled_balanced`, then the same balancing loop on flat
+    // storage (`francis::balance`; nalgebra's generic row views cost more than the QR).
+    let max = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let exponent = if max > 0.0 {
+        max.log2().floor() as i32 + 1
+    } else {
+        0
+    };
+    let down = 2f64.powi(-exponent);
+    let mut data: Vec<f64> = a.as_slice().iter().map(|x| x * down).collect();
+    francis::balance(n, &mut data);
+    // faer's Householder reduction to Hessenberg form (G&VL Algorithm 7.4.2), as its own
+    // `eigenvalues` runs it; the reflectors left below the subdiagonal are ignored.
+    let mut h = Mat::from_fn(n, n, |i, j| data[i + j * n]);
+    if n > 1 {
+        let bs = faer::linalg::qr::no_pivoting::factor::recommended_block_size::<f64>(n - 1, n - 1);
+        let mut householder = Mat::<f64>::zeros(bs, n - 1);
+        let req = hessenberg::hessenberg_in_place_scratch::<f64>(
+            n,
+            bs,
+            faer::Par::Seq,
+            Default::default(),
+        );
+        let mut buffer = MemBuffer::new(req);
+        hessenberg::hessenberg_in_place(
+            h.as_mut(),
+            householder.as_mut(),
+            faer::Par::Seq,
+            MemStack::new(&mut buffer),
+            Default::default(),
+        );
+    }
+    for j in 0..n {
+        for i in 0..n {
+            data[i + j * n] = h[(i, j)];
+        }
+    }
     let unscale = 2f64.powi(exponent);
-    Ok(to_faer(&balanced)
-        .eigenvalues()
-        .map_err(|e| NumericsError(format!("eigenvalue solver did not converge: {e:?}")))?
-        .into_iter()
-        .map(|v: Complex64| v * unscale)
-        .collect())
+    let r = francis::hessenberg_eigenvalues(n, data, &mut |v| stop(v * unscale))
+        .map_err(|_| NumericsError("Francis QR iteration did not converge".into()))?;
+    Ok(match r {
+        Deflation::All(v) => Deflation::All(v.into_iter().map(|v| v * unscale).collect()),
+        Deflation::Stopped(v) => Deflation::Stopped(v * unscale),
+    })
 }
 
 /// Moore–Penrose pseudo-inverse `A⁺ = V Σ⁺ Uᵀ` from faer's thin SVD, singular values below

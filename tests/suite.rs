@@ -53,6 +53,8 @@ mod layering;
 mod limits;
 #[path = "modes.rs"]
 mod modes;
+#[path = "montecarlo_decision.rs"]
+mod montecarlo_decision;
 #[path = "plant.rs"]
 mod plant;
 #[path = "plots.rs"]

@@ -11,6 +11,24 @@
 //! closed-loop max |λ| ≥ 1 (a perturbed plant whose stiffness is no longer positive definite
 //! counts as unstable).
 //!
+//! The stability decision (issue 15): unless the trial's poles or settling times are wanted,
+//! the closed-loop eigenvalues come from `numerics::eigenvalues_until` (Householder–
+//! Hessenberg + Francis double-shift QR, Golub & Van Loan Alg. 7.4.2/7.5.1, LAPACK `dlahqr`
+//! for eigenvalues only), which stops at the first deflated eigenvalue with
+//! `|λ| > 1 + DECISION_MARGIN` (unstable). A trial is stable when every eigenvalue has
+//! `|λ| < 1 − DECISION_MARGIN`; `|λ| − 1 = (2 Re μ + |μ|²) / (|1 + μ| + 1)` for `λ = 1 + μ`
+//! (the loop is stored as `A − I`), without cancellation. Anything else (a pole within the
+//! margin of the unit circle, no convergence) is decided as before, by faer's eigenvalues
+//! (`LoopSystem::poles`) and `max |λ| ≥ 1`. Both eigenvalue routines are backward stable on
+//! the same balanced matrix, and on the shipped designs they differ by less than 1e-11 in
+//! `|λ|` (tests/montecarlo_decision.rs; `examples/montecarlo_decision.rs` reports the
+//! largest difference), far inside the 1e-9 margin: so outside the margin both decide alike.
+//! With [`Options::exact_radius`] (tune, which ranks candidates by the unstable trials'
+//! radii) an unstable trial's radius is faer's, and so is that of the stable trials whose
+//! fast radius is within `2 · DECISION_MARGIN` of the largest one (so the largest stable
+//! radius is faer's too); without it an unstable trial's radius is that of the first
+//! eigenvalue found outside the margin, a lower bound of `max |λ|`.
+//!
 //! Reproducibility: trial t's draws depend only on (seed, t) and are paired across parameter
 //! subsets (`Mismatch::draw`); trials run in parallel (rayon), are collected in order and
 //! summed sequentially: the results do not depend on the number of threads.
@@ -24,6 +42,7 @@ use super::{closed_loop, settling};
 use crate::Error;
 use crate::design::PlantSpec;
 use crate::limits::HEADLINE_FREQUENCY_HZ;
+use crate::numerics::Deflation;
 use crate::pipeline::Generated;
 use crate::sos::Cascade;
 
@@ -44,6 +63,10 @@ pub struct Options {
     pub settling: bool,
     /// Keep every trial's closed-loop poles (for the pole map).
     pub keep_poles: bool,
+    /// `Trial::max_pole_radius` of every unstable trial, and the largest of the stable
+    /// trials, from faer's eigenvalues as before issue 15 (module docs); off, an unstable
+    /// trial's radius is only a lower bound ≥ 1 (the summary does not use it).
+    pub exact_radius: bool,
 }
 
 impl Options {
@@ -57,6 +80,7 @@ impl Options {
             max_extra_delay_samples: 0,
             settling: false,
             keep_poles: false,
+            exact_radius: true,
         }
     }
 
@@ -79,6 +103,53 @@ impl Options {
     pub fn gate(design: &crate::design::Design) -> Options {
         let r = &design.robustness;
         Options::for_design(design, r.trials, r.spread, r.seed)
+    }
+
+    /// These options with `exact_radius` off: for callers that use only the [`Summary`].
+    pub fn summary_only(self) -> Options {
+        Options {
+            exact_radius: false,
+            ..self
+        }
+    }
+}
+
+/// Half-width of the band around the unit circle, in `|λ|`, within which the fast stability
+/// decision defers to faer's eigenvalues (module docs).
+pub const DECISION_MARGIN: f64 = 1e-9;
+
+/// The fast stability decision of a loop (module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Decision {
+    /// Every `|λ| < 1 − DECISION_MARGIN`; the largest `|λ|`.
+    Stable(f64),
+    /// An eigenvalue with `|λ| > 1 + DECISION_MARGIN` (the first found): its `|λ|`.
+    Unstable(f64),
+    /// Within the margin, or the iteration did not converge: ask faer.
+    Undecided,
+}
+
+/// `|λ| − 1` for `λ = 1 + μ`, without cancellation: `(2 Re μ + |μ|²) / (|1 + μ| + 1)`.
+/// (`|1 + μ|` as a plain square root: the loop's `|μ|` is far from overflow, and `hypot`
+/// costs more than the whole test.)
+fn excess(mu: Complex64) -> f64 {
+    (2.0 * mu.re + mu.norm_sqr()) / (modulus(1.0 + mu) + 1.0)
+}
+
+fn modulus(z: Complex64) -> f64 {
+    z.norm_sqr().sqrt()
+}
+
+/// The fast stability decision of `sys` (module docs): the Francis QR eigenvalues of
+/// `A − I`, stopped at the first one with `|λ| > 1 + DECISION_MARGIN`.
+pub fn decide(sys: &closed_loop::LoopSystem) -> Decision {
+    let mut beyond = |mu: Complex64| excess(mu) > DECISION_MARGIN;
+    match crate::numerics::eigenvalues_until(&sys.a_minus_identity, &mut beyond) {
+        Ok(Deflation::Stopped(mu)) => Decision::Unstable(modulus(1.0 + mu)),
+        Ok(Deflation::All(mus)) if mus.iter().all(|&m| excess(m) < -DECISION_MARGIN) => {
+            Decision::Stable(mus.iter().fold(0.0f64, |r, m| r.max(modulus(1.0 + m))))
+        }
+        _ => Decision::Undecided,
     }
 }
 
@@ -227,14 +298,29 @@ fn run_trial(g: &Generated, cascades: &[Cascade], options: &Options, index: usiz
     let Some((modal, sys)) = mismatch::perturbed_loop(g, &mismatch, cascades) else {
         return unstable(mismatch, f64::INFINITY, Vec::new());
     };
-    let Ok(poles) = sys.poles() else {
-        return unstable(mismatch, f64::NAN, Vec::new());
+    let fast = !options.settling && !options.keep_poles;
+    let decision = if fast {
+        decide(&sys)
+    } else {
+        Decision::Undecided
     };
-    let r = closed_loop::spectral_radius(&poles);
-    let keep = |p: Vec<Complex64>| if options.keep_poles { p } else { Vec::new() };
-    if r.is_nan() || r >= 1.0 {
-        return unstable(mismatch, r, keep(poles));
-    }
+    let (r, poles) = match decision {
+        Decision::Stable(r) => (r, Vec::new()),
+        Decision::Unstable(r) if !options.exact_radius => {
+            return unstable(mismatch, r, Vec::new());
+        }
+        _ => {
+            let Ok(poles) = sys.poles() else {
+                return unstable(mismatch, f64::NAN, Vec::new());
+            };
+            let r = closed_loop::spectral_radius(&poles);
+            let keep = |p: Vec<Complex64>| if options.keep_poles { p } else { Vec::new() };
+            if r.is_nan() || r >= 1.0 {
+                return unstable(mismatch, r, keep(poles));
+            }
+            (r, poles)
+        }
+    };
     let noise_20hz = sys
         .response(HEADLINE_FREQUENCY_HZ)
         .map(|resp| resp.sensor.iter().map(|c| c.norm()).collect())
@@ -248,8 +334,31 @@ fn run_trial(g: &Generated, cascades: &[Cascade], options: &Options, index: usiz
         stable: true,
         noise_20hz,
         settling_worst,
-        poles: keep(poles),
+        poles: if options.keep_poles {
+            poles
+        } else {
+            Vec::new()
+        },
     }
+}
+
+/// Trial `index` decided as before issue 15: faer's eigenvalues, `max |λ| ≥ 1` (for the
+/// comparison with the fast decision, tests/montecarlo_decision.rs).
+pub fn trial_by_eigenvalues(g: &Generated, options: &Options, index: usize) -> Trial {
+    let exact = Options {
+        keep_poles: true,
+        ..options.clone()
+    };
+    let mut t = run_trial(g, &g.controller_cascades(), &exact, index);
+    if !options.keep_poles {
+        t.poles = Vec::new();
+    }
+    t
+}
+
+/// Trial `index` with the fast decision (module docs).
+pub fn trial(g: &Generated, options: &Options, index: usize) -> Trial {
+    run_trial(g, &g.controller_cascades(), options, index)
 }
 
 /// Run the trials (rayon; the global pool unless `threads` is given) and summarise.
@@ -303,7 +412,36 @@ pub fn run_with_progress(
             .install(work),
         None => work(),
     };
+    let mut trials = trials;
+    if options.exact_radius && !options.keep_poles && !options.settling {
+        exact_largest_stable_radius(g, &cascades, options, &mut trials);
+    }
     Ok((summarise(g, options, &trials), trials))
+}
+
+/// Re-run with faer's eigenvalues the stable trials whose fast radius is within
+/// `2 · DECISION_MARGIN` of the largest: fast and faer radii differ by less than the margin
+/// (module docs), so the trial with faer's largest stable radius is among them.
+fn exact_largest_stable_radius(
+    g: &Generated,
+    cascades: &[Cascade],
+    options: &Options,
+    trials: &mut [Trial],
+) {
+    let largest = trials
+        .iter()
+        .filter(|t| t.stable)
+        .fold(f64::NEG_INFINITY, |m, t| m.max(t.max_pole_radius));
+    let exact = Options {
+        keep_poles: true,
+        ..options.clone()
+    };
+    for (i, t) in trials.iter_mut().enumerate() {
+        if t.stable && t.max_pole_radius >= largest - 2.0 * DECISION_MARGIN {
+            *t = run_trial(g, cascades, &exact, i);
+            t.poles = Vec::new();
+        }
+    }
 }
 
 /// A trial count within `limits::MAX_TRIALS` (checked before any work).

@@ -450,7 +450,8 @@ pub fn headline(
                     HEADLINE_TRIALS,
                     p,
                     HEADLINE_SEED,
-                ),
+                )
+                .summary_only(),
                 None,
             )
             .map(|(s, _)| s)

@@ -111,7 +111,7 @@ pub fn describe(t: &Tolerance) -> String {
 
 /// Run the gate, the tolerances and the worst-case search for `g`'s design.
 pub fn assess(g: &Generated) -> Result<Assessment, Error> {
-    let options = Options::gate(&g.design);
+    let options = Options::gate(&g.design).summary_only();
     let (gate, _) = montecarlo::run(g, &options, None)?;
     let r = &g.design.robustness;
     let nominal_unstable = g.closed_loop_spectral_radius() >= 1.0;

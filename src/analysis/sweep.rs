@@ -142,7 +142,8 @@ fn evaluate(g2: &Generated, r1: f64, r2: f64, trials: usize, seed: u64) -> Point
                     trials,
                     crate::limits::DEFAULT_SPREAD,
                     seed,
-                ),
+                )
+                .summary_only(),
                 None,
             )
             .ok()
