@@ -87,7 +87,12 @@ fn main() {
             match decision {
                 montecarlo::Decision::Stable(_) => differ += old as usize,
                 montecarlo::Decision::Unstable(_) => differ += !old as usize,
-                montecarlo::Decision::Undecided => borderline += 1,
+                montecarlo::Decision::Undecided => {
+                    borderline += 1;
+                    println!(
+                        "  trial {i} within the margin: faer max |λ| = {faer:.15}, Francis {fast:.15}"
+                    );
+                }
             }
         }
         let per = |t: f64| 1e6 * t / n_loops.max(1) as f64;
