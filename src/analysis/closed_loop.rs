@@ -116,39 +116,7 @@ pub fn modal_loop_delayed(
     let mut a = DMatrix::zeros(n, n);
     a.view_mut((0, 0), (np, np))
         .copy_from(&plant.a_minus_identity);
-    if extra_delay == 0 {
-        let bu = &plant.b * &c_drive;
-        for i in 0..np {
-            for j in 0..n {
-                a[(i, j)] += bu[(i, j)];
-            }
-        }
-    } else {
-        // d₁' = u = C_u x; d_j' = d_{j−1}; the plant is driven by d_N (A − I: −1 on the
-        // delay line's diagonal).
-        for r in 0..nu {
-            for j in 0..n {
-                a[(delay_offset + r, j)] += c_drive[(r, j)];
-            }
-        }
-        for stage in 1..extra_delay {
-            for r in 0..nu {
-                a[(
-                    delay_offset + stage * nu + r,
-                    delay_offset + (stage - 1) * nu + r,
-                )] = 1.0;
-            }
-        }
-        for k in delay_offset..n {
-            a[(k, k)] -= 1.0;
-        }
-        let last = delay_offset + (extra_delay - 1) * nu;
-        for i in 0..np {
-            for r in 0..nu {
-                a[(i, last + r)] += plant.b[(i, r)];
-            }
-        }
-    }
+    drive_the_plant(&mut a, plant, &c_drive, delay_offset, extra_delay);
     // q̂' = F q̂ + B_e u + L C_p x_p.
     a.view_mut((np, np), (ne, ne))
         .copy_from(&estimator.f_minus_identity);
@@ -183,6 +151,54 @@ pub fn modal_loop_delayed(
         Some(c_force),
         nm_of(plant),
     )
+}
+
+/// The plant's rows of the loop's `A − I`: driven by `u = C_u x` directly, or through a
+/// line of `extra_delay` one-sample delays whose states start at `delay_offset`
+/// (`d₁' = u`, `d_j' = d_{j−1}`, the plant driven by `d_N`).
+fn drive_the_plant(
+    a: &mut DMatrix<f64>,
+    plant: &DiscreteModel,
+    c_drive: &DMatrix<f64>,
+    delay_offset: usize,
+    extra_delay: usize,
+) {
+    let np = plant.state_count();
+    let n = a.ncols();
+    let nu = c_drive.nrows();
+    if extra_delay == 0 {
+        let bu = &plant.b * c_drive;
+        for i in 0..np {
+            for j in 0..n {
+                a[(i, j)] += bu[(i, j)];
+            }
+        }
+    } else {
+        // d₁' = u = C_u x; d_j' = d_{j−1}; the plant is driven by d_N (A − I: −1 on the
+        // delay line's diagonal).
+        for r in 0..nu {
+            for j in 0..n {
+                a[(delay_offset + r, j)] += c_drive[(r, j)];
+            }
+        }
+        for stage in 1..extra_delay {
+            for r in 0..nu {
+                a[(
+                    delay_offset + stage * nu + r,
+                    delay_offset + (stage - 1) * nu + r,
+                )] = 1.0;
+            }
+        }
+        for k in delay_offset..n {
+            a[(k, k)] -= 1.0;
+        }
+        let last = delay_offset + (extra_delay - 1) * nu;
+        for i in 0..np {
+            for r in 0..nu {
+                a[(i, last + r)] += plant.b[(i, r)];
+            }
+        }
+    }
 }
 
 fn nm_of(plant: &DiscreteModel) -> usize {

@@ -273,6 +273,31 @@ struct RunSpec<'a> {
     diverge_at: f64,
 }
 
+/// The drive the plant receives (`up`) from the computed one (`u`): 0 while tripped, else
+/// clamped to `limits`. True when a drive was clamped.
+fn apply_drive(feed: Feed, limits: Option<&[f64]>, u: &[f64], up: &mut [f64]) -> bool {
+    let mut any = false;
+    for (l, (p, &v)) in up.iter_mut().zip(u).enumerate() {
+        *p = match (feed, limits) {
+            (Feed::Tripped | Feed::TrippedComputed, _) => 0.0,
+            (_, Some(lim)) if v > lim[l] => {
+                any = true;
+                lim[l]
+            }
+            (_, Some(lim)) if v < -lim[l] => {
+                any = true;
+                -lim[l]
+            }
+            _ => v,
+        };
+    }
+    any
+}
+
+/// One closed-loop run of the emitted controller's reference model against the ZOH plant,
+/// both phases every sample, as `spec` schedules the feed and the engage calls. Long: the
+/// sample loop reads in the order the front end runs (sense, output, clamp, update,
+/// advance, record).
 fn run(g: &Generated, spec: &RunSpec) -> Run {
     let RunSpec {
         prelude,
@@ -318,21 +343,7 @@ fn run(g: &Generated, spec: &RunSpec) -> Run {
         }
         let z = plant.sense();
         rt.output_into(&plant.y, &mut u);
-        let mut any = false;
-        for l in 0..nu {
-            up[l] = match (feed, limits) {
-                (Feed::Tripped | Feed::TrippedComputed, _) => 0.0,
-                (_, Some(lim)) if u[l] > lim[l] => {
-                    any = true;
-                    lim[l]
-                }
-                (_, Some(lim)) if u[l] < -lim[l] => {
-                    any = true;
-                    -lim[l]
-                }
-                _ => u[l],
-            };
-        }
+        let any = apply_drive(feed, limits, &u, &mut up);
         match feed {
             Feed::Computed | Feed::TrippedComputed => rt.update(&u),
             Feed::Applied | Feed::Tripped => rt.update(&up),

@@ -475,34 +475,12 @@ pub fn check_threads(threads: usize) -> Result<(), Error> {
     Ok(())
 }
 
-fn summarise(g: &Generated, options: &Options, trials: &[Trial]) -> Summary {
+/// The five perturbed scalars most correlated with instability: the point-biserial
+/// correlation of each with the trial being unstable (sequential sums: deterministic). The
+/// delay's deviation is in samples over N, the others' in (factor − 1) / p. Empty when every
+/// trial or none is unstable.
+fn culprits(g: &Generated, options: &Options, trials: &[Trial], unstable: usize) -> Vec<Culprit> {
     let n = trials.len();
-    let unstable = trials.iter().filter(|t| !t.stable).count();
-    let stable: Vec<&Trial> = trials.iter().filter(|t| t.stable).collect();
-    let noise_20hz = g
-        .design
-        .sensors
-        .iter()
-        .enumerate()
-        .map(|(j, s)| {
-            let v: Vec<f64> = stable
-                .iter()
-                .filter_map(|t| t.noise_20hz.get(j).copied())
-                .collect();
-            (s.name.clone(), quantiles(v))
-        })
-        .collect();
-    let settled: Vec<f64> = stable
-        .iter()
-        .filter_map(|t| t.settling_worst.flatten())
-        .collect();
-    let not_settled = stable
-        .iter()
-        .filter(|t| matches!(t.settling_worst, Some(None)))
-        .count();
-    // Point-biserial correlation of each perturbed scalar with instability (sequential
-    // sums: deterministic). The delay's deviation is in samples over N, the others' in
-    // (factor − 1) / p.
     let mut culprits = Vec::new();
     if unstable > 0 && unstable < n && options.spread > 0.0 {
         let mut columns: Vec<(String, Vec<f64>)> = Mismatch::coordinates(g, &options.parameters)
@@ -553,6 +531,35 @@ fn summarise(g: &Generated, options: &Options, trials: &[Trial]) -> Summary {
         culprits.sort_by(|a, b| b.correlation.abs().total_cmp(&a.correlation.abs()));
         culprits.truncate(5);
     }
+    culprits
+}
+
+fn summarise(g: &Generated, options: &Options, trials: &[Trial]) -> Summary {
+    let n = trials.len();
+    let unstable = trials.iter().filter(|t| !t.stable).count();
+    let stable: Vec<&Trial> = trials.iter().filter(|t| t.stable).collect();
+    let noise_20hz = g
+        .design
+        .sensors
+        .iter()
+        .enumerate()
+        .map(|(j, s)| {
+            let v: Vec<f64> = stable
+                .iter()
+                .filter_map(|t| t.noise_20hz.get(j).copied())
+                .collect();
+            (s.name.clone(), quantiles(v))
+        })
+        .collect();
+    let settled: Vec<f64> = stable
+        .iter()
+        .filter_map(|t| t.settling_worst.flatten())
+        .collect();
+    let not_settled = stable
+        .iter()
+        .filter(|t| matches!(t.settling_worst, Some(None)))
+        .count();
+    let culprits = culprits(g, options, trials, unstable);
     Summary {
         spread: options.spread,
         trials: n,

@@ -1190,6 +1190,8 @@ mod tests {
         assert!(parse_design("zpk([],[-3+i*4;-3-i*4.00001],1)").is_err());
     }
 
+    /// One table of malformed design strings, each with the column and the message it must
+    /// get (long: a row per case).
     #[test]
     fn error_messages() {
         let cases: &[(&str, usize, &str)] = &[

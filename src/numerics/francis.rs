@@ -247,9 +247,6 @@ fn francis(
     if n == 0 {
         return Ok(Deflation::All(out));
     }
-    const KEXSH: usize = 10;
-    const DAT1: f64 = 0.75;
-    const DAT2: f64 = -0.4375;
     let ulp = f64::EPSILON;
     let smlnum = f64::MIN_POSITIVE * (n as f64 / ulp);
     let itmax = 30 * n.max(10);
@@ -262,36 +259,7 @@ fn francis(
         let mut converged = false;
         for _ in 0..=itmax {
             // A small subdiagonal entry (Ahues–Tisseur).
-            let mut k = i;
-            while k > l {
-                let sub = h.at(k, k - 1).abs();
-                if sub <= smlnum {
-                    break;
-                }
-                let mut tst = h.at(k - 1, k - 1).abs() + h.at(k, k).abs();
-                if tst == 0.0 {
-                    if k >= 2 {
-                        tst += h.at(k - 1, k - 2).abs();
-                    }
-                    if k < n - 1 {
-                        tst += h.at(k + 1, k).abs();
-                    }
-                }
-                if sub <= ulp * tst {
-                    let up = h.at(k - 1, k).abs();
-                    let ab = sub.max(up);
-                    let ba = sub.min(up);
-                    let diff = (h.at(k - 1, k - 1) - h.at(k, k)).abs();
-                    let hkk = h.at(k, k).abs();
-                    let aa = hkk.max(diff);
-                    let bb = hkk.min(diff);
-                    let s = aa + ab;
-                    if ba * (ab / s) <= smlnum.max(ulp * (bb * (aa / s))) {
-                        break;
-                    }
-                }
-                k -= 1;
-            }
+            let k = small_subdiagonal(h, l, i, smlnum);
             l = k;
             if l > 0 {
                 h.set(l, l - 1, 0.0);
@@ -302,143 +270,11 @@ fn francis(
             }
             kdefl += 1;
             // Shifts: the trailing 2 × 2 block's eigenvalues, or exceptional ones.
-            let (h11, h21, h12, h22);
-            if kdefl.is_multiple_of(2 * KEXSH) {
-                let s = h.at(i, i - 1).abs() + h.at(i - 1, i - 2).abs();
-                h11 = DAT1 * s + h.at(i, i);
-                h12 = DAT2 * s;
-                h21 = s;
-                h22 = h11;
-            } else if kdefl.is_multiple_of(KEXSH) {
-                let s = h.at(l + 1, l).abs() + h.at(l + 2, l + 1).abs();
-                h11 = DAT1 * s + h.at(l, l);
-                h12 = DAT2 * s;
-                h21 = s;
-                h22 = h11;
-            } else {
-                h11 = h.at(i - 1, i - 1);
-                h21 = h.at(i, i - 1);
-                h12 = h.at(i - 1, i);
-                h22 = h.at(i, i);
-            }
-            let s = h11.abs() + h12.abs() + h21.abs() + h22.abs();
-            let (rt1r, rt1i, rt2r, rt2i);
-            if s == 0.0 {
-                (rt1r, rt1i, rt2r, rt2i) = (0.0, 0.0, 0.0, 0.0);
-            } else {
-                let (h11, h21, h12, h22) = (h11 / s, h21 / s, h12 / s, h22 / s);
-                let tr = (h11 + h22) / 2.0;
-                let det = (h11 - tr) * (h22 - tr) - h12 * h21;
-                let rtdisc = det.abs().sqrt();
-                if det >= 0.0 {
-                    rt1r = tr * s;
-                    rt2r = rt1r;
-                    rt1i = rtdisc * s;
-                    rt2i = -rt1i;
-                } else {
-                    // Real shifts: use the one closer to h22 twice.
-                    let a = tr + rtdisc;
-                    let b = tr - rtdisc;
-                    let r = if (a - h22).abs() <= (b - h22).abs() {
-                        a * s
-                    } else {
-                        b * s
-                    };
-                    (rt1r, rt2r, rt1i, rt2i) = (r, r, 0.0, 0.0);
-                }
-            }
+            let shifts = shifts(h, l, i, kdefl);
             // Two consecutive small subdiagonal entries: start the bulge at m.
-            let mut v = [0.0f64; 3];
-            let mut m = i - 2;
-            loop {
-                let h21s = h.at(m + 1, m);
-                let s = (h.at(m, m) - rt2r).abs() + rt2i.abs() + h21s.abs();
-                let h21s = h21s / s;
-                v[0] = h21s * h.at(m, m + 1) + (h.at(m, m) - rt1r) * ((h.at(m, m) - rt2r) / s)
-                    - rt1i * (rt2i / s);
-                v[1] = h21s * (h.at(m, m) + h.at(m + 1, m + 1) - rt1r - rt2r);
-                v[2] = h21s * h.at(m + 2, m + 1);
-                let s = v[0].abs() + v[1].abs() + v[2].abs();
-                v[0] /= s;
-                v[1] /= s;
-                v[2] /= s;
-                if m == l {
-                    break;
-                }
-                let h00 = h.at(m, m - 1).abs() * (v[1].abs() + v[2].abs());
-                let h01 = v[0].abs()
-                    * (h.at(m - 1, m - 1).abs() + h.at(m, m).abs() + h.at(m + 1, m + 1).abs());
-                if h00 <= ulp * h01 {
-                    break;
-                }
-                m -= 1;
-            }
+            let (m, v) = bulge_start(h, l, i, shifts);
             // The double-shift step: chase the bulge from m to the bottom of the window.
-            for k in m..i {
-                let nr = 3.min(i - k + 1);
-                if k > m {
-                    for (r, vr) in v.iter_mut().enumerate().take(nr) {
-                        *vr = h.at(k + r, k - 1);
-                    }
-                }
-                let (beta, t1) = reflector(v[0], &mut v[1..nr]);
-                v[0] = beta;
-                if k > m {
-                    h.set(k, k - 1, beta);
-                    h.set(k + 1, k - 1, 0.0);
-                    if k < i - 1 {
-                        h.set(k + 2, k - 1, 0.0);
-                    }
-                } else if m > l {
-                    // dlahqr: H(k, k−1) (1 − τ) instead of −H(k, k−1), against underflow
-                    // of v₂, v₃.
-                    let x = h.at(k, k - 1) * (1.0 - t1);
-                    h.set(k, k - 1, x);
-                }
-                let v2 = v[1];
-                let t2 = t1 * v2;
-                // Rows k.. of columns k..=i (contiguous in each column), then columns
-                // k, k+1 (, k+2) over rows l..=min(k+3, i).
-                let hi = (k + 3).min(i);
-                if nr == 3 {
-                    let v3 = v[2];
-                    let t3 = t1 * v3;
-                    for j in k..=i {
-                        let c = &mut h.a[j * n + k..j * n + k + 3];
-                        let sum = c[0] + v2 * c[1] + v3 * c[2];
-                        c[0] -= sum * t1;
-                        c[1] -= sum * t2;
-                        c[2] -= sum * t3;
-                    }
-                    let block = &mut h.a[k * n..(k + 3) * n];
-                    let (c0, rest) = block.split_at_mut(n);
-                    let (c1, c2) = rest.split_at_mut(n);
-                    for ((x, y), z) in c0[l..=hi]
-                        .iter_mut()
-                        .zip(&mut c1[l..=hi])
-                        .zip(&mut c2[l..=hi])
-                    {
-                        let sum = *x + v2 * *y + v3 * *z;
-                        *x -= sum * t1;
-                        *y -= sum * t2;
-                        *z -= sum * t3;
-                    }
-                } else {
-                    for j in k..=i {
-                        let c = &mut h.a[j * n + k..j * n + k + 2];
-                        let sum = c[0] + v2 * c[1];
-                        c[0] -= sum * t1;
-                        c[1] -= sum * t2;
-                    }
-                    let block = &mut h.a[k * n..(k + 2) * n];
-                    let (c0, c1) = block.split_at_mut(n);
-                    for (x, y) in c0[l..=i].iter_mut().zip(&mut c1[l..=i]) {
-                        let sum = *x + v2 * *y;
-                        *x -= sum * t1;
-                        *y -= sum * t2;
-                    }
-                }
-            }
+            chase_bulge(h, l, i, m, v);
         }
         if !converged {
             return Err(NoConvergence);
@@ -464,6 +300,204 @@ fn francis(
         end = l;
     }
     Ok(Deflation::All(out))
+}
+
+/// The row `k` (`l ≤ k ≤ i`) of the active window where a subdiagonal entry `H[k, k−1]` is
+/// negligible (`dlahqr`'s Ahues–Tisseur test), or `l` if none is.
+fn small_subdiagonal(h: &Square, l: usize, i: usize, smlnum: f64) -> usize {
+    let n = h.n;
+    let ulp = f64::EPSILON;
+    let mut k = i;
+    while k > l {
+        let sub = h.at(k, k - 1).abs();
+        if sub <= smlnum {
+            break;
+        }
+        let mut tst = h.at(k - 1, k - 1).abs() + h.at(k, k).abs();
+        if tst == 0.0 {
+            if k >= 2 {
+                tst += h.at(k - 1, k - 2).abs();
+            }
+            if k < n - 1 {
+                tst += h.at(k + 1, k).abs();
+            }
+        }
+        if sub <= ulp * tst {
+            let up = h.at(k - 1, k).abs();
+            let ab = sub.max(up);
+            let ba = sub.min(up);
+            let diff = (h.at(k - 1, k - 1) - h.at(k, k)).abs();
+            let hkk = h.at(k, k).abs();
+            let aa = hkk.max(diff);
+            let bb = hkk.min(diff);
+            let s = aa + ab;
+            if ba * (ab / s) <= smlnum.max(ulp * (bb * (aa / s))) {
+                break;
+            }
+        }
+        k -= 1;
+    }
+    k
+}
+
+/// The shifts of one step, (re₁, im₁, re₂, im₂): the eigenvalues of the window's trailing
+/// 2 × 2 block, or `dlahqr`'s exceptional shifts every `KEXSH` iterations without a
+/// deflation. Real shifts: the one closer to `H[i, i]`, twice.
+fn shifts(h: &Square, l: usize, i: usize, kdefl: usize) -> (f64, f64, f64, f64) {
+    const KEXSH: usize = 10;
+    const DAT1: f64 = 0.75;
+    const DAT2: f64 = -0.4375;
+    let (h11, h21, h12, h22);
+    if kdefl.is_multiple_of(2 * KEXSH) {
+        let s = h.at(i, i - 1).abs() + h.at(i - 1, i - 2).abs();
+        h11 = DAT1 * s + h.at(i, i);
+        h12 = DAT2 * s;
+        h21 = s;
+        h22 = h11;
+    } else if kdefl.is_multiple_of(KEXSH) {
+        let s = h.at(l + 1, l).abs() + h.at(l + 2, l + 1).abs();
+        h11 = DAT1 * s + h.at(l, l);
+        h12 = DAT2 * s;
+        h21 = s;
+        h22 = h11;
+    } else {
+        h11 = h.at(i - 1, i - 1);
+        h21 = h.at(i, i - 1);
+        h12 = h.at(i - 1, i);
+        h22 = h.at(i, i);
+    }
+    let s = h11.abs() + h12.abs() + h21.abs() + h22.abs();
+    let (rt1r, rt1i, rt2r, rt2i);
+    if s == 0.0 {
+        (rt1r, rt1i, rt2r, rt2i) = (0.0, 0.0, 0.0, 0.0);
+    } else {
+        let (h11, h21, h12, h22) = (h11 / s, h21 / s, h12 / s, h22 / s);
+        let tr = (h11 + h22) / 2.0;
+        let det = (h11 - tr) * (h22 - tr) - h12 * h21;
+        let rtdisc = det.abs().sqrt();
+        if det >= 0.0 {
+            rt1r = tr * s;
+            rt2r = rt1r;
+            rt1i = rtdisc * s;
+            rt2i = -rt1i;
+        } else {
+            // Real shifts: use the one closer to h22 twice.
+            let a = tr + rtdisc;
+            let b = tr - rtdisc;
+            let r = if (a - h22).abs() <= (b - h22).abs() {
+                a * s
+            } else {
+                b * s
+            };
+            (rt1r, rt2r, rt1i, rt2i) = (r, r, 0.0, 0.0);
+        }
+    }
+    (rt1r, rt1i, rt2r, rt2i)
+}
+
+/// Where the bulge starts (`m`, `l ≤ m ≤ i − 2`: two consecutive subdiagonal entries small
+/// enough) and the first column of the double-shift polynomial there, scaled.
+fn bulge_start(h: &Square, l: usize, i: usize, shifts: (f64, f64, f64, f64)) -> (usize, [f64; 3]) {
+    let ulp = f64::EPSILON;
+    let (rt1r, rt1i, rt2r, rt2i) = shifts;
+    let mut v = [0.0f64; 3];
+    let mut m = i - 2;
+    loop {
+        let h21s = h.at(m + 1, m);
+        let s = (h.at(m, m) - rt2r).abs() + rt2i.abs() + h21s.abs();
+        let h21s = h21s / s;
+        v[0] = h21s * h.at(m, m + 1) + (h.at(m, m) - rt1r) * ((h.at(m, m) - rt2r) / s)
+            - rt1i * (rt2i / s);
+        v[1] = h21s * (h.at(m, m) + h.at(m + 1, m + 1) - rt1r - rt2r);
+        v[2] = h21s * h.at(m + 2, m + 1);
+        let s = v[0].abs() + v[1].abs() + v[2].abs();
+        v[0] /= s;
+        v[1] /= s;
+        v[2] /= s;
+        if m == l {
+            break;
+        }
+        let h00 = h.at(m, m - 1).abs() * (v[1].abs() + v[2].abs());
+        let h01 =
+            v[0].abs() * (h.at(m - 1, m - 1).abs() + h.at(m, m).abs() + h.at(m + 1, m + 1).abs());
+        if h00 <= ulp * h01 {
+            break;
+        }
+        m -= 1;
+    }
+    (m, v)
+}
+
+/// One implicit double-shift step on the window `l..=i`: 3 × 3 (last: 2 × 2) Householder
+/// reflectors chase the bulge from row `m` to the bottom, each applied to the rows and the
+/// columns of the window only (eigenvalues only).
+fn chase_bulge(h: &mut Square, l: usize, i: usize, m: usize, mut v: [f64; 3]) {
+    let n = h.n;
+    for k in m..i {
+        let nr = 3.min(i - k + 1);
+        if k > m {
+            for (r, vr) in v.iter_mut().enumerate().take(nr) {
+                *vr = h.at(k + r, k - 1);
+            }
+        }
+        let (beta, t1) = reflector(v[0], &mut v[1..nr]);
+        v[0] = beta;
+        if k > m {
+            h.set(k, k - 1, beta);
+            h.set(k + 1, k - 1, 0.0);
+            if k < i - 1 {
+                h.set(k + 2, k - 1, 0.0);
+            }
+        } else if m > l {
+            // dlahqr: H(k, k−1) (1 − τ) instead of −H(k, k−1), against underflow
+            // of v₂, v₃.
+            let x = h.at(k, k - 1) * (1.0 - t1);
+            h.set(k, k - 1, x);
+        }
+        let v2 = v[1];
+        let t2 = t1 * v2;
+        // Rows k.. of columns k..=i (contiguous in each column), then columns
+        // k, k+1 (, k+2) over rows l..=min(k+3, i).
+        let hi = (k + 3).min(i);
+        if nr == 3 {
+            let v3 = v[2];
+            let t3 = t1 * v3;
+            for j in k..=i {
+                let c = &mut h.a[j * n + k..j * n + k + 3];
+                let sum = c[0] + v2 * c[1] + v3 * c[2];
+                c[0] -= sum * t1;
+                c[1] -= sum * t2;
+                c[2] -= sum * t3;
+            }
+            let block = &mut h.a[k * n..(k + 3) * n];
+            let (c0, rest) = block.split_at_mut(n);
+            let (c1, c2) = rest.split_at_mut(n);
+            for ((x, y), z) in c0[l..=hi]
+                .iter_mut()
+                .zip(&mut c1[l..=hi])
+                .zip(&mut c2[l..=hi])
+            {
+                let sum = *x + v2 * *y + v3 * *z;
+                *x -= sum * t1;
+                *y -= sum * t2;
+                *z -= sum * t3;
+            }
+        } else {
+            for j in k..=i {
+                let c = &mut h.a[j * n + k..j * n + k + 2];
+                let sum = c[0] + v2 * c[1];
+                c[0] -= sum * t1;
+                c[1] -= sum * t2;
+            }
+            let block = &mut h.a[k * n..(k + 2) * n];
+            let (c0, c1) = block.split_at_mut(n);
+            for (x, y) in c0[l..=i].iter_mut().zip(&mut c1[l..=i]) {
+                let sum = *x + v2 * *y;
+                *x -= sum * t1;
+                *y -= sum * t2;
+            }
+        }
+    }
 }
 
 #[cfg(test)]
