@@ -12,12 +12,7 @@ use crate::pipeline::Generated;
 
 /// The section (it starts with an empty line).
 pub(crate) fn markdown(g: &Generated, check: &StepCheck) -> Result<String, Error> {
-    FixedPointSection::new(g, check)
-        .render()
-        .map_err(|e| Error::Stage {
-            stage: "emit",
-            message: format!("report.md fixed-point template: {e}"),
-        })
+    super::section(&FixedPointSection::new(g, check), "fixed-point")
 }
 
 #[derive(Template)]

@@ -18,12 +18,7 @@ pub(crate) fn render(
     h: &Headline,
     plots: &[(String, String)],
 ) -> Result<String, Error> {
-    HeadlineSection::new(g, h, plots)?
-        .render()
-        .map_err(|e| Error::Stage {
-            stage: "emit",
-            message: format!("report.md headline template: {e}"),
-        })
+    super::section(&HeadlineSection::new(g, h, plots)?, "headline")
 }
 
 #[derive(Template)]

@@ -45,6 +45,15 @@ pub(crate) fn render(
     crate::emit::c::render(&page, "report.md")
 }
 
+/// A section rendered from its template, as it is (a section ends where its template
+/// does: no newline added).
+fn section(t: &impl Template, what: &str) -> Result<String, Error> {
+    t.render().map_err(|e| Error::Stage {
+        stage: "emit",
+        message: format!("report.md {what} template: {e}"),
+    })
+}
+
 /// A settling time as the tables show it.
 pub(crate) fn settling_text(t: Option<f64>) -> String {
     match t {

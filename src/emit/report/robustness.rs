@@ -12,12 +12,7 @@ use crate::pipeline::Generated;
 
 /// The section (it starts with an empty line: it follows a table).
 pub fn markdown(g: &Generated, a: &Assessment) -> Result<String, Error> {
-    RobustnessSection::new(g, a)
-        .render()
-        .map_err(|e| Error::Stage {
-            stage: "emit",
-            message: format!("report.md robustness template: {e}"),
-        })
+    super::section(&RobustnessSection::new(g, a), "robustness")
 }
 
 /// How many parameters of the worst case the sentence names (the rest are counted).

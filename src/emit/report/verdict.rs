@@ -8,16 +8,12 @@ use crate::analysis::verdict::{Requirement, Verdict};
 
 /// The section.
 pub(crate) fn markdown(v: &Verdict) -> Result<String, Error> {
-    VerdictSection {
+    let section = VerdictSection {
         all_met: v.all_met(),
         requirements: &v.requirements,
         warnings: &v.warnings,
-    }
-    .render()
-    .map_err(|e| Error::Stage {
-        stage: "emit",
-        message: format!("report.md verdict template: {e}"),
-    })
+    };
+    super::section(&section, "verdict")
 }
 
 #[derive(Template)]
