@@ -6,7 +6,8 @@
 //! 2. the submodules of one module form no cycle among themselves;
 //! 3. ARCHITECTURE.md lists exactly these layers, in this order;
 //! 4. only `output`, `design` (its `load`) and `main.rs` touch the filesystem;
-//! 5. no function returns `Result<_, String>`: errors are typed values.
+//! 5. no function returns `Result<_, String>`: errors are typed values;
+//! 6. no function is longer than 80 lines unless its doc comment says why it is long.
 //!
 //! The reader is deliberately simple (it does not parse Rust): a path is `crate::a::b` or
 //! `super::a` or a `{…}` group after either; whole-line comments and trailing `// ` comments
@@ -392,5 +393,164 @@ fn no_result_with_a_string_error() {
         found.is_empty(),
         "`Result<_, String>` in src/:\n{}",
         found.join("\n")
+    );
+}
+
+/// The longest function body the style allows without a stated reason.
+const MAX_FUNCTION_LINES: usize = 80;
+
+/// Length in lines of the function whose `fn` line starts at byte `start` of `text`, or
+/// `None` for a declaration without a body. Skips strings (raw too), char literals and
+/// comments while matching braces, so `'{'` or `"}"` do not count.
+fn function_lines(text: &str, start: usize) -> Option<usize> {
+    let b = text.as_bytes();
+    let (mut i, mut depth, mut opened) = (start, 0usize, false);
+    while i < b.len() {
+        match b[i] {
+            b'/' if b.get(i + 1) == Some(&b'/') => {
+                while i < b.len() && b[i] != b'\n' {
+                    i += 1;
+                }
+                continue;
+            }
+            b'r' if matches!(b.get(i + 1), Some(b'"' | b'#'))
+                && !b[i.saturating_sub(1)].is_ascii_alphanumeric() =>
+            {
+                let hashes = b[i + 1..].iter().take_while(|&&c| c == b'#').count();
+                if b.get(i + 1 + hashes) == Some(&b'"') {
+                    let close: Vec<u8> = std::iter::once(b'"')
+                        .chain(std::iter::repeat_n(b'#', hashes))
+                        .collect();
+                    let from = i + 2 + hashes;
+                    i = from
+                        + b[from..]
+                            .windows(close.len())
+                            .position(|w| w == close.as_slice())?
+                        + close.len();
+                    continue;
+                }
+            }
+            b'"' => {
+                i += 1;
+                while i < b.len() && b[i] != b'"' {
+                    i += if b[i] == b'\\' { 2 } else { 1 };
+                }
+            }
+            b'\'' => {
+                // A char literal ('x', '\n', '\u{..}'); otherwise a lifetime.
+                if b.get(i + 1) == Some(&b'\\') {
+                    i += 2;
+                    while i < b.len() && b[i] != b'\'' {
+                        i += 1;
+                    }
+                } else if b.get(i + 2) == Some(&b'\'') {
+                    i += 2;
+                } else if let Some(len) = text[i + 1..].chars().next().map(char::len_utf8) {
+                    if b.get(i + 1 + len) == Some(&b'\'') {
+                        i += 1 + len;
+                    }
+                }
+            }
+            b'{' => {
+                depth += 1;
+                opened = true;
+            }
+            b'}' => {
+                depth -= 1;
+                if depth == 0 {
+                    return Some(text[start..=i].lines().count());
+                }
+            }
+            b';' if !opened => return None,
+            _ => {}
+        }
+        i += 1;
+    }
+    None
+}
+
+/// The `///` lines right above line `line` (attributes between are skipped), lower-cased.
+fn doc_above(lines: &[&str], line: usize) -> String {
+    let mut doc = Vec::new();
+    for l in lines[..line].iter().rev() {
+        let t = l.trim_start();
+        if t.starts_with("#[") {
+            continue;
+        }
+        match t.strip_prefix("///") {
+            Some(d) => doc.push(d.to_lowercase()),
+            None => break,
+        }
+    }
+    doc.reverse();
+    doc.join(" ")
+}
+
+/// Every function of `src/` (library, unit tests and main.rs) longer than
+/// `MAX_FUNCTION_LINES`: (file, line, name, lines, whether its doc comment gives a reason).
+fn long_functions() -> Vec<(String, usize, String, usize, bool)> {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    fn walk(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
+        for e in std::fs::read_dir(dir).expect("read src") {
+            let p = e.expect("entry").path();
+            if p.is_dir() {
+                walk(&p, out);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                out.push(p);
+            }
+        }
+    }
+    walk(&src, &mut files);
+    files.sort();
+    let mut out = Vec::new();
+    for p in files {
+        let text = std::fs::read_to_string(&p).expect("read source");
+        let lines: Vec<&str> = text.lines().collect();
+        let mut offset = 0;
+        for (n, l) in lines.iter().enumerate() {
+            let mut t = l.trim_start();
+            for prefix in ["pub(crate) ", "pub(super) ", "pub ", "const ", "async "] {
+                t = t.strip_prefix(prefix).unwrap_or(t);
+            }
+            if let Some(rest) = t.strip_prefix("fn ") {
+                if let Some(count) = function_lines(&text, offset) {
+                    if count > MAX_FUNCTION_LINES {
+                        let name: String = rest
+                            .chars()
+                            .take_while(|c| c.is_alphanumeric() || *c == '_')
+                            .collect();
+                        let doc = doc_above(&lines, n);
+                        let reason = doc.contains("long") || doc.contains("kept as one");
+                        let file = p.strip_prefix(&src).expect("under src").display();
+                        out.push((file.to_string(), n + 1, name, count, reason));
+                    }
+                }
+            }
+            offset += l.len() + 1;
+        }
+    }
+    out
+}
+
+#[test]
+fn no_function_over_80_lines_without_a_reason_in_its_doc_comment() {
+    let all = long_functions();
+    let unexplained: Vec<String> = all
+        .iter()
+        .filter(|f| !f.4)
+        .map(|(file, line, name, count, _)| format!("{file}:{line} {name}: {count} lines"))
+        .collect();
+    assert!(
+        unexplained.is_empty(),
+        "functions over {MAX_FUNCTION_LINES} lines whose doc comment does not say why they are \
+         long (split them, or say why in the doc comment: \"Long because…\"):\n{}",
+        unexplained.join("\n")
+    );
+    // The checker sees long functions at all: the design validation's field table is one.
+    assert!(
+        all.iter()
+            .any(|f| f.2 == "stage" && f.3 > MAX_FUNCTION_LINES),
+        "the checker found no long function: {all:?}"
     );
 }

@@ -332,7 +332,7 @@ pub fn mode_transmission(g: &Generated) -> Result<String, Error> {
 
 /// Monte-Carlo pole map (paper Fig. 17) at ±`spread`, `trials` trials, `seed`. The points
 /// are [`pole_map`]'s; the rest is one drawing sequence (legend, axes, boundary, the four
-/// point sets), kept in one piece to read in the order the figure is drawn.
+/// point sets), long but kept in one piece to read in the order the figure is drawn.
 pub fn montecarlo_poles(
     g: &Generated,
     spread: f64,
@@ -962,7 +962,7 @@ struct TimeLine {
 
 /// Two stacked panels against time: the target (µm or µrad) and the drives, with vertical
 /// marks at the events; one legend beside both. One drawing sequence (both panels share
-/// the axis range and the event marks), kept in one piece.
+/// the axis range and the event marks), long but kept in one piece.
 fn time_panels(
     title: &str,
     target_unit: &str,

@@ -132,6 +132,7 @@ fn stages(d: &Design) -> &[StageSpec] {
     }
 }
 
+/// Every field of a complete x_pitch design read back (long: one assertion per field).
 #[test]
 fn full_x_pitch_design() {
     let d = ok(FULL_X_PITCH);

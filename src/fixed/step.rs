@@ -286,7 +286,7 @@ pub(super) const LISTED_FAILURES: usize = 8;
 /// The error text for the banks of `report` and the `pairs` that miss the tolerance, or
 /// None when everything passes. It names what can be changed: the word length, the
 /// tolerance, and the full scales (`cfg`), which set the resolution of every signal. One
-/// message written in the order it reads (failures, then each remedy), hence its length.
+/// message written in the order it reads (failures, then each remedy), hence long.
 pub(super) fn failure_message(
     report: &StepReport,
     pairs: &[PairStep],
