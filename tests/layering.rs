@@ -445,10 +445,10 @@ fn function_lines(text: &str, start: usize) -> Option<usize> {
                     }
                 } else if b.get(i + 2) == Some(&b'\'') {
                     i += 2;
-                } else if let Some(len) = text[i + 1..].chars().next().map(char::len_utf8) {
-                    if b.get(i + 1 + len) == Some(&b'\'') {
-                        i += 1 + len;
-                    }
+                } else if let Some(len) = text[i + 1..].chars().next().map(char::len_utf8)
+                    && b.get(i + 1 + len) == Some(&b'\'')
+                {
+                    i += 1 + len;
                 }
             }
             b'{' => {
@@ -513,19 +513,18 @@ fn long_functions() -> Vec<(String, usize, String, usize, bool)> {
             for prefix in ["pub(crate) ", "pub(super) ", "pub ", "const ", "async "] {
                 t = t.strip_prefix(prefix).unwrap_or(t);
             }
-            if let Some(rest) = t.strip_prefix("fn ") {
-                if let Some(count) = function_lines(&text, offset) {
-                    if count > MAX_FUNCTION_LINES {
-                        let name: String = rest
-                            .chars()
-                            .take_while(|c| c.is_alphanumeric() || *c == '_')
-                            .collect();
-                        let doc = doc_above(&lines, n);
-                        let reason = doc.contains("long") || doc.contains("kept as one");
-                        let file = p.strip_prefix(&src).expect("under src").display();
-                        out.push((file.to_string(), n + 1, name, count, reason));
-                    }
-                }
+            if let Some(rest) = t.strip_prefix("fn ")
+                && let Some(count) = function_lines(&text, offset)
+                && count > MAX_FUNCTION_LINES
+            {
+                let name: String = rest
+                    .chars()
+                    .take_while(|c| c.is_alphanumeric() || *c == '_')
+                    .collect();
+                let doc = doc_above(&lines, n);
+                let reason = doc.contains("long") || doc.contains("kept as one");
+                let file = p.strip_prefix(&src).expect("under src").display();
+                out.push((file.to_string(), n + 1, name, count, reason));
             }
             offset += l.len() + 1;
         }
