@@ -17,6 +17,7 @@ use crate::design::Design;
 use crate::fixed::{self, FixedConfig, StepCheck};
 use crate::pipeline::{self, Generated};
 
+pub mod analyze;
 pub mod install;
 
 /// What the command line lets a user change about a generation.

@@ -574,7 +574,6 @@ impl Progress {
 
 /// `modalgen analyze`.
 fn analyze(args: &AnalyzeArgs) -> Result<(), modalgen::Error> {
-    use modalgen::analysis::{montecarlo, report};
     let AnalyzeArgs {
         design: ref path,
         json,
@@ -585,55 +584,15 @@ fn analyze(args: &AnalyzeArgs) -> Result<(), modalgen::Error> {
         allow_unstable,
     } = *args;
     let g = load_generated(path, allow_unstable)?;
-    let mut options = report::AnalyzeOptions::default();
-    options.frequencies_hz.extend_from_slice(frequencies);
-    let a = report::analyze(&g, &options)?;
-    let mut mc = Vec::new();
-    for &p in spreads {
-        let bar = Progress::new(trials);
-        let (s, _) = montecarlo::run_with_progress(
-            &g,
-            &montecarlo::Options::for_design(&g.design, trials, p, seed).summary_only(),
-            None,
-            &|d| bar.update(d),
-        )?;
-        mc.push(s);
-    }
-    let robustness = modalgen::analysis::robustness::assess(&g)?;
-    let engage =
-        (g.closed_loop_spectral_radius() < 1.0).then(|| modalgen::analysis::engage::analyse(&g));
+    let analyzed =
+        modalgen::build::analyze::analyze(&g, frequencies, spreads, trials, seed, &|_| {
+            let bar = Progress::new(trials);
+            Box::new(move |d| bar.update(d))
+        })?;
     if json {
-        let mut v = report::to_json(&a, &mc);
-        v["robustness"] = modalgen::analysis::robustness::gate_json(&robustness);
-        v["tolerances"] = modalgen::analysis::robustness::tolerances_json(&robustness);
-        v["worst_case"] = modalgen::analysis::robustness::worst_case_json(&robustness);
-        for (key, value) in engage.iter().flat_map(|e| e.json()) {
-            v[key] = value;
-        }
-        print_value(&v)
+        print_value(&analyzed.to_json())
     } else {
-        let engage_text = match engage {
-            Some(e) => {
-                let names: Vec<&str> = g.design.actuators.iter().map(|a| a.name.as_str()).collect();
-                let units = vec!["(design units)"; names.len()];
-                format!(
-                    "\nEngage, saturation and trips:\n\n{}",
-                    modalgen::emit::report::engage::markdown(
-                        &e,
-                        modalgen::limits::SETTLING_REQUIREMENT_S,
-                        &names,
-                        &units
-                    )?
-                )
-            }
-            None => String::new(),
-        };
-        say(&format!(
-            "{}{}{}",
-            report::to_text(&a, &mc),
-            modalgen::emit::report::robustness::markdown(&g, &robustness)?,
-            engage_text
-        ))
+        say(&analyzed.to_text()?)
     }
 }
 
