@@ -54,8 +54,8 @@ const ROOT_ITEMS: &[(&str, &str)] = &[
 
 type ModulePath = Vec<String>;
 
-/// Every source file of the library: its module path (`["analysis", "report"]`) → text.
-fn sources() -> BTreeMap<ModulePath, String> {
+/// Every `.rs` file under `dir`, sorted.
+fn rust_files(dir: &Path) -> Vec<std::path::PathBuf> {
     fn walk(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
         for e in std::fs::read_dir(dir).expect("read src") {
             let p = e.expect("entry").path();
@@ -66,10 +66,16 @@ fn sources() -> BTreeMap<ModulePath, String> {
             }
         }
     }
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let mut files = Vec::new();
-    walk(&src, &mut files);
+    walk(dir, &mut files);
+    files.sort();
     files
+}
+
+/// Every source file of the library: its module path (`["analysis", "report"]`) → text.
+fn sources() -> BTreeMap<ModulePath, String> {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    rust_files(&src)
         .into_iter()
         .filter_map(|p| {
             let rel = p.strip_prefix(&src).expect("under src").with_extension("");
@@ -490,21 +496,8 @@ fn doc_above(lines: &[&str], line: usize) -> String {
 /// `MAX_FUNCTION_LINES`: (file, line, name, lines, whether its doc comment gives a reason).
 fn long_functions() -> Vec<(String, usize, String, usize, bool)> {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let mut files = Vec::new();
-    fn walk(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
-        for e in std::fs::read_dir(dir).expect("read src") {
-            let p = e.expect("entry").path();
-            if p.is_dir() {
-                walk(&p, out);
-            } else if p.extension().is_some_and(|x| x == "rs") {
-                out.push(p);
-            }
-        }
-    }
-    walk(&src, &mut files);
-    files.sort();
     let mut out = Vec::new();
-    for p in files {
+    for p in rust_files(&src) {
         let text = std::fs::read_to_string(&p).expect("read source");
         let lines: Vec<&str> = text.lines().collect();
         let mut offset = 0;
