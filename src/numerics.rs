@@ -6,6 +6,7 @@ use faer::{Mat, Side};
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 
+mod balance;
 mod francis;
 pub use francis::Deflation;
 
@@ -44,6 +45,18 @@ pub fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<Complex64>, NumericsError> {
         .collect())
 }
 
+/// The power of two `e` with `max |x| / 2^e` in [0.5, 1) (0 for a zero matrix), clamped so
+/// that `2^±e` is a finite normal number (a matrix of subnormals is scaled up by at most
+/// 2^1020, a huge one down by at most that).
+fn unit_exponent<'a>(entries: impl Iterator<Item = &'a f64>) -> i32 {
+    let max = entries.fold(0.0f64, |m, x| m.max(x.abs()));
+    if max > 0.0 && max.is_finite() {
+        (max.log2().floor() as i32 + 1).clamp(-1020, 1020)
+    } else {
+        0
+    }
+}
+
 /// `a` scaled by a power of two and balanced (both exact similarities up to the power of
 /// two), and the factor that undoes the scaling of its eigenvalues.
 fn scaled_balanced(a: &DMatrix<f64>) -> Result<(DMatrix<f64>, f64), NumericsError> {
@@ -54,12 +67,7 @@ fn scaled_balanced(a: &DMatrix<f64>) -> Result<(DMatrix<f64>, f64), NumericsErro
     // squares row and column norms, and for entries above ~1e154 those overflow to infinity,
     // after which its scaling loop never ends. The scaling is exact and scales every
     // eigenvalue by the same power of two, undone below.
-    let max = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    let exponent = if max > 0.0 {
-        max.log2().floor() as i32 + 1
-    } else {
-        0
-    };
+    let exponent = unit_exponent(a.iter());
     let mut balanced = a * 2f64.powi(-exponent);
     nalgebra::linalg::balancing::balance_parlett_reinsch(&mut balanced);
     Ok((balanced, 2f64.powi(exponent)))
@@ -93,16 +101,18 @@ pub fn eigenvalues_until(
         return Ok(Deflation::All(Vec::new()));
     }
     // The power-of-two scaling of `scaled_balanced`, then the same balancing loop on flat
-    // storage (`francis::balance`; nalgebra's generic row views cost more than the QR).
-    let max = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    let exponent = if max > 0.0 {
-        max.log2().floor() as i32 + 1
-    } else {
-        0
-    };
+    // storage (`balance.rs`; nalgebra's generic row views cost more than the QR).
+    let exponent = unit_exponent(a.iter());
     let down = 2f64.powi(-exponent);
     let mut data: Vec<f64> = a.as_slice().iter().map(|x| x * down).collect();
-    francis::balance(n, &mut data);
+    balance::balance(n, &mut data);
+    // Balancing can shrink the matrix by many orders of magnitude: back to max |b_ij| in
+    // [0.5, 1), so that `francis`'s plain sums of squares neither overflow nor underflow.
+    let rebalanced = unit_exponent(data.iter());
+    let again = 2f64.powi(-rebalanced);
+    for x in &mut data {
+        *x *= again;
+    }
     // faer's Householder reduction to Hessenberg form (G&VL Algorithm 7.4.2), as its own
     // `eigenvalues` runs it; the reflectors left below the subdiagonal are ignored.
     let mut h = Mat::from_fn(n, n, |i, j| data[i + j * n]);
@@ -129,12 +139,14 @@ pub fn eigenvalues_until(
             data[i + j * n] = h[(i, j)];
         }
     }
-    let unscale = 2f64.powi(exponent);
-    let r = francis::hessenberg_eigenvalues(n, data, &mut |v| stop(v * unscale))
+    // The two scalings undone one after the other (each factor is a finite power of two).
+    let (first, second) = (2f64.powi(exponent), 2f64.powi(rebalanced));
+    let unscale = |v: Complex64| v * second * first;
+    let r = francis::hessenberg_eigenvalues(n, data, &mut |v| stop(unscale(v)))
         .map_err(|_| NumericsError("Francis QR iteration did not converge".into()))?;
     Ok(match r {
-        Deflation::All(v) => Deflation::All(v.into_iter().map(|v| v * unscale).collect()),
-        Deflation::Stopped(v) => Deflation::Stopped(v * unscale),
+        Deflation::All(v) => Deflation::All(v.into_iter().map(unscale).collect()),
+        Deflation::Stopped(v) => Deflation::Stopped(unscale(v)),
     })
 }
 

@@ -84,9 +84,10 @@ fn compare(name: &str) {
         "{name}: {:e}",
         t.worst_radius_difference
     );
-    // A loop within 1e-9 of the unit circle is a rare event (the radii spread over ~1e-4).
+    // A loop within the margin (1e-7) of the unit circle is rare (the radii spread over
+    // ~1e-4): the fallback to faer stays below 1 % of the trials.
     assert!(
-        t.borderline <= 2,
+        t.borderline * 100 <= t.trials,
         "{name}: {} within the margin",
         t.borderline
     );

@@ -19,10 +19,14 @@
 //! `|λ| < 1 − DECISION_MARGIN`; `|λ| − 1 = (2 Re μ + |μ|²) / (|1 + μ| + 1)` for `λ = 1 + μ`
 //! (the loop is stored as `A − I`), without cancellation. Anything else (a pole within the
 //! margin of the unit circle, no convergence) is decided as before, by faer's eigenvalues
-//! (`LoopSystem::poles`) and `max |λ| ≥ 1`. Both eigenvalue routines are backward stable on
-//! the same balanced matrix, and on the shipped designs they differ by less than 1e-11 in
-//! `|λ|` (tests/montecarlo_decision.rs; `examples/montecarlo_decision.rs` reports the
-//! largest difference), far inside the 1e-9 margin: so outside the margin both decide alike.
+//! (`LoopSystem::poles`) and `max |λ| ≥ 1`. That outside the margin both decide alike is
+//! measured, not proven: both routines are backward stable on the same balanced matrix,
+//! but the first-order bound κ ε ‖A − I‖ on their difference (κ the outermost pole's
+//! condition number, up to 5e6 on the shipped loops, ‖A − I‖ up to ~10) reaches ~1e-8.
+//! The margin is ten times that; measured, the two differ by less than 1e-15 in `|λ|` on
+//! the shipped designs (tests/montecarlo_decision.rs asserts < 1e-11 trial by trial;
+//! `examples/montecarlo_decision.rs` reports the largest difference and the trials within
+//! the margin).
 //! With [`Options::exact_radius`] (tune, which ranks candidates by the unstable trials'
 //! radii) an unstable trial's radius is faer's, and so is that of the stable trials whose
 //! fast radius is within `2 · DECISION_MARGIN` of the largest one (so the largest stable
@@ -116,7 +120,7 @@ impl Options {
 
 /// Half-width of the band around the unit circle, in `|λ|`, within which the fast stability
 /// decision defers to faer's eigenvalues (module docs).
-pub const DECISION_MARGIN: f64 = 1e-9;
+pub const DECISION_MARGIN: f64 = 1e-7;
 
 /// The fast stability decision of a loop (module docs).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -129,7 +133,9 @@ pub enum Decision {
     Undecided,
 }
 
-/// `|λ| − 1` for `λ = 1 + μ`, without cancellation: `(2 Re μ + |μ|²) / (|1 + μ| + 1)`.
+/// `|λ| − 1` for `λ = 1 + μ`: `(2 Re μ + |μ|²) / (|1 + μ| + 1)`, without cancellation near
+/// λ = 1, where the decision is made (near λ = −1 it cancels, to ~1e-15: harmless against
+/// the margin).
 /// (`|1 + μ|` as a plain square root: the loop's `|μ|` is far from overflow, and `hypot`
 /// costs more than the whole test.)
 fn excess(mu: Complex64) -> f64 {
@@ -158,6 +164,9 @@ pub fn decide(sys: &closed_loop::LoopSystem) -> Decision {
 pub struct Trial {
     /// The plant of this trial (factors of 1 for parameters not selected).
     pub mismatch: Mismatch,
+    /// max |λ| of the closed loop. For an unstable trial decided by the fast decision
+    /// without [`Options::exact_radius`] it is the `|λ|` of the first eigenvalue found
+    /// outside the margin: a lower bound of max |λ|, and above `1 + DECISION_MARGIN`.
     pub max_pole_radius: f64,
     pub stable: bool,
     /// |z / v_j| at 20 Hz per sensor (stable trials).
@@ -392,14 +401,18 @@ pub fn run_with_progress(
     }
     let cascades = g.controller_cascades();
     let work = || -> Vec<Trial> {
-        (0..options.trials)
+        let mut trials: Vec<Trial> = (0..options.trials)
             .into_par_iter()
             .map(|i| {
                 let t = run_trial(g, &cascades, options, i);
                 progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
                 t
             })
-            .collect()
+            .collect();
+        if options.exact_radius && !options.keep_poles && !options.settling {
+            exact_largest_stable_radius(g, &cascades, options, &mut trials);
+        }
+        trials
     };
     let trials = match threads {
         Some(t) => rayon::ThreadPoolBuilder::new()
@@ -412,10 +425,6 @@ pub fn run_with_progress(
             .install(work),
         None => work(),
     };
-    let mut trials = trials;
-    if options.exact_radius && !options.keep_poles && !options.settling {
-        exact_largest_stable_radius(g, &cascades, options, &mut trials);
-    }
     Ok((summarise(g, options, &trials), trials))
 }
 
@@ -436,12 +445,14 @@ fn exact_largest_stable_radius(
         keep_poles: true,
         ..options.clone()
     };
-    for (i, t) in trials.iter_mut().enumerate() {
+    // In the caller's pool, like the trials: many stable trials can share the largest
+    // radius (a slowest pole the mismatch does not move).
+    trials.par_iter_mut().enumerate().for_each(|(i, t)| {
         if t.stable && t.max_pole_radius >= largest - 2.0 * DECISION_MARGIN {
             *t = run_trial(g, cascades, &exact, i);
             t.poles = Vec::new();
         }
-    }
+    });
 }
 
 /// A trial count within `limits::MAX_TRIALS` (checked before any work).

@@ -1,8 +1,8 @@
 //! Eigenvalues of a small upper Hessenberg matrix by the Francis implicit double-shift QR
 //! iteration, eigenvalues only, with a caller's stop test on every eigenvalue as it
-//! deflates; and the Parlett–Reinsch balancing that precedes the Hessenberg reduction
-//! (`numerics::eigenvalues_until` runs balancing, faer's Householder–Hessenberg reduction,
-//! Golub & Van Loan *Matrix Computations* 4th ed. Algorithm 7.4.2, then the iteration here).
+//! deflates (`numerics::eigenvalues_until` runs the balancing of `numerics/balance.rs`,
+//! faer's Householder–Hessenberg reduction, Golub & Van Loan *Matrix Computations* 4th ed.
+//! Algorithm 7.4.2, then the iteration here).
 //!
 //! The iteration (G&VL Algorithm 7.5.1, §7.5.5) as LAPACK's `dlahqr` implements it for
 //! `WANTT = WANTZ = false`: only the active window `H[l..=i, l..=i]` is updated, which is
@@ -77,83 +77,13 @@ pub fn hessenberg_eigenvalues(
     francis(&mut h, stop)
 }
 
-/// Parlett–Reinsch balancing with 2-norms and radix 2 (the loop of nalgebra's
-/// `balance_parlett_reinsch`, which `numerics::eigenvalues` runs; James, Langou & Lowery,
-/// arXiv:1401.5766): row and column i are rescaled by a power of two `f` while that lowers
-/// `‖row i‖² + ‖col i‖²` below 0.95 of its value. The result is `D⁻¹ A D` with `D` a
-/// diagonal of powers of two, an exact similarity. The squared row and column norms are
-/// kept up to date as entries are rescaled (instead of being recomputed for every index
-/// of every sweep, nalgebra's way, which cost more than the QR iteration); they may differ
-/// from recomputed sums in the last bits, which only changes which exact similarity is
-/// chosen. At most 100 sweeps (stopping early only balances less).
-pub fn balance(n: usize, a: &mut [f64]) {
-    const RADIX: f64 = 2.0;
-    if a.len() != n * n {
-        return;
-    }
-    let mut c2: Vec<f64> = (0..n)
-        .map(|i| a[i * n..(i + 1) * n].iter().map(|x| x * x).sum())
-        .collect();
-    let mut r2 = vec![0.0f64; n];
-    for col in a.chunks_exact(n) {
-        for (r, x) in r2.iter_mut().zip(col) {
-            *r += x * x;
-        }
-    }
-    for _ in 0..100 {
-        let mut converged = true;
-        for i in 0..n {
-            let s = c2[i] + r2[i];
-            let (mut nc, mut nr) = (c2[i].sqrt(), r2[i].sqrt());
-            if nc == 0.0 || nr == 0.0 || !s.is_finite() {
-                continue;
-            }
-            let mut f = 1.0;
-            while nc < nr / RADIX {
-                nc *= RADIX;
-                nr /= RADIX;
-                f *= RADIX;
-            }
-            while nc >= nr * RADIX {
-                nc /= RADIX;
-                nr *= RADIX;
-                f /= RADIX;
-            }
-            if nc * nc + nr * nr < 0.95 * s {
-                converged = false;
-                let (f2, g2) = (f * f, 1.0 / (f * f));
-                // Column i × f: row norms of the other rows change by (f² − 1) a_ki².
-                for (k, x) in a[i * n..(i + 1) * n].iter_mut().enumerate() {
-                    if k != i {
-                        r2[k] += (f2 - 1.0) * *x * *x;
-                        *x *= f;
-                    }
-                }
-                // Row i ÷ f: column norms of the other columns change by (1/f² − 1) a_ik².
-                for k in 0..n {
-                    if k != i {
-                        let x = &mut a[i + k * n];
-                        c2[k] += (g2 - 1.0) * *x * *x;
-                        *x /= f;
-                    }
-                }
-                let d2 = a[i + i * n] * a[i + i * n];
-                c2[i] = f2 * (c2[i] - d2) + d2;
-                r2[i] = g2 * (r2[i] - d2) + d2;
-            }
-        }
-        if converged {
-            break;
-        }
-    }
-}
-
 /// `dlarfg`: the reflector `P = I − τ v vᵀ`, `v = (1, x')`, with `P (α, x) = (β, 0)`;
 /// overwrites `x` with `x'` and returns `(β, τ)`. `τ = 0` (P = I) when `x = 0`.
 fn reflector(alpha: f64, x: &mut [f64]) -> (f64, f64) {
-    // Plain sum of squares: the callers' matrices are scaled to max |a_ij| < 1 and balanced
-    // (`numerics::eigenvalues_until`), so no square overflows; one that underflows is below
-    // 1e-308 of ‖A‖, and treating it as 0 is a backward error of that size.
+    // Plain sum of squares: `numerics::eigenvalues_until` scales the balanced matrix by a
+    // power of two to max |h_ij| in [0.5, 1), and the Hessenberg reduction and the QR
+    // steps keep ‖H‖ (orthogonal similarities), so no square overflows; one that underflows
+    // is below 1e-154 of ‖H‖, and treating it as 0 is a backward error below 1e-308 ‖H‖.
     let xnorm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
     if xnorm == 0.0 {
         return (alpha, 0.0);
