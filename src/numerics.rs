@@ -267,6 +267,30 @@ mod tests {
     }
 
     #[test]
+    fn eigenvalues_until_of_tiny_cyclic_and_extreme_matrices() {
+        // A cyclic matrix whose eigenvalues are the cube roots of 1e-300 (|λ| = 1e-100):
+        // balanced as nalgebra does, the eigenvalues come out right (with the earlier
+        // balancing, its norms kept up to date, a review measured 0, 0, 0 here).
+        let a = DMatrix::from_row_slice(3, 3, &[0.0, 0.0, 1e-150, 1.0, 0.0, 0.0, 0.0, 1e-150, 0.0]);
+        let Ok(Deflation::All(ev)) = eigenvalues_until(&a, &mut |_| false) else {
+            panic!("no eigenvalues");
+        };
+        assert_eq!(ev.len(), 3);
+        for v in &ev {
+            assert!((v.norm() / 1e-100 - 1.0).abs() < 1e-12, "{ev:?}");
+            assert!(((v * 1e100).powi(3) - 1.0).norm() < 1e-12, "{ev:?}");
+        }
+        // Subnormal and huge entries: finite scalings, the right eigenvalues.
+        for x in [5e-324, 1e-310, f64::MAX / 4.0] {
+            let a = DMatrix::from_row_slice(1, 1, &[x]);
+            let Ok(Deflation::All(ev)) = eigenvalues_until(&a, &mut |_| false) else {
+                panic!("no eigenvalue of [{x:e}]");
+            };
+            assert_eq!(ev, vec![Complex64::new(x, 0.0)], "{x:e}");
+        }
+    }
+
+    #[test]
     fn pseudo_inverse_satisfies_the_penrose_conditions() {
         // Rank 2, 3 × 4: A A⁺ A = A, A⁺ A A⁺ = A⁺, A A⁺ and A⁺ A symmetric.
         let a = DMatrix::from_row_slice(
