@@ -628,10 +628,6 @@ fn saturation_run(g: &Generated, layout: &Layout, impulse: f64, window: usize) -
 }
 
 /// `Some(t)` as "t s", `None` as `none`.
-fn seconds(t: Option<f64>, none: &str) -> String {
-    t.map_or_else(|| none.to_string(), |t| format!("{t:.2} s"))
-}
-
 impl EngageAnalysis {
     /// Whether the runs meet the requirement: the engage and the re-engage after the trip
     /// settle within the settling requirement plus the ramp, and the saturation run recovers
@@ -649,9 +645,9 @@ impl EngageAnalysis {
         format!(
             "settles {} after the engage and {} after a 10 s trip; recovers {} after a \
              saturating impulse",
-            seconds(self.engage.settling_s, "never"),
-            seconds(self.trip.settling_s, "never"),
-            seconds(self.saturation.recovery_s_applied, "never"),
+            super::seconds_or(self.engage.settling_s, "never"),
+            super::seconds_or(self.trip.settling_s, "never"),
+            super::seconds_or(self.saturation.recovery_s_applied, "never"),
         )
     }
 

@@ -37,6 +37,11 @@ use crate::sos::Cascade;
 
 use crate::limits::{SETTLING_FRACTION, SETTLING_WINDOW_S};
 
+/// A time as the reports print it (`7.52 s`), or `none` when there is none.
+pub fn seconds_or(t: Option<f64>, none: &str) -> String {
+    t.map_or_else(|| none.to_string(), |t| format!("{t:.2} s"))
+}
+
 /// Settling times in seconds; `None` when a response is still above 10 % of its peak at the
 /// end of the window ("not settled").
 #[derive(Clone, Debug, PartialEq)]

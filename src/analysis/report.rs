@@ -269,7 +269,7 @@ pub fn to_json(a: &Analysis, montecarlo: &[super::montecarlo::Summary]) -> Value
 }
 
 fn fmt_t(t: Option<f64>) -> String {
-    t.map_or("not settled".to_string(), |t| format!("{t:.2} s"))
+    super::seconds_or(t, "not settled")
 }
 
 /// Human-readable table.

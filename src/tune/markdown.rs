@@ -191,7 +191,7 @@ fn step_check(r: &Option<Result<(), evaluate::Rejection>>) -> String {
 }
 
 fn seconds(t: Option<f64>) -> String {
-    t.map_or("not settled".into(), |t| format!("{t:.2} s"))
+    crate::analysis::seconds_or(t, "not settled")
 }
 
 fn optional(x: Option<f64>, f: impl Fn(f64) -> String) -> String {

@@ -6,6 +6,7 @@ use askama::Template;
 
 use crate::Error;
 use crate::analysis::engage::{EngageAnalysis, TRIP_AT_S};
+use crate::analysis::seconds_or;
 
 /// The section; `names` and `units` per actuator, `requirement_s` the settling requirement
 /// (each verdict allows it plus the engage ramp).
@@ -50,10 +51,6 @@ struct EngageSection {
 const NEVER: &str = "not within the window";
 const NO_RECOVERY: &str = "does not recover within the window";
 
-fn seconds(t: Option<f64>, none: &str) -> String {
-    t.map_or_else(|| none.to_string(), |t| format!("{t:.2} s"))
-}
-
 impl EngageSection {
     fn new(e: &EngageAnalysis, requirement_s: f64, names: &[&str], units: &[&str]) -> Self {
         let allowance = e.settling_allowance_s(requirement_s);
@@ -75,7 +72,7 @@ impl EngageSection {
             ramp_s: format!("{:.3}", e.ramp_s),
             ramp_samples: e.ramp_samples,
             window_s: format!("{:.1}", e.window_s),
-            engage_settling: seconds(e.engage.settling_s, NEVER),
+            engage_settling: seconds_or(e.engage.settling_s, NEVER),
             peak_drive: per_actuator(&e.engage.peak_drive),
             engage_verdict: verdict(e.engage.settling_s),
             impulse_scale: format!("{:.0}", s.impulse_scale),
@@ -86,11 +83,11 @@ impl EngageSection {
                 "no output.actuator_limits: the fixed-point full scales"
             },
             clamped_s: format!("{:.2}", s.clamped_s),
-            recovery_applied: seconds(s.recovery_s_applied, NO_RECOVERY),
+            recovery_applied: seconds_or(s.recovery_s_applied, NO_RECOVERY),
             recovery_computed: if s.computed_diverged {
                 "diverges".to_string()
             } else {
-                seconds(s.recovery_s_computed, NO_RECOVERY)
+                seconds_or(s.recovery_s_computed, NO_RECOVERY)
             },
             saturation_verdict: if s.recovery_s_applied.is_some() {
                 "met"
@@ -98,12 +95,12 @@ impl EngageSection {
                 "**NOT MET**"
             },
             trip_at_s: TRIP_AT_S,
-            trip_settling: seconds(t.settling_s, NEVER),
+            trip_settling: seconds_or(t.settling_s, NEVER),
             trip_growth: format!("{:.2}", t.estimate_growth),
             trip_verdict: verdict(t.settling_s),
-            no_disengage_applied: seconds(t.settling_s_no_ramp[0], NEVER),
+            no_disengage_applied: seconds_or(t.settling_s_no_ramp[0], NEVER),
             no_disengage_applied_growth: format!("{:.2}", t.estimate_growth_no_ramp[0]),
-            no_disengage_computed: seconds(t.settling_s_no_ramp[1], NEVER),
+            no_disengage_computed: seconds_or(t.settling_s_no_ramp[1], NEVER),
             no_disengage_computed_growth: format!("{:.2}", t.estimate_growth_no_ramp[1]),
         }
     }

@@ -56,10 +56,7 @@ fn section(t: &impl Template, what: &str) -> Result<String, Error> {
 
 /// A settling time as the tables show it.
 pub(crate) fn settling_text(t: Option<f64>) -> String {
-    match t {
-        Some(t) => format!("{t:.2} s"),
-        None => "not settled in 100 s".into(),
-    }
+    crate::analysis::seconds_or(t, "not settled in 100 s")
 }
 
 #[derive(Template)]

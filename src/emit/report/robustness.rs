@@ -26,7 +26,7 @@ struct RobustnessSection {
     limited_to_calibration: Option<&'static str>,
     nominal_unstable: bool,
     /// The nominal plant is unstable with the extra delay alone.
-    unstable_without_mismatch: Option<WorstCaseText>,
+    unstable_without_mismatch: Option<AlreadyUnstable>,
     worst_case: Option<WorstCaseText>,
     delay_tolerance: Option<Delay>,
     /// The largest extra delay the assessment tries.
@@ -44,6 +44,11 @@ struct Gate {
     low: String,
     high: String,
     threshold: String,
+}
+
+struct AlreadyUnstable {
+    extra_delay: usize,
+    max_abs_eig: String,
 }
 
 struct WorstCaseText {
@@ -82,10 +87,7 @@ impl RobustnessSection {
         };
         let (unstable_without_mismatch, worst_case) = match &a.worst_case {
             Some(w) if w.spread == 0.0 => (
-                Some(WorstCaseText {
-                    spread: String::new(),
-                    shown: String::new(),
-                    more: 0,
+                Some(AlreadyUnstable {
                     extra_delay: w.extra_delay,
                     max_abs_eig: format!("{:.10}", w.max_abs_eig),
                 }),
