@@ -72,6 +72,7 @@ mod tests {
             pole_ratio: 2.0,
             pole_q: std::f64::consts::FRAC_1_SQRT_2,
             extra: None,
+            settling_exempt: None,
         };
         let w = 2.0 * std::f64::consts::PI * 0.65;
         let z = modal_controller(w, &c);

@@ -819,6 +819,17 @@ pub struct ControlSpec {
     pub modes: Vec<ModeControl>,
 }
 
+impl ControlSpec {
+    /// Per mode, whether it is exempted from the settling requirement
+    /// (`control.modes[i].settling_exempt`).
+    pub fn settling_exempt(&self) -> Vec<bool> {
+        self.modes
+            .iter()
+            .map(|m| m.settling_exempt.is_some())
+            .collect()
+    }
+}
+
 /// `control.modes[i]`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ModeControl {
@@ -830,6 +841,9 @@ pub struct ModeControl {
     pub pole_q: f64,
     /// `extra`: shaping multiplied into C_i(s), e.g. a notch at a mode the model leaves out.
     pub extra: Option<Shaping>,
+    /// `settling_exempt`: why this mode (gain 0) is left out of the settling requirement;
+    /// its settling time is still computed and reported.
+    pub settling_exempt: Option<String>,
 }
 
 /// A foton design string multiplied into a filter (`control.modes[i].extra`): its text, as

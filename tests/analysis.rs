@@ -25,8 +25,10 @@ fn fast_settling_matches_the_16khz_simulation() {
             fast
         );
         assert_eq!(sim.mode_actuators, fast.mode_actuators);
-        // Every shipped modal design meets 10 s in the 16 kHz simulation.
-        assert!(sim.worst().is_some_and(|t| t <= 10.0), "{name}: {sim:?}");
+        // Every shipped modal design meets 10 s in the 16 kHz simulation (every mode but
+        // those the design exempts, control.modes[i].settling_exempt, and the target).
+        let exempt = g.design.control.settling_exempt();
+        assert!(sim.meets(&exempt, 10.0), "{name}: {sim:?}");
         let fs = g.design.sample_rate_hz;
         for (a, b) in sim
             .modes

@@ -184,19 +184,6 @@ fn closed_loop_of_every_shipped_design_is_stable_and_contains_the_estimator_pole
 }
 
 #[test]
-fn every_shipped_design_settles_within_ten_seconds() {
-    for name in &common::shipped() {
-        let g = generate(name);
-        let s = modalgen::analysis::settling(&g);
-        println!(
-            "{name}: settling (s) modes {:?}, target {:?}",
-            s.modes, s.target
-        );
-        assert!(s.worst().is_some_and(|t| t <= 10.0), "{name}: {s:?}");
-    }
-}
-
-#[test]
 fn direct_form_simulation_agrees_with_the_cascade_response() {
     // Time-domain check of the foton convention: the DF-II run of a controller bank, driven by
     // a sinusoid, settles to |H| · amplitude.

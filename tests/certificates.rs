@@ -27,7 +27,14 @@ const ULPS: f64 = 4.0;
 const RELATIVE_BOUND: f64 = 2e-6;
 
 fn bound(c1: f64, c2: f64, r: Complex64, other: Complex64) -> f64 {
-    let kappa = ULPS * f64::EPSILON * (c1.abs() * (r + 1.0).norm() + c2.abs());
+    bound_with(c1, c2, r, other, 0.0)
+}
+
+/// [`bound`] with each coefficient moved by up to `absolute` more (the `%21.16f` rows: half
+/// a unit of the 16th decimal, 5e-17): κ gains `absolute · (|z| + 1)`.
+fn bound_with(c1: f64, c2: f64, r: Complex64, other: Complex64, absolute: f64) -> f64 {
+    let z = (r + 1.0).norm();
+    let kappa = ULPS * f64::EPSILON * (c1.abs() * z + c2.abs()) + absolute * (z + 1.0);
     let s = (r - other).norm();
     0.5 * ((s * s + 4.0 * kappa).sqrt() - s)
 }
@@ -47,6 +54,7 @@ fn residual(c1: f64, c2: f64, d: Complex64) -> f64 {
 #[test]
 fn every_shipped_section_is_within_its_rounding_bound() {
     let mut worst_relative = (0.0f64, String::new());
+    let mut printed_rows = 0;
     for name in common::shipped() {
         let g = common::generate(&name);
         let certs = certificate::certify(&g).unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -71,7 +79,31 @@ fn every_shipped_section_is_within_its_rounding_bound() {
             for (k, (sos, s)) in bank.cascade.sections.iter().zip(&cert.sections).enumerate() {
                 let at = format!("{name} {} section {}", bank.name, k + 1);
                 assert!(s.reproduced, "{at}: not reproduced from its intended roots");
-                assert!(s.printed.is_none(), "{at}: the %21.16f rows differ");
+                // Where the foton file's `%21.16f` rows do not read back as the stored
+                // doubles (a coefficient below 0.5 keeps only 16 decimals), the rows the
+                // front end runs must still hold the intended roots, within the bound widened
+                // by the half unit of the 16th decimal each printed coefficient may move.
+                if let Some(p) = &s.printed {
+                    for (quad, pairs) in [
+                        ((p.sos.b1, p.sos.b2), &p.realisation.zeros),
+                        ((p.sos.a1, p.sos.a2), &p.realisation.poles),
+                    ] {
+                        for (i, root) in pairs.iter().enumerate() {
+                            let (d, d_other) =
+                                (root.intended.z_minus_one, pairs[1 - i].intended.z_minus_one);
+                            let realised = root.realised.z_minus_one;
+                            assert!(residual(quad.0, quad.1, realised) < 1e-14, "{at}: printed");
+                            let widened = bound_with(quad.0, quad.1, d, d_other, 5e-17);
+                            let dist = (realised - d).norm();
+                            assert!(
+                                dist <= widened,
+                                "{at}: printed |Δz| = {dist:e} > {widened:e}"
+                            );
+                            assert!(root.relative <= RELATIVE_BOUND, "{at}: printed");
+                        }
+                    }
+                    printed_rows += 1;
+                }
                 for (quad, pairs) in [
                     ((sos.b1, sos.b2), &s.realisation.zeros),
                     ((sos.a1, sos.a2), &s.realisation.poles),
@@ -114,7 +146,8 @@ fn every_shipped_section_is_within_its_rounding_bound() {
         }
     }
     eprintln!(
-        "worst relative root distance {:.2e} ({})",
+        "worst relative root distance {:.2e} ({}); {printed_rows} section(s) whose %21.16f \
+         rows differ from the stored doubles",
         worst_relative.0, worst_relative.1
     );
 }
@@ -122,13 +155,26 @@ fn every_shipped_section_is_within_its_rounding_bound() {
 #[test]
 fn committed_coefficient_files_certify_every_section() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    for name in common::shipped() {
+    for name in common::shipped_files() {
         let path = root.join("generated").join(&name).join("coefficients.json");
         let text =
             std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let v: serde_json::Value = serde_json::from_str(&text).expect("json");
+        // A file of several families holds one one-family object per family.
+        let objects: Vec<&serde_json::Value> = match v["families"].as_array() {
+            Some(families) => families.iter().collect(),
+            None => vec![&v],
+        };
+        assert_eq!(
+            objects.len(),
+            common::shipped_file(&name).designs.len(),
+            "{name}"
+        );
+        let banks = objects
+            .iter()
+            .flat_map(|o| o["banks"].as_array().expect("banks"));
         let mut sections = 0;
-        for bank in v["banks"].as_array().expect("banks") {
+        for bank in banks {
             let n = bank["sections"].as_array().expect("sections").len();
             for (k, s) in bank["sections"].as_array().unwrap().iter().enumerate() {
                 let at = format!("{name} {} section {}", bank["name"], k + 1);

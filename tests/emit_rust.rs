@@ -8,7 +8,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
 use modalgen::simulate::{RtController, Stimulus};
@@ -20,20 +20,6 @@ const STIMULI: [(&str, Stimulus); 3] = [
     ("step", Stimulus::Step),
     ("random", Stimulus::Random { seed: 0x5eed_1234 }),
 ];
-
-fn shipped_designs() -> Vec<String> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("designs");
-    let mut names: Vec<String> = std::fs::read_dir(&dir)
-        .unwrap()
-        .filter_map(|e| {
-            let p = e.unwrap().path();
-            (p.extension()? == "json").then(|| p.file_stem().unwrap().to_string_lossy().into())
-        })
-        .collect();
-    names.sort();
-    assert!(names.len() >= 3, "{names:?}");
-    names
-}
 
 fn rustc() -> String {
     std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into())
@@ -299,7 +285,7 @@ fn check_design(name: &str) {
 
 #[test]
 fn emitted_rust_is_bit_identical_to_the_model_on_every_design() {
-    let names = shipped_designs();
+    let names = common::shipped();
     std::thread::scope(|s| {
         let handles: Vec<_> = names
             .iter()

@@ -86,7 +86,15 @@ fn bank_bounds_hold_against_the_integer_simulation_and_are_tight() {
                         bound.max_error >= sim.max_error && bound.final_error >= sim.final_error,
                         "{what}: bound {bound:?} below the simulation {sim:?}"
                     );
-                    (bound.max_error / sim.max_error, what)
+                    // A bank that outputs nothing (an uncontrolled mode's gain-0 filter)
+                    // has no error to be tight against.
+                    let ratio = if sim.max_error > 0.0 {
+                        bound.max_error / sim.max_error
+                    } else {
+                        assert_eq!(b.gain, 0.0, "{what}: no simulated error");
+                        0.0
+                    };
+                    (ratio, what)
                 })
                 .collect();
             for r in rows {

@@ -175,7 +175,7 @@ fn committed_rendered_filter_files_are_ascii() {
             }
         }
     }
-    assert!(seen >= common::shipped().len(), "{seen} filter files");
+    assert!(seen >= common::shipped_files().len(), "{seen} filter files");
 }
 
 #[test]
@@ -949,7 +949,34 @@ fn rendered_files_have_foton_layout_and_read_back_exactly() {
             },
         )
         .expect("check");
-        assert!(report.findings.is_empty(), "{name}: {:?}", report.findings);
+        // The one finding a shipped file may carry: the controller bank of a mode the design
+        // leaves uncontrolled (gain 0) is a gain-0 filter, and the checker says it outputs
+        // nothing, which is what that mode's loop is meant to do.
+        let uncontrolled: Vec<&str> = g
+            .controller
+            .banks
+            .iter()
+            .filter(|b| {
+                b.role == modalgen::banks::Role::ModalController
+                    && g.design.control.modes[b.output_index].gain == 0.0
+            })
+            .map(|b| b.name.as_str())
+            .collect();
+        let unexpected: Vec<_> = report
+            .findings
+            .iter()
+            .filter(|f| {
+                !uncontrolled
+                    .iter()
+                    .any(|b| f.message == format!("{b} section 0 has gain 0: it outputs nothing"))
+            })
+            .collect();
+        assert!(unexpected.is_empty(), "{name}: {unexpected:?}");
+        assert_eq!(
+            report.findings.len() - unexpected.len(),
+            uncontrolled.len(),
+            "{name}: one finding per uncontrolled mode's bank"
+        );
         assert!(
             report
                 .sections

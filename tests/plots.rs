@@ -306,27 +306,46 @@ fn check_plot(name: &str, svg: &str) {
 #[test]
 fn every_committed_plot_is_readable() {
     let mut checked = 0;
-    for design in common::shipped() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("generated")
-            .join(&design)
-            .join("plots");
-        let mut files: Vec<_> = std::fs::read_dir(&dir)
-            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-            .map(|e| e.unwrap().path())
-            .collect();
-        files.sort();
-        for f in files {
-            let svg = std::fs::read_to_string(&f).unwrap();
-            check_plot(
-                &format!("{design}/{}", f.file_name().unwrap().to_string_lossy()),
-                &svg,
-            );
-            checked += 1;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("generated");
+    for design in common::shipped_files() {
+        let file = common::shipped_file(&design);
+        // A file of several families has a plot folder per family.
+        let dirs: Vec<(String, std::path::PathBuf)> = if file.several {
+            file.families()
+                .iter()
+                .map(|f| {
+                    let f = f.expect("a pendulum family").as_str();
+                    (
+                        format!("{design}/{f}"),
+                        root.join(&design).join("plots").join(f),
+                    )
+                })
+                .collect()
+        } else {
+            vec![(design.clone(), root.join(&design).join("plots"))]
+        };
+        for (label, dir) in dirs {
+            let mut files: Vec<_> = std::fs::read_dir(&dir)
+                .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+                .map(|e| e.unwrap().path())
+                .collect();
+            files.sort();
+            assert!(files.len() >= 9, "{label}: {} plots", files.len());
+            for f in files {
+                let svg = std::fs::read_to_string(&f).unwrap();
+                check_plot(
+                    &format!("{label}/{}", f.file_name().unwrap().to_string_lossy()),
+                    &svg,
+                );
+                checked += 1;
+            }
         }
     }
-    // 9 plots per shipped pendulum design (3 of them).
-    assert!(checked >= 27, "{checked} plots checked");
+    // 9 plots per shipped controller (every one-family design and every family).
+    assert!(
+        checked >= 9 * common::shipped().len(),
+        "{checked} plots checked"
+    );
 }
 
 #[test]

@@ -372,12 +372,12 @@ fn z_is_the_published_vertical_block_with_the_blades_condensed() {
     assert_close("z modes (Hz)", &frequencies_hz(&m, &k), &Z_HZ, 1e-9);
 }
 
-/// `examples/designs/quad_all.json`'s loops are those of the one-family designs it names
+/// `designs/quad_all.json`'s loops are those of the one-family designs it names
 /// (their control, estimator, channels, noise and classic filters, compared field by field).
 #[test]
 fn quad_all_holds_the_one_family_loops() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let path = root.join("examples/designs/quad_all.json");
+    let path = root.join("designs/quad_all.json");
     for (family, one) in [
         ("x_pitch", "designs/quad_xp_robust.json"),
         ("y_roll", "examples/designs/quad_y_roll.json"),
@@ -396,15 +396,14 @@ fn quad_all_holds_the_one_family_loops() {
     }
 }
 
-/// `examples/designs/quad_all.json` is the quad of the one-family examples: each family's
+/// `designs/quad_all.json` is the quad of the one-family examples: each family's
 /// plant is that example's to the bit (y_roll, yaw, z), and x_pitch is `quad_xp_robust`'s
 /// but for the splay cosines, which quad_all takes from the transverse half-separations
 /// (0.93313… against the three digits 0.933…): its modes move by at most 1.7e-4 (mode 5,
 /// 1.5051 against 1.5049 Hz).
 #[test]
 fn quad_all_holds_the_one_family_plants() {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/designs/quad_all.json");
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("designs/quad_all.json");
     for (family, one) in [
         ("y_roll", "quad_y_roll"),
         ("yaw", "quad_yaw"),

@@ -64,6 +64,13 @@ fn every_design_snapshots() {
     paths.sort();
     assert!(paths.len() >= 3, "the shipped designs: {paths:?}");
     for path in &paths {
+        // A file of several families (quad_all) is guarded by its committed outputs
+        // (`--check` in tests/cli.rs), by the suites, which run each of its families, and by
+        // tests/quad_families.rs (its loops and plants are the one-family designs'); it has
+        // no snapshot of its own.
+        if modalgen::design::load_file(path).unwrap().several {
+            continue;
+        }
         let mut settings = insta::Settings::clone_current();
         settings.set_snapshot_suffix(path.file_name().unwrap().to_str().unwrap());
         settings.set_input_file(path);

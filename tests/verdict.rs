@@ -96,19 +96,29 @@ fn a_slow_design_is_written_with_its_failures_on_stderr_and_refused_with_strict(
     assert!(!strict_out.exists());
 }
 
+/// Every shipped design meets every requirement: report.md's verdict, or in a file of
+/// several families each family's verdict (one per family, none failed).
 #[test]
 fn every_shipped_design_meets_every_requirement() {
-    for name in common::shipped() {
+    for name in common::shipped_files() {
         let report = std::fs::read_to_string(
             Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("generated/{name}/report.md")),
         )
         .unwrap();
-        assert!(
-            report.contains("## Verdict: every requirement met"),
+        let file = common::shipped_file(&name);
+        let (heading, count) = if file.several {
+            ("### Verdict: every requirement met", file.designs.len())
+        } else {
+            ("## Verdict: every requirement met", 1)
+        };
+        assert_eq!(
+            report.matches(heading).count(),
+            count,
             "{name}: {}",
             &report[..report.len().min(2000)]
         );
         assert!(!report.contains("NOT MET"), "{name}");
+        assert!(!report.contains("requirements not met"), "{name}");
     }
 }
 

@@ -63,6 +63,31 @@ impl Settling {
             .chain(std::iter::once(&self.target))
             .try_fold(0.0f64, |m, t| t.map(|t| m.max(t)))
     }
+
+    /// The slowest settling time over what the settling requirement covers: the target and
+    /// every mode not exempted (`exempt[i]`, from `control.modes[i].settling_exempt`:
+    /// [`crate::design::ControlSpec::settling_exempt`]); `None` if one of them did not
+    /// settle. Equal to [`Settling::worst`] when nothing is exempted.
+    pub fn worst_required(&self, exempt: &[bool]) -> Option<f64> {
+        worst_required(&self.modes, self.target, exempt)
+    }
+
+    /// Whether every response the requirement covers settles within `requirement_s`.
+    pub fn meets(&self, exempt: &[bool], requirement_s: f64) -> bool {
+        self.worst_required(exempt)
+            .is_some_and(|t| t <= requirement_s)
+    }
+}
+
+/// [`Settling::worst_required`] on its parts (per-mode times, the target's).
+pub fn worst_required(modes: &[Option<f64>], target: Option<f64>, exempt: &[bool]) -> Option<f64> {
+    modes
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| !exempt.get(i).copied().unwrap_or(false))
+        .map(|(_, t)| t)
+        .chain(std::iter::once(&target))
+        .try_fold(0.0f64, |m, t| t.map(|t| m.max(t)))
 }
 
 /// One cascade's run-time state, direct form II as the RCG runs it

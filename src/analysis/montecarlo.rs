@@ -175,7 +175,9 @@ pub struct Trial {
     pub stable: bool,
     /// |z / v_j| at 20 Hz per sensor (stable trials).
     pub noise_20hz: Vec<f64>,
-    /// Worst settling time (stable trials, `settling` on): `Some(None)` = not settled.
+    /// Worst settling time (stable trials, `settling` on) over what the requirement covers
+    /// (modes exempted by `control.modes[i].settling_exempt` left out): `Some(None)` = not
+    /// settled.
     pub settling_worst: Option<Option<f64>>,
     pub poles: Vec<Complex64>,
 }
@@ -339,9 +341,10 @@ fn run_trial(g: &Generated, cascades: &[Cascade], options: &Options, index: usiz
         .response(HEADLINE_FREQUENCY_HZ)
         .map(|resp| resp.sensor.iter().map(|c| c.norm()).collect())
         .unwrap_or_default();
-    let settling_worst = options
-        .settling
-        .then(|| settling::loop_settling(&sys, &modal, &poles).worst());
+    let settling_worst = options.settling.then(|| {
+        settling::loop_settling(&sys, &modal, &poles)
+            .worst_required(&g.design.control.settling_exempt())
+    });
     Trial {
         mismatch,
         max_pole_radius: r,

@@ -1022,7 +1022,7 @@ fn time_panels(
                     if v.abs() < 1e-9 * y_max {
                         "0".to_string()
                     } else if (0.01..1000.0).contains(&y_max) {
-                        format!("{v:.1}")
+                        super::ticks::decimal_label(*v)
                     } else {
                         format!("{v:.1e}")
                     }

@@ -79,6 +79,8 @@ pub struct Analysis {
     /// Classic over modal total sensor-noise ASD at the target at 20 Hz (ground excluded),
     /// when the design has sensor-noise tables.
     pub sensor_noise_ratio_20hz: Option<f64>,
+    /// Per mode: exempted from the settling requirement (`control.modes[i].settling_exempt`).
+    pub settling_exempt: Vec<bool>,
 }
 
 fn err(message: String) -> Error {
@@ -216,11 +218,15 @@ pub fn analyze(g: &Generated, options: &AnalyzeOptions) -> Result<Analysis, Erro
         classic,
         transmission_ratio_20hz,
         sensor_noise_ratio_20hz,
+        settling_exempt: g.design.control.settling_exempt(),
     })
 }
 
-fn loop_json(a: &LoopAnalysis) -> Value {
-    json!({
+/// One loop's JSON; `exempt` per mode as [`Analysis::settling_exempt`] (the exempted modes,
+/// numbered from 1, are listed under `settling_s.exempt_modes` when there are any).
+fn loop_json(a: &LoopAnalysis, exempt: &[bool]) -> Value {
+    let req = crate::limits::SETTLING_REQUIREMENT_S;
+    let mut v = json!({
         "sensor_noise_transmission": a.sensor_noise_transmission.iter().map(|t| json!({
             "sensor": t.sensor, "frequency_hz": t.frequency_hz, "magnitude": t.magnitude,
         })).collect::<Vec<_>>(),
@@ -234,15 +240,23 @@ fn loop_json(a: &LoopAnalysis) -> Value {
         "settling_s": {
             "modes": a.settling.modes,
             "target": a.settling.target,
-            "requirement": 10.0,
-            "meets_requirement": a.settling.worst().is_some_and(|t| t <= 10.0),
+            "requirement": req,
+            "meets_requirement": a.settling.meets(exempt, req),
         },
         "max_pole_radius": a.max_pole_radius,
         "mode_contributions": a.mode_contributions.iter().map(|c| json!({
             "mode": c.mode, "sensor": c.sensor, "frequency_hz": c.frequency_hz,
             "magnitude": c.magnitude,
         })).collect::<Vec<_>>(),
-    })
+    });
+    let exempt_modes: Vec<usize> = (0..exempt.len())
+        .filter(|&i| exempt[i])
+        .map(|i| i + 1)
+        .collect();
+    if !exempt_modes.is_empty() {
+        v["settling_s"]["exempt_modes"] = json!(exempt_modes);
+    }
+    v
 }
 
 /// The JSON report (schema `modalgen/analysis/v1`). Monte-Carlo results are appended by the
@@ -252,10 +266,10 @@ pub fn to_json(a: &Analysis, montecarlo: &[super::montecarlo::Summary]) -> Value
     let mut v = json!({
         "schema": "modalgen/analysis/v1",
         "design": a.design,
-        "modal": loop_json(&a.modal),
+        "modal": loop_json(&a.modal, &a.settling_exempt),
     });
     if let Some(c) = &a.classic {
-        v["classic"] = loop_json(c);
+        v["classic"] = loop_json(c, &a.settling_exempt);
         v["transmission_ratio_classic_over_modal_20hz"] = Value::Array(
             a.transmission_ratio_20hz
                 .iter()

@@ -132,7 +132,8 @@ fn evaluate(g2: &Generated, r1: f64, r2: f64, trials: usize, seed: u64) -> Point
     };
     let noise_20hz_total = noise_20hz.iter().map(|x| x * x).sum::<f64>().sqrt();
     let s = settling::loop_settling(&sys, &g2.modal, &poles);
-    let worst = s.worst();
+    // The worst over what the requirement covers (modes exempted by the design left out).
+    let worst = s.worst_required(&g2.design.control.settling_exempt());
     let unstable_fraction_5pc = (trials > 0)
         .then(|| {
             montecarlo::run(

@@ -115,9 +115,39 @@ pub fn label(v: f64) -> String {
     format!("{m:.3}e{e}")
 }
 
+/// A linear-axis tick label in fixed notation with the decimals the tick needs, at least
+/// one (`10.0`, `0.5`, `0.02`, `0.0025`; at most 6): a fixed one decimal printed every tick
+/// of a ±0.04 axis as `0.0`.
+pub fn decimal_label(v: f64) -> String {
+    for decimals in 1..6 {
+        let scaled = v * 10f64.powi(decimals);
+        if (scaled.round() - scaled).abs() < 1e-6 {
+            return format!("{v:.*}", decimals as usize);
+        }
+    }
+    format!("{v:.6}")
+}
+
 #[cfg(test)]
 mod tests {
-    use super::{MAX_DECADE_LABELS, log_ticks};
+    use super::{MAX_DECADE_LABELS, decimal_label, log_ticks};
+
+    #[test]
+    fn decimal_labels_carry_the_digits_a_tick_needs() {
+        let labels: Vec<String> = [-0.04, -0.02, 0.02, 0.04, 0.5, 10.0, -8.0, 0.0025, 0.015]
+            .iter()
+            .map(|&v| decimal_label(v))
+            .collect();
+        assert_eq!(
+            labels,
+            [
+                "-0.04", "-0.02", "0.02", "0.04", "0.5", "10.0", "-8.0", "0.0025", "0.015"
+            ]
+        );
+        // Ticks computed as k · step carry float error; they still print as typed.
+        assert_eq!(decimal_label(3.0 * 0.1), "0.3");
+        assert_eq!(decimal_label(7.0 * 0.002), "0.014");
+    }
 
     #[test]
     fn every_range_gets_at_least_three_ticks_inside_it() {

@@ -127,7 +127,11 @@ pub fn verdict(
 ) -> Verdict {
     let requirements = [
         Some(stability(g)),
-        Some(settling(&headline.modal_settling, &gains(g))),
+        Some(settling(
+            &headline.modal_settling,
+            &gains(g),
+            &g.design.control.settling_exempt(),
+        )),
         Some(robustness(&headline.robustness)),
         headline.engage.as_ref().map(engage),
         Some(fixed_point(step)),
@@ -157,16 +161,19 @@ fn gains(g: &Generated) -> Vec<f64> {
     g.design.control.modes.iter().map(|m| m.gain).collect()
 }
 
-/// Every mode and the target within the requirement; the finding names the slow ones. When
-/// every slow mode is uncontrolled (gain 0 in `gains`) the remedy says so: raising "the
-/// gains" would not reach it, and a mode left at 0 is often one the sensors barely see.
-fn settling(s: &Settling, gains: &[f64]) -> Requirement {
+/// Every mode not exempted (`exempt`, `control.modes[i].settling_exempt`) and the target
+/// within the requirement; the finding names the slow ones, and the exempted modes with
+/// their times. When every slow mode is uncontrolled (gain 0 in `gains`) the remedy says
+/// so: raising "the gains" would not reach it, and a mode left at 0 is often one the
+/// sensors barely see.
+fn settling(s: &Settling, gains: &[f64], exempt: &[bool]) -> Requirement {
     let req = SETTLING_REQUIREMENT_S;
+    let is_exempt = |i: usize| exempt.get(i).copied().unwrap_or(false);
     let slow: Vec<String> = s
         .modes
         .iter()
         .enumerate()
-        .filter(|(_, t)| !t.is_some_and(|t| t <= req))
+        .filter(|&(i, t)| !is_exempt(i) && !t.is_some_and(|t| t <= req))
         .map(|(i, t)| match t {
             Some(t) => format!("mode {} {t:.2} s", i + 1),
             None => format!("mode {} not settled in 100 s", i + 1),
@@ -178,8 +185,23 @@ fn settling(s: &Settling, gains: &[f64]) -> Requirement {
         })
         .collect();
     let slow_modes: Vec<usize> = (0..s.modes.len())
-        .filter(|&i| !s.modes[i].is_some_and(|t| t <= req))
+        .filter(|&i| !is_exempt(i) && !s.modes[i].is_some_and(|t| t <= req))
         .collect();
+    let exempted: Vec<String> = (0..s.modes.len())
+        .filter(|&i| is_exempt(i))
+        .map(|i| match s.modes[i] {
+            Some(t) => format!("mode {} {t:.2} s", i + 1),
+            None => format!("mode {} not settled in 100 s", i + 1),
+        })
+        .collect();
+    let exempted = if exempted.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "; exempted (control.modes[i].settling_exempt): {}",
+            exempted.join(", ")
+        )
+    };
     let target_slow = !s.target.is_some_and(|t| t <= req);
     let uncontrolled = !slow_modes.is_empty()
         && !target_slow
@@ -190,7 +212,8 @@ fn settling(s: &Settling, gains: &[f64]) -> Requirement {
             "mode {} has gain 0 (control.modes[i].gain) and rings with the plant's own \
              damping (plant.modal_damping_ratio): give it a gain, or, if the sensors barely \
              see it (raising its gain then changes nothing), sense and actuate nearer the \
-             mass it moves",
+             mass it moves, or leave it out of the requirement with the reason \
+             (control.modes[i].settling_exempt)",
             list.join(", ")
         )
     } else {
@@ -201,9 +224,9 @@ fn settling(s: &Settling, gains: &[f64]) -> Requirement {
     Requirement {
         name: format!("settling within {req} s"),
         met: slow.is_empty(),
-        finding: match s.worst() {
-            Some(w) if slow.is_empty() => format!("worst {w:.2} s"),
-            _ => format!("too slow: {}", slow.join(", ")),
+        finding: match s.worst_required(exempt) {
+            Some(w) if slow.is_empty() => format!("worst {w:.2} s{exempted}"),
+            _ => format!("too slow: {}{exempted}", slow.join(", ")),
         },
         remedy: Some(remedy),
     }
@@ -324,7 +347,7 @@ mod tests {
     #[test]
     fn an_uncontrolled_slow_mode_is_named_as_such() {
         let s = settled(&[Some(5.0), Some(29.2)], Some(9.4));
-        let r = settling(&s, &[5.0, 0.0]);
+        let r = settling(&s, &[5.0, 0.0], &[]);
         assert!(!r.met);
         assert_eq!(r.finding, "too slow: mode 2 29.20 s");
         let remedy = r.remedy.unwrap();
@@ -334,9 +357,37 @@ mod tests {
             (settled(&[Some(12.0), Some(29.2)], Some(9.4)), [5.0, 0.0]),
             (settled(&[Some(5.0), Some(29.2)], Some(11.0)), [5.0, 0.0]),
         ] {
-            let remedy = settling(&s, &gains).remedy.unwrap();
+            let remedy = settling(&s, &gains, &[false; 2]).remedy.unwrap();
             assert!(remedy.starts_with("raise the gains"), "{remedy}");
         }
-        assert!(settling(&settled(&[Some(5.0)], Some(4.0)), &[0.0]).met);
+        assert!(settling(&settled(&[Some(5.0)], Some(4.0)), &[0.0], &[]).met);
+    }
+
+    #[test]
+    fn an_exempted_mode_is_left_out_of_the_requirement_and_still_reported() {
+        let s = settled(&[Some(5.0), Some(29.2)], Some(9.4));
+        let r = settling(&s, &[5.0, 0.0], &[false, true]);
+        assert!(r.met);
+        assert_eq!(
+            r.finding,
+            "worst 9.40 s; exempted (control.modes[i].settling_exempt): mode 2 29.20 s"
+        );
+        // The exemption covers that mode only: another slow mode, or the target, still fails.
+        let s = settled(&[Some(12.0), Some(29.2)], Some(9.4));
+        let r = settling(&s, &[5.0, 0.0], &[false, true]);
+        assert!(!r.met);
+        assert_eq!(
+            r.finding,
+            "too slow: mode 1 12.00 s; exempted (control.modes[i].settling_exempt): mode 2 \
+             29.20 s"
+        );
+        let s = settled(&[Some(5.0), None], Some(10.5));
+        let r = settling(&s, &[5.0, 0.0], &[false, true]);
+        assert!(!r.met);
+        assert_eq!(
+            r.finding,
+            "too slow: target 10.50 s; exempted (control.modes[i].settling_exempt): mode 2 not \
+             settled in 100 s"
+        );
     }
 }

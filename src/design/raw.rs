@@ -169,6 +169,7 @@ pub(super) struct RawMode {
     pub pole_ratio: Option<f64>,
     pub pole_q: Option<f64>,
     pub extra: Option<String>,
+    pub settling_exempt: Option<String>,
 }
 
 /// `estimator`.

@@ -199,12 +199,14 @@ fn full_x_pitch_design() {
                 pole_ratio: 2.5,
                 pole_q: std::f64::consts::FRAC_1_SQRT_2,
                 extra: None,
+                settling_exempt: None,
             },
             ModeControl {
                 gain: 0.25,
                 pole_ratio: 2.0,
                 pole_q: 0.9,
                 extra: d.control.modes[1].extra.clone(),
+                settling_exempt: None,
             },
         ]
     );

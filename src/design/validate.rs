@@ -949,17 +949,62 @@ impl Checker<'_> {
                 .extra
                 .map(|text| self.shaping(&format!("{base}.extra"), text, sample_rate_hz))
                 .transpose()?;
+            let settling_exempt = m
+                .settling_exempt
+                .map(|why| self.settling_exemption(&base, gain, why))
+                .transpose()?;
             out.push(ModeControl {
                 gain,
                 pole_ratio,
                 pole_q,
                 extra,
+                settling_exempt,
             });
         }
         Ok(ControlSpec {
             force_map,
             modes: out,
         })
+    }
+
+    /// `control.modes[i].settling_exempt`: the reason, one line, for a mode with gain 0 only.
+    /// A mode the controller damps must meet the settling requirement; an exemption is for
+    /// one it leaves alone because its sensors and actuators barely reach it (a reviewer
+    /// reads the reason in report.md's verdict).
+    fn settling_exemption(
+        &self,
+        base: &str,
+        gain: f64,
+        why: String,
+    ) -> Result<String, DesignError> {
+        let path = format!("{base}.settling_exempt");
+        let why = why.trim().to_string();
+        if why.is_empty() {
+            return Err(self.err(
+                path,
+                "must give the reason the mode is left out of the settling requirement (a \
+                 non-empty string, e.g. \"the test mass bouncing on its fibres: out of reach \
+                 of the top-mass sensors\")",
+            ));
+        }
+        if why.chars().any(char::is_control) {
+            return Err(self.err(
+                path,
+                "must be one line of text (it is printed in report.md's verdict): no line \
+                 breaks or other control characters",
+            ));
+        }
+        if gain != 0.0 {
+            return Err(self.err(
+                path,
+                format!(
+                    "only a mode with gain 0 may be exempted from the settling requirement: a \
+                     mode the controller damps must settle within it; {base}.gain is {}",
+                    num(gain)
+                ),
+            ));
+        }
+        Ok(why)
     }
 
     fn estimator(

@@ -61,22 +61,30 @@ pub struct Nominal {
     pub noise_sensors: Vec<f64>,
     pub settling_modes: Vec<Option<f64>>,
     pub settling_target: Option<f64>,
+    /// Per mode: left out of the settling constraint (`control.modes[i].settling_exempt`).
+    pub settling_exempt: Vec<bool>,
 }
 
 impl Nominal {
-    /// Worst settling time, `None` if a response does not settle in the window.
+    /// Worst settling time over the constrained responses (the exempted modes left out),
+    /// `None` if one does not settle in the window.
     pub fn settling_worst(&self) -> Option<f64> {
-        self.settling_modes
-            .iter()
-            .chain(std::iter::once(&self.settling_target))
-            .try_fold(0.0f64, |m, t| t.map(|t| m.max(t)))
+        crate::analysis::worst_required(
+            &self.settling_modes,
+            self.settling_target,
+            &self.settling_exempt,
+        )
     }
 
-    /// Settling violation: `Σ max(0, t − S)/S` over the responses, a response that does not
-    /// settle counting as the 100 s window.
+    /// Settling violation: `Σ max(0, t − S)/S` over the constrained responses (the exempted
+    /// modes left out), a response that does not settle counting as the 100 s window.
     pub fn settling_violation(&self, requirement_s: f64) -> f64 {
+        let exempt = |i: usize| self.settling_exempt.get(i).copied().unwrap_or(false);
         self.settling_modes
             .iter()
+            .enumerate()
+            .filter(|&(i, _)| !exempt(i))
+            .map(|(_, t)| t)
             .chain(std::iter::once(&self.settling_target))
             .map(|t| {
                 let t = t.unwrap_or(crate::limits::SETTLING_WINDOW_S);
@@ -235,6 +243,7 @@ pub fn nominal(g: &Generated, spec: &TuneSpec) -> Result<Nominal, Rejection> {
         noise_sensors,
         settling_modes: s.modes,
         settling_target: s.target,
+        settling_exempt: g.design.control.settling_exempt(),
     })
 }
 

@@ -289,6 +289,7 @@ mod tests {
                     pole_ratio: k.pole_ratio[0],
                     pole_q: k.pole_q[0],
                     extra: None,
+                    settling_exempt: None,
                 },
             );
             let s = Complex64::new(0.0, w);

@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 use modalgen::Generated;
 use modalgen::design::Design;
 
-/// Every shipped design: the names of `designs/*.json`, sorted. Every suite that runs "all
-/// designs" takes them from here, so a design added to `designs/` is tested everywhere.
-pub fn shipped() -> Vec<String> {
+/// The shipped design files: the names of `designs/*.json`, sorted (a file of several
+/// families is one name here; its outputs are combined in `generated/<name>/`).
+pub fn shipped_files() -> Vec<String> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("designs");
     let mut names: Vec<String> = std::fs::read_dir(&dir)
         .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
@@ -18,6 +18,58 @@ pub fn shipped() -> Vec<String> {
         .collect();
     names.sort();
     assert!(!names.is_empty(), "no designs in {}", dir.display());
+    names
+}
+
+/// The shipped design files that are of several families (`plant.pendulum.dofs` a list).
+pub fn shipped_several() -> Vec<String> {
+    shipped_files()
+        .into_iter()
+        .filter(|name| shipped_file(name).several)
+        .collect()
+}
+
+/// `designs/<name>.json`, validated.
+pub fn shipped_file(name: &str) -> modalgen::design::DesignFile {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("designs")
+        .join(format!("{name}.json"));
+    modalgen::design::load_file(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Every shipped controller: each one-family file of `designs/` by its name, and each family
+/// of a file of several by its family design's name (`<name>_<family>`, e.g.
+/// `quad_all_y_roll`), in file order. Every suite that runs "all designs" takes them from
+/// here, so a design added to `designs/`, or a family added to a file of several, is tested
+/// everywhere; [`load`] and [`generate`] take these names.
+///
+/// A family whose loops are those of a shipped one-family design (the same sensors,
+/// actuators, modal controllers and estimator settings: quad_all's x_pitch, which is
+/// quad_xp_robust's, on a plant whose splay cosines differ in the 4th digit) is tested
+/// through that design and not run twice (tests/quad_families.rs checks the sameness; its
+/// committed outputs are still checked by `--check`, the verdict, plot and certificate
+/// tests, which read every file).
+pub fn shipped() -> Vec<String> {
+    let files: Vec<_> = shipped_files().iter().map(|n| shipped_file(n)).collect();
+    let loops = |d: &Design| {
+        format!(
+            "{:?}",
+            (&d.sensors, &d.actuators, &d.control.modes, &d.estimator)
+        )
+    };
+    let one_family: Vec<String> = files
+        .iter()
+        .filter(|f| !f.several)
+        .map(|f| loops(&f.designs[0]))
+        .collect();
+    let mut names = Vec::new();
+    for f in files {
+        for d in f.designs {
+            if !f.several || !one_family.contains(&loops(&d)) {
+                names.push(d.name);
+            }
+        }
+    }
     names
 }
 
@@ -33,8 +85,18 @@ pub fn design_path(name: &str) -> PathBuf {
     }
 }
 
+/// A one-family design by name: a file of `designs/` or `examples/designs/`, or a family of
+/// a shipped file of several by its family design's name ([`shipped`]).
 pub fn load(name: &str) -> Design {
-    modalgen::design::load(&design_path(name)).unwrap_or_else(|e| panic!("{e}"))
+    let path = design_path(name);
+    if path.exists() {
+        return modalgen::design::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    }
+    shipped_several()
+        .iter()
+        .flat_map(|file| shipped_file(file).designs)
+        .find(|d| d.name == name)
+        .unwrap_or_else(|| panic!("no design file and no shipped family named {name}"))
 }
 
 pub fn generate(name: &str) -> Generated {

@@ -140,31 +140,51 @@ impl<'a> HeadlineSection<'a> {
 }
 
 /// One row per mode, the target, and the worst with its verdict; the classic column when
-/// the design has a classic baseline.
+/// the design has a classic baseline. A mode exempted from the requirement
+/// (`control.modes[i].settling_exempt`) says so in its row, and the worst is over the rest.
 fn settling_rows(g: &Generated, h: &Headline) -> Vec<SettlingRow> {
     let modal = &h.modal_settling;
     let classic = h.classic_settling.as_ref();
+    let exempt = g.design.control.settling_exempt();
+    let mark = |i: usize, text: String| {
+        if exempt[i] {
+            format!("{text} (exempt)")
+        } else {
+            text
+        }
+    };
     let modes = (0..modal.modes.len()).map(|i| SettlingRow {
         response: format!("mode {} ({:.4} Hz)", i + 1, g.modes.frequency_hz(i)),
-        modal: settling_text(modal.modes[i]),
-        classic: classic.map(|c| settling_text(c.modes[i])),
+        modal: mark(i, settling_text(modal.modes[i])),
+        classic: classic.map(|c| mark(i, settling_text(c.modes[i]))),
     });
     let target = SettlingRow {
         response: "target after a suspension-point impulse".to_string(),
         modal: settling_text(modal.target),
         classic: classic.map(|c| settling_text(c.target)),
     };
-    let worst = |s: &Settling| format!("{} ({})", settling_text(s.worst()), verdict(s));
+    let worst = |s: &Settling| {
+        format!(
+            "{} ({})",
+            settling_text(s.worst_required(&exempt)),
+            verdict(s, &exempt)
+        )
+    };
+    let label = if exempt.contains(&true) {
+        "**worst** (of the modes not exempt and the target)"
+    } else {
+        "**worst**"
+    };
     let worst = SettlingRow {
-        response: "**worst**".to_string(),
+        response: label.to_string(),
         modal: worst(modal),
         classic: classic.map(worst),
     };
     modes.chain([target, worst]).collect()
 }
 
-fn verdict(s: &Settling) -> &'static str {
-    if s.worst().is_some_and(|t| t <= SETTLING_REQUIREMENT_S) {
+fn verdict(s: &Settling, exempt: &[bool]) -> &'static str {
+    if s.meets(exempt, SETTLING_REQUIREMENT_S) {
         "meets 10 s"
     } else {
         "**misses 10 s**"

@@ -227,9 +227,19 @@ fn mode_rows<'a>(g: &'a Generated, settling: Option<&Settling>) -> Vec<ModeRow<'
                 gain: mc.gain,
                 pole_ratio: mc.pole_ratio,
                 pole_q: format!("{:.4}", mc.pole_q),
-                settling: settling
-                    .map(|s| settling_text(s.modes[i]))
-                    .unwrap_or_else(|| "–".into()),
+                settling: {
+                    let t = settling
+                        .map(|s| settling_text(s.modes[i]))
+                        .unwrap_or_else(|| "–".into());
+                    match &mc.settling_exempt {
+                        // In a table cell: a `|` would end the cell.
+                        Some(why) => format!(
+                            "{t}; exempt from the requirement: {}",
+                            why.replace('|', "\\|")
+                        ),
+                        None => t,
+                    }
+                },
             }
         })
         .collect()
