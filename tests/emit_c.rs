@@ -354,10 +354,14 @@ fn measured_response(g: &Generated, frequencies: &[(usize, f64)]) -> Vec<DMatrix
     let twiddle: Vec<Complex64> = (0..PERIOD)
         .map(|i| Complex64::from_polar(1.0, -std::f64::consts::TAU * i as f64 / PERIOD as f64))
         .collect();
+    // K is the linear response: without the drive clamp (`output.actuator_limits`), which a
+    // unit sensor impulse may reach (quad_all y_roll's first drives exceed its 1 N).
+    let mut linear = g.controller.clone();
+    linear.actuator_limits = None;
     let mut ys = vec![DMatrix::<Complex64>::zeros(ny, ny); frequencies.len()];
     let mut us = vec![DMatrix::<Complex64>::zeros(nu, ny); frequencies.len()];
     for j in 0..ny {
-        let mut model = RtController::new(&g.controller);
+        let mut model = RtController::new(&linear);
         let mut x = vec![0.0; n];
         let mut dx = vec![0.0; n];
         let mut y = vec![0.0; ny];
@@ -446,17 +450,7 @@ fn check_model_response(name: &str) -> f64 {
 
 #[test]
 fn model_matches_the_assembled_frequency_response() {
-    // quad_all_y_roll is left out: its identified response differs from
-    // `Controller::response` by 13 % at 0.25 Hz (7e-13 … 1e-8 at the other designs' points),
-    // with Y(f) well conditioned (cond 1.25) and unchanged when the run is doubled, so not
-    // the DFT's truncation. Its controller alone is unstable (radius 1.0000022). Not
-    // resolved; the issue tracker's note on issue 18 has the measurements. Its emitted C
-    // and Rust are still checked bit-identical to the model, and generation's own check
-    // compares its banks with the state-space estimator.
-    let names: Vec<String> = common::shipped()
-        .into_iter()
-        .filter(|n| n != "quad_all_y_roll")
-        .collect();
+    let names = common::shipped();
     std::thread::scope(|s| {
         let handles: Vec<_> = names
             .iter()
