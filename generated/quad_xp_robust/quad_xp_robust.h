@@ -47,7 +47,7 @@ extern "C" {
 #endif
 
 #define QUAD_XP_ROBUST_GENERATOR_VERSION "0.1.0"
-#define QUAD_XP_ROBUST_DESIGN_SHA256 "f2ed8971be40373c81b6fd0cd3c21f9fbd414da85b046f15ec0f9d732fe56c5b"
+#define QUAD_XP_ROBUST_DESIGN_SHA256 "7c0d11c486e1e768588a7c7454d84ffbc1bb8750331b1b9bb010bb9c256147e1"
 
 /* Sample rate the coefficients were designed for (Hz). */
 #define QUAD_XP_ROBUST_SAMPLE_RATE_HZ 1.6384e4

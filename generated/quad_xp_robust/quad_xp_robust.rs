@@ -54,7 +54,7 @@ pub const GENERATOR_VERSION: &str = "0.1.0";
 /// Name of the design this controller was generated from.
 pub const DESIGN_NAME: &str = "quad_xp_robust";
 /// SHA-256 of the design file's bytes.
-pub const DESIGN_SHA256: &str = "f2ed8971be40373c81b6fd0cd3c21f9fbd414da85b046f15ec0f9d732fe56c5b";
+pub const DESIGN_SHA256: &str = "7c0d11c486e1e768588a7c7454d84ffbc1bb8750331b1b9bb010bb9c256147e1";
 
 /// Sample rate the coefficients were designed for (Hz).
 pub const SAMPLE_RATE_HZ: f64 = 1.6384e4;
