@@ -31,6 +31,7 @@ pub use robustness::{
     default_trials, minimum_trials,
 };
 
+pub mod bank_names;
 mod families;
 mod raw;
 mod robustness;

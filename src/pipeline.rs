@@ -6,7 +6,7 @@ use num_complex::Complex64;
 use crate::Error;
 use crate::banks::{self, Bank, Channel, Role};
 use crate::control;
-use crate::design::Design;
+use crate::design::{Design, bank_names};
 use crate::discrete::{self, ZZpk};
 use crate::estimator::{self, DiscreteModel, Estimator, ModalModel};
 use crate::modes::{self, Modes};
@@ -175,12 +175,12 @@ fn estimator_banks(
     let sensor_names: Vec<&str> = design.sensors.iter().map(|s| s.name.as_str()).collect();
     let actuator_names: Vec<&str> = design.actuators.iter().map(|a| a.name.as_str()).collect();
     for i in 0..mode_count {
-        for (role, infix, inputs) in [
-            (Role::EstimatorSensor, "", &sensor_names),
-            (Role::EstimatorDrive, "DRV_", &actuator_names),
+        for (role, inputs) in [
+            (Role::EstimatorSensor, &sensor_names),
+            (Role::EstimatorDrive, &actuator_names),
         ] {
             for (j, input) in inputs.iter().enumerate() {
-                let name = format!("{prefix}_EST_MODE{}_{infix}{input}", i + 1);
+                let name = bank_names::estimator(prefix, i, input, role == Role::EstimatorDrive);
                 let ch = Channel::of_estimator(estimator, role, i, j);
                 let cascade = banks::channel_cascade(&ch, capacity, &name)
                     .map_err(|e| stage("banks")(e.to_string()))?;
@@ -209,7 +209,7 @@ fn controller_banks(design: &Design, modes: &Modes) -> Result<(Vec<Bank>, Vec<ZZ
     let mut bank_list = Vec::with_capacity(modes.len());
     let mut controllers = Vec::with_capacity(modes.len());
     for (i, mc) in design.control.modes.iter().enumerate() {
-        let name = format!("{prefix}_CTRL_MODE{}", i + 1);
+        let name = bank_names::controller(prefix, i);
         let (z, cascade, text) =
             mode_controller(modes.frequencies_rad_s[i], mc, design.sample_rate_hz)
                 .map_err(|e| stage("control")(format!("{name}: {e}")))?;
@@ -258,7 +258,7 @@ fn classic_banks(design: &Design) -> Result<Vec<Bank>, Error> {
     for cl in &design.classic {
         let s_name = &design.sensors[cl.sensor].name;
         let a_name = &design.actuators[cl.actuator].name;
-        let name = format!("{prefix}_CLASSIC_{s_name}_{a_name}");
+        let name = bank_names::classic(prefix, s_name, a_name);
         // foton sections each factor of a product on its own and concatenates the rows
         // (observed in L1ISIHAM4.txt); the transfer function is the merged filter's.
         let factors = crate::foton::parse_design_factors_at(&cl.design, design.sample_rate_hz)
@@ -281,7 +281,8 @@ fn classic_banks(design: &Design) -> Result<Vec<Bank>, Error> {
     Ok(bank_list)
 }
 
-/// Every bank stable on its stored coefficients, the names unique and within foton's limit.
+/// Every bank stable on its stored coefficients (the names were checked at the door:
+/// `design::bank_names`).
 fn check_banks(design: &Design, bank_list: &[Bank]) -> Result<(), Error> {
     for b in bank_list {
         let integrator = b.role == Role::Classic
@@ -290,27 +291,6 @@ fn check_banks(design: &Design, bank_list: &[Bank]) -> Result<(), Error> {
                 .iter()
                 .any(|c| c.sensor == b.input_index && c.actuator == b.output_index && c.integrator);
         check_bank_stable(b, integrator)?;
-    }
-    let mut names: Vec<&str> = bank_list.iter().map(|b| b.name.as_str()).collect();
-    names.sort_unstable();
-    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
-        return Err(stage("banks")(format!(
-            "two banks would both be named {}: rename a sensor or actuator (an actuator named \
-             like `DRV_<sensor>` collides with that sensor's estimator bank) or remove a \
-             duplicate classic entry",
-            w[0]
-        )));
-    }
-    for b in bank_list {
-        if b.name.len() > crate::foton::MAX_MODULE_NAME_CHARS {
-            return Err(stage("banks")(format!(
-                "bank name {} has {} characters; RCG module names are limited to {}: shorten \
-                 output.module_prefix or the sensor/actuator names",
-                b.name,
-                b.name.len(),
-                crate::foton::MAX_MODULE_NAME_CHARS
-            )));
-        }
     }
     Ok(())
 }

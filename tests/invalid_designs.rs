@@ -255,7 +255,8 @@ fn hostile_values_never_panic() {
 }
 
 /// Designs that are valid field by field but cannot be built as a whole (sample rate too
-/// low for the modes, bank capacity, RCG name length, an undetectable mode): the command
+/// low for the modes, an undetectable mode: checks that need the modes; the bank names'
+/// length and uniqueness are checked at load, cases 114 and 115 of the invalid corpus): the command
 /// line must fail with the expected message, naming the file, and write nothing.
 #[test]
 fn designs_that_cannot_be_built_fail_with_their_expected_message() {
@@ -266,7 +267,7 @@ fn designs_that_cannot_be_built_fail_with_their_expected_message() {
         .filter(|p| p.extension().is_some_and(|x| x == "json"))
         .collect();
     cases.sort();
-    assert!(cases.len() >= 4);
+    assert!(cases.len() >= 3);
     let out_dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("invalid_pipeline_out");
     for json in &cases {
         assert!(

@@ -76,7 +76,7 @@ pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Des
         .transpose()?;
     let robustness = v.robustness(raw.robustness, plant.pendulum())?;
 
-    Ok(Design {
+    let design = Design {
         name: raw.name,
         description: raw.description,
         sha256,
@@ -95,7 +95,9 @@ pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Des
         tune,
         robustness,
         family_entry: None,
-    })
+    };
+    super::bank_names::check(&design, file)?;
+    Ok(design)
 }
 
 impl Checker<'_> {
