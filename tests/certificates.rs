@@ -150,6 +150,9 @@ fn every_shipped_section_is_within_its_rounding_bound() {
          rows differ from the stored doubles",
         worst_relative.0, worst_relative.1
     );
+    // docs/conventions.md names them: two estimator sections of quad_all (b1 = 1.4e-4 and
+    // −2.1e-3); every other coefficient below 0.5 of the shipped designs reads back exactly.
+    assert_eq!(printed_rows, 2, "update docs/conventions.md");
 }
 
 #[test]

@@ -215,7 +215,14 @@ pub fn run_gain(g: &Generated, options: &GainOptions) -> Result<GainSweep, Error
         .par_iter()
         .map(|&gain| {
             let mut design = g.design.clone();
-            design.control.modes[options.mode].gain = gain;
+            let mode = &mut design.control.modes[options.mode];
+            mode.gain = gain;
+            // An exemption from the settling requirement is for a mode the controller leaves
+            // alone (validation allows it on gain 0 only): a point that damps the mode holds
+            // it to the requirement.
+            if gain != 0.0 {
+                mode.settling_exempt = None;
+            }
             let point = match crate::generate(
                 &design,
                 crate::Options {
@@ -259,23 +266,49 @@ fn point_json(p: &Point) -> Value {
     })
 }
 
+/// The design's modes exempted from the settling requirement, 1-based: `settling_s.worst`
+/// and `meets_requirement` leave them out (a gain sweep holds the swept mode to the
+/// requirement at every gain but 0).
+fn exempt_modes(g: &Generated) -> Vec<usize> {
+    g.design
+        .control
+        .settling_exempt()
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| **e)
+        .map(|(i, _)| i + 1)
+        .collect()
+}
+
+/// `v` with `settling_exempt_modes` when the design exempts any.
+fn with_exempt(mut v: Value, g: &Generated) -> Value {
+    let exempt = exempt_modes(g);
+    if !exempt.is_empty() {
+        v["settling_exempt_modes"] = json!(exempt);
+    }
+    v
+}
+
 /// JSON of a gain sweep (schema `modalgen/gain_sweep/v1`): `mode` is 1-based; each point is
 /// an (R1, R2) sweep point plus its `gain`.
 pub fn gain_to_json(g: &Generated, s: &GainSweep) -> Value {
-    json!({
-        "schema": "modalgen/gain_sweep/v1",
-        "design": g.design.name,
-        "mode": s.mode + 1,
-        "sensors": g.design.sensors.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
-        "requirement_s": REQUIREMENT_S,
-        "montecarlo": {"spread": crate::limits::DEFAULT_SPREAD, "trials": s.trials, "seed": s.seed},
-        "points": s.points.iter().map(|p| {
-            let mut v = point_json(&p.point);
-            v["gain"] = json!(p.gain);
-            v
-        }).collect::<Vec<_>>(),
-        "best": s.best,
-    })
+    with_exempt(
+        json!({
+            "schema": "modalgen/gain_sweep/v1",
+            "design": g.design.name,
+            "mode": s.mode + 1,
+            "sensors": g.design.sensors.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
+            "requirement_s": REQUIREMENT_S,
+            "montecarlo": {"spread": crate::limits::DEFAULT_SPREAD, "trials": s.trials, "seed": s.seed},
+            "points": s.points.iter().map(|p| {
+                let mut v = point_json(&p.point);
+                v["gain"] = json!(p.gain);
+                v
+            }).collect::<Vec<_>>(),
+            "best": s.best,
+        }),
+        g,
+    )
 }
 
 /// Text table of a gain sweep.
@@ -401,15 +434,18 @@ pub fn run(g: &Generated, options: &Options) -> Result<Sweep, Error> {
 }
 
 pub fn to_json(g: &Generated, s: &Sweep) -> Value {
-    json!({
-        "schema": "modalgen/sweep/v1",
-        "design": g.design.name,
-        "sensors": g.design.sensors.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
-        "requirement_s": REQUIREMENT_S,
-        "montecarlo": {"spread": crate::limits::DEFAULT_SPREAD, "trials": s.trials, "seed": s.seed},
-        "points": s.points.iter().map(point_json).collect::<Vec<_>>(),
-        "best": s.best,
-    })
+    with_exempt(
+        json!({
+            "schema": "modalgen/sweep/v1",
+            "design": g.design.name,
+            "sensors": g.design.sensors.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
+            "requirement_s": REQUIREMENT_S,
+            "montecarlo": {"spread": crate::limits::DEFAULT_SPREAD, "trials": s.trials, "seed": s.seed},
+            "points": s.points.iter().map(point_json).collect::<Vec<_>>(),
+            "best": s.best,
+        }),
+        g,
+    )
 }
 
 pub fn to_text(g: &Generated, s: &Sweep) -> String {

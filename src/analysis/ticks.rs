@@ -119,7 +119,7 @@ pub fn label(v: f64) -> String {
 /// one (`10.0`, `0.5`, `0.02`, `0.0025`; at most 6): a fixed one decimal printed every tick
 /// of a ±0.04 axis as `0.0`.
 pub fn decimal_label(v: f64) -> String {
-    for decimals in 1..6 {
+    for decimals in 1..=6 {
         let scaled = v * 10f64.powi(decimals);
         if (scaled.round() - scaled).abs() < 1e-6 {
             return format!("{v:.*}", decimals as usize);

@@ -131,6 +131,7 @@ pub fn verdict(
             &headline.modal_settling,
             &gains(g),
             &g.design.control.settling_exempt(),
+            &own_ring_down(g),
         )),
         Some(robustness(&headline.robustness)),
         headline.engage.as_ref().map(engage),
@@ -156,6 +157,23 @@ fn stability(g: &Generated) -> Requirement {
     }
 }
 
+/// Slack on an exempted mode's settling over its own ring-down: the 10 % crossing of a
+/// mode left alone comes a little before its envelope's (the peak is not at t = 0), and
+/// the other loops may load it slightly (quad_all: 29.22 s against 29.40 s, 41.69 s
+/// against 41.83 s).
+pub const EXEMPT_SLACK: f64 = 1.1;
+
+/// Per mode, the time its envelope e^(−ζωt) takes to fall to 10 % with the plant's own
+/// damping alone, ln 10 / (ζ ω_i) (`plant.modal_damping_ratio`); `None` when ζ = 0.
+fn own_ring_down(g: &Generated) -> Vec<Option<f64>> {
+    let zeta = g.design.modal_damping_ratio;
+    g.modes
+        .frequencies_rad_s
+        .iter()
+        .map(|&w| (zeta > 0.0 && w > 0.0).then(|| std::f64::consts::LN_10 / (zeta * w)))
+        .collect()
+}
+
 /// The modal gains, in mode order.
 fn gains(g: &Generated) -> Vec<f64> {
     g.design.control.modes.iter().map(|m| m.gain).collect()
@@ -166,9 +184,20 @@ fn gains(g: &Generated) -> Vec<f64> {
 /// their times. When every slow mode is uncontrolled (gain 0 in `gains`) the remedy says
 /// so: raising "the gains" would not reach it, and a mode left at 0 is often one the
 /// sensors barely see.
-fn settling(s: &Settling, gains: &[f64], exempt: &[bool]) -> Requirement {
+///
+/// An exempted mode is held to what the plant's own damping alone gives it
+/// (`own_ring_down[i]`, [`own_ring_down`]; `None`: undamped, no bound), with
+/// [`EXEMPT_SLACK`]: the loops leave it alone, but they must not drive it (the force map
+/// couples the modes), or the exemption would hide a mode the controller makes worse.
+fn settling(
+    s: &Settling,
+    gains: &[f64],
+    exempt: &[bool],
+    own_ring_down: &[Option<f64>],
+) -> Requirement {
     let req = SETTLING_REQUIREMENT_S;
     let is_exempt = |i: usize| exempt.get(i).copied().unwrap_or(false);
+    let driven = driven_exempt(s, exempt, own_ring_down);
     let slow: Vec<String> = s
         .modes
         .iter()
@@ -178,6 +207,7 @@ fn settling(s: &Settling, gains: &[f64], exempt: &[bool]) -> Requirement {
             Some(t) => format!("mode {} {t:.2} s", i + 1),
             None => format!("mode {} not settled in 100 s", i + 1),
         })
+        .chain(driven.iter().cloned())
         .chain(match s.target {
             Some(t) if t <= req => None,
             Some(t) => Some(format!("target {t:.2} s")),
@@ -187,26 +217,18 @@ fn settling(s: &Settling, gains: &[f64], exempt: &[bool]) -> Requirement {
     let slow_modes: Vec<usize> = (0..s.modes.len())
         .filter(|&i| !is_exempt(i) && !s.modes[i].is_some_and(|t| t <= req))
         .collect();
-    let exempted: Vec<String> = (0..s.modes.len())
-        .filter(|&i| is_exempt(i))
-        .map(|i| match s.modes[i] {
-            Some(t) => format!("mode {} {t:.2} s", i + 1),
-            None => format!("mode {} not settled in 100 s", i + 1),
-        })
-        .collect();
-    let exempted = if exempted.is_empty() {
-        String::new()
-    } else {
-        format!(
-            "; exempted (control.modes[i].settling_exempt): {}",
-            exempted.join(", ")
-        )
-    };
+    let exempted = exempted_text(s, exempt);
     let target_slow = !s.target.is_some_and(|t| t <= req);
     let uncontrolled = !slow_modes.is_empty()
         && !target_slow
         && slow_modes.iter().all(|&i| gains.get(i) == Some(&0.0));
-    let remedy = if uncontrolled {
+    let remedy = if !driven.is_empty() {
+        "an exempted mode rings longer than the plant's own damping alone makes it: the \
+         other loops drive it through the drive matrix; change control.force_map or the gains \
+         of the modes that share its actuators, or damp it (give it a gain and drop its \
+         settling_exempt)"
+            .to_string()
+    } else if uncontrolled {
         let list: Vec<String> = slow_modes.iter().map(|i| (i + 1).to_string()).collect();
         format!(
             "mode {} has gain 0 (control.modes[i].gain) and rings with the plant's own \
@@ -229,6 +251,49 @@ fn settling(s: &Settling, gains: &[f64], exempt: &[bool]) -> Requirement {
             _ => format!("too slow: {}{exempted}", slow.join(", ")),
         },
         remedy: Some(remedy),
+    }
+}
+
+/// The exempted modes (`exempt`) that ring longer than [`EXEMPT_SLACK`] × their own
+/// ring-down (`own_ring_down`), each as the verdict names it.
+fn driven_exempt(s: &Settling, exempt: &[bool], own_ring_down: &[Option<f64>]) -> Vec<String> {
+    let is_exempt = |i: usize| exempt.get(i).copied().unwrap_or(false);
+    (0..s.modes.len())
+        .filter(|&i| is_exempt(i))
+        .filter_map(|i| {
+            let own = own_ring_down.get(i).copied().flatten()?;
+            let limit = EXEMPT_SLACK * own;
+            match s.modes[i] {
+                Some(t) if t <= limit => None,
+                None if limit > crate::limits::SETTLING_WINDOW_S => None,
+                t => Some(format!(
+                    "mode {} {}, exempt but slower than the plant's own damping gives it \
+                     ({own:.2} s): the loops drive it",
+                    i + 1,
+                    t.map_or("not settled in 100 s".to_string(), |t| format!("{t:.2} s"))
+                )),
+            }
+        })
+        .collect()
+}
+
+/// "; exempted (…): mode 8 29.22 s" for the exempted modes, empty when there are none.
+fn exempted_text(s: &Settling, exempt: &[bool]) -> String {
+    let is_exempt = |i: usize| exempt.get(i).copied().unwrap_or(false);
+    let exempted: Vec<String> = (0..s.modes.len())
+        .filter(|&i| is_exempt(i))
+        .map(|i| match s.modes[i] {
+            Some(t) => format!("mode {} {t:.2} s", i + 1),
+            None => format!("mode {} not settled in 100 s", i + 1),
+        })
+        .collect();
+    if exempted.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "; exempted (control.modes[i].settling_exempt): {}",
+            exempted.join(", ")
+        )
     }
 }
 
@@ -347,7 +412,7 @@ mod tests {
     #[test]
     fn an_uncontrolled_slow_mode_is_named_as_such() {
         let s = settled(&[Some(5.0), Some(29.2)], Some(9.4));
-        let r = settling(&s, &[5.0, 0.0], &[]);
+        let r = settling(&s, &[5.0, 0.0], &[], &[]);
         assert!(!r.met);
         assert_eq!(r.finding, "too slow: mode 2 29.20 s");
         let remedy = r.remedy.unwrap();
@@ -357,16 +422,16 @@ mod tests {
             (settled(&[Some(12.0), Some(29.2)], Some(9.4)), [5.0, 0.0]),
             (settled(&[Some(5.0), Some(29.2)], Some(11.0)), [5.0, 0.0]),
         ] {
-            let remedy = settling(&s, &gains, &[false; 2]).remedy.unwrap();
+            let remedy = settling(&s, &gains, &[false; 2], &[]).remedy.unwrap();
             assert!(remedy.starts_with("raise the gains"), "{remedy}");
         }
-        assert!(settling(&settled(&[Some(5.0)], Some(4.0)), &[0.0], &[]).met);
+        assert!(settling(&settled(&[Some(5.0)], Some(4.0)), &[0.0], &[], &[]).met);
     }
 
     #[test]
     fn an_exempted_mode_is_left_out_of_the_requirement_and_still_reported() {
         let s = settled(&[Some(5.0), Some(29.2)], Some(9.4));
-        let r = settling(&s, &[5.0, 0.0], &[false, true]);
+        let r = settling(&s, &[5.0, 0.0], &[false, true], &[None, Some(29.4)]);
         assert!(r.met);
         assert_eq!(
             r.finding,
@@ -374,7 +439,7 @@ mod tests {
         );
         // The exemption covers that mode only: another slow mode, or the target, still fails.
         let s = settled(&[Some(12.0), Some(29.2)], Some(9.4));
-        let r = settling(&s, &[5.0, 0.0], &[false, true]);
+        let r = settling(&s, &[5.0, 0.0], &[false, true], &[None, Some(29.4)]);
         assert!(!r.met);
         assert_eq!(
             r.finding,
@@ -382,12 +447,44 @@ mod tests {
              29.20 s"
         );
         let s = settled(&[Some(5.0), None], Some(10.5));
-        let r = settling(&s, &[5.0, 0.0], &[false, true]);
+        let r = settling(&s, &[5.0, 0.0], &[false, true], &[None, None]);
         assert!(!r.met);
         assert_eq!(
             r.finding,
             "too slow: target 10.50 s; exempted (control.modes[i].settling_exempt): mode 2 not \
              settled in 100 s"
         );
+    }
+
+    /// An exempted mode the loops make ring longer than its own damping does fails the
+    /// requirement (the exemption does not cover a mode the controller drives).
+    #[test]
+    fn an_exempted_mode_driven_by_the_loops_fails() {
+        let own = [None, Some(29.4)];
+        // Within the slack: met.
+        let s = settled(&[Some(5.0), Some(32.0)], Some(9.4));
+        assert!(settling(&s, &[5.0, 0.0], &[false, true], &own).met);
+        // Beyond it, or not settled where its own damping would settle it: not met.
+        for t in [Some(33.0), None] {
+            let s = settled(&[Some(5.0), t], Some(9.4));
+            let r = settling(&s, &[5.0, 0.0], &[false, true], &own);
+            assert!(!r.met, "{t:?}");
+            assert!(
+                r.finding.contains(
+                    "exempt but slower than the plant's own damping gives it \
+                     (29.40 s): the loops drive it"
+                ),
+                "{}",
+                r.finding
+            );
+            assert!(
+                r.remedy
+                    .unwrap()
+                    .starts_with("an exempted mode rings longer")
+            );
+        }
+        // Its own damping settles it only after the window: "not settled" is what it does.
+        let s = settled(&[Some(5.0), None], Some(9.4));
+        assert!(settling(&s, &[5.0, 0.0], &[false, true], &[None, Some(95.0)]).met);
     }
 }

@@ -44,6 +44,9 @@ fn is_keyword(name: &str) -> bool {
     KEYWORDS.split_ascii_whitespace().any(|k| k == name)
 }
 
+/// Longest `control.modes[i].settling_exempt` reason, in characters.
+const MAX_SETTLING_EXEMPT_CHARS: usize = 300;
+
 /// Validate `raw` (read from `file`, whose bytes hash to `sha256`) into a [`Design`].
 pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Design, DesignError> {
     let v = Checker { file };
@@ -972,7 +975,7 @@ impl Checker<'_> {
     /// `control.modes[i].settling_exempt`: the reason, one line, for a mode with gain 0 only.
     /// A mode the controller damps must meet the settling requirement; an exemption is for
     /// one it leaves alone because its sensors and actuators barely reach it (a reviewer
-    /// reads the reason in report.md's verdict).
+    /// reads the reason in report.md's mode table).
     fn settling_exemption(
         &self,
         base: &str,
@@ -989,11 +992,25 @@ impl Checker<'_> {
                  of the top-mass sensors\")",
             ));
         }
-        if why.chars().any(char::is_control) {
+        // U+2028/U+2029 are line breaks without being control characters.
+        if why
+            .chars()
+            .any(|c| c.is_control() || c == '\u{2028}' || c == '\u{2029}')
+        {
             return Err(self.err(
                 path,
-                "must be one line of text (it is printed in report.md's verdict): no line \
-                 breaks or other control characters",
+                "must be one line of text (it is printed in a table cell of report.md's mode \
+                 table): no line breaks or other control characters",
+            ));
+        }
+        let chars = why.chars().count();
+        if chars > MAX_SETTLING_EXEMPT_CHARS {
+            return Err(self.err(
+                path,
+                format!(
+                    "must be at most {MAX_SETTLING_EXEMPT_CHARS} characters (a reason a \
+                     reviewer reads in a table cell), found {chars}"
+                ),
             ));
         }
         if gain != 0.0 {
@@ -1001,7 +1018,7 @@ impl Checker<'_> {
                 path,
                 format!(
                     "only a mode with gain 0 may be exempted from the settling requirement: a \
-                     mode the controller damps must settle within it; {base}.gain is {}",
+                     mode the controller damps must settle within it; this mode's gain is {}",
                     num(gain)
                 ),
             ));

@@ -42,35 +42,12 @@ pub fn shipped_file(name: &str) -> modalgen::design::DesignFile {
 /// `quad_all_y_roll`), in file order. Every suite that runs "all designs" takes them from
 /// here, so a design added to `designs/`, or a family added to a file of several, is tested
 /// everywhere; [`load`] and [`generate`] take these names.
-///
-/// A family whose loops are those of a shipped one-family design (the same sensors,
-/// actuators, modal controllers and estimator settings: quad_all's x_pitch, which is
-/// quad_xp_robust's, on a plant whose splay cosines differ in the 4th digit) is tested
-/// through that design and not run twice (tests/quad_families.rs checks the sameness; its
-/// committed outputs are still checked by `--check`, the verdict, plot and certificate
-/// tests, which read every file).
 pub fn shipped() -> Vec<String> {
-    let files: Vec<_> = shipped_files().iter().map(|n| shipped_file(n)).collect();
-    let loops = |d: &Design| {
-        format!(
-            "{:?}",
-            (&d.sensors, &d.actuators, &d.control.modes, &d.estimator)
-        )
-    };
-    let one_family: Vec<String> = files
+    shipped_files()
         .iter()
-        .filter(|f| !f.several)
-        .map(|f| loops(&f.designs[0]))
-        .collect();
-    let mut names = Vec::new();
-    for f in files {
-        for d in f.designs {
-            if !f.several || !one_family.contains(&loops(&d)) {
-                names.push(d.name);
-            }
-        }
-    }
-    names
+        .flat_map(|name| shipped_file(name).designs)
+        .map(|d| d.name)
+        .collect()
 }
 
 /// `designs/<name>.json`, or `examples/designs/<name>.json` for the example designs that

@@ -232,10 +232,11 @@ fn mode_rows<'a>(g: &'a Generated, settling: Option<&Settling>) -> Vec<ModeRow<'
                         .map(|s| settling_text(s.modes[i]))
                         .unwrap_or_else(|| "–".into());
                     match &mc.settling_exempt {
-                        // In a table cell: a `|` would end the cell.
+                        // In a table cell: a `|` would end the cell, and a `\` before it
+                        // would escape the escape.
                         Some(why) => format!(
                             "{t}; exempt from the requirement: {}",
-                            why.replace('|', "\\|")
+                            why.replace('\\', "\\\\").replace('|', "\\|")
                         ),
                         None => t,
                     }
