@@ -545,9 +545,23 @@ fn impulse_series(g: &Generated) -> Vec<(String, Vec<(f64, f64)>)> {
 /// of docs/method.md#analysis-definitions, sampled every 256 samples (exact powers of the
 /// closed-loop matrix) over 30 s, each normalised to its peak; the 10 % band marks the
 /// settling threshold.
+///
+/// A mode exempted from the settling requirement (`control.modes[i].settling_exempt`) is
+/// named so in the legend, drawn long-dashed and first, behind the others: it rings for
+/// its own damping's time and would otherwise hide the responses the requirement covers.
 pub fn impulse_responses(g: &Generated) -> Result<String, Error> {
-    let series = impulse_series(g);
-    let styles: Vec<LineStyle> = (0..series.len()).map(LineStyle::nth).collect();
+    let mut series = impulse_series(g);
+    let mut styles: Vec<LineStyle> = (0..series.len()).map(LineStyle::nth).collect();
+    let exempt = g.design.control.settling_exempt();
+    for (i, _) in exempt.iter().enumerate().filter(|(_, e)| **e) {
+        series[i].0 = format!("mode {} ({:.2} Hz, exempt)", i + 1, g.modes.frequency_hz(i));
+        styles[i].dash = Dash::Long;
+    }
+    let behind = |k: usize| exempt.get(k).copied().unwrap_or(false);
+    let draw_order: Vec<usize> = (0..series.len())
+        .filter(|&k| behind(k))
+        .chain((0..series.len()).filter(|&k| !behind(k)))
+        .collect();
     let band = LineStyle::new(MARK, Dash::Dotted, 1);
     let requirement = LineStyle::new(MARK, Dash::Dashed, 2);
     let mut entries: Vec<Entry> = series
@@ -574,10 +588,10 @@ pub fn impulse_responses(g: &Generated) -> Result<String, Error> {
             .y_desc("response / peak")
             .draw()
             .map_err(plot_err)?;
-        for ((_, p), st) in series.iter().zip(&styles) {
-            let mut st = *st;
+        for &k in &draw_order {
+            let mut st = styles[k];
             st.width = 1;
-            draw_line(&mut chart, p.clone(), st)?;
+            draw_line(&mut chart, series[k].1.clone(), st)?;
         }
         for y in [-0.1, 0.1] {
             draw_line(&mut chart, vec![(0.0, y), (30.0, y)], band)?;
