@@ -96,6 +96,10 @@ pub const MAX_SAMPLE_RATE_HZ: f64 = 1e6;
 /// characters and modalgen appends suffixes such as `_EST_MODE10_DRV_` plus a sensor name.
 pub const MAX_MODULE_PREFIX_LEN: usize = 20;
 
+/// Longest `control.modes[i].settling_exempt` reason, in characters: a reason a reviewer
+/// reads in a table cell of report.md.
+pub const MAX_SETTLING_EXEMPT_CHARS: usize = 300;
+
 /// Longest design `name`: 20 characters. The name is the prefix of every C identifier of the
 /// generated code: C99 guarantees only 31 significant characters for external identifiers
 /// (§5.2.4.1), and the longest external one is `<name>_init_fixed`/`<name>_step_fixed` (11

@@ -79,6 +79,15 @@ impl Settling {
     }
 }
 
+/// The exempted modes of `exempt` (per mode, [`crate::design::ControlSpec::settling_exempt`])
+/// numbered from 1, as the JSON outputs list them.
+pub fn exempt_mode_numbers(exempt: &[bool]) -> Vec<usize> {
+    (0..exempt.len())
+        .filter(|&i| exempt[i])
+        .map(|i| i + 1)
+        .collect()
+}
+
 /// [`Settling::worst_required`] on its parts (per-mode times, the target's).
 pub fn worst_required(modes: &[Option<f64>], target: Option<f64>, exempt: &[bool]) -> Option<f64> {
     modes

@@ -249,10 +249,7 @@ fn loop_json(a: &LoopAnalysis, exempt: &[bool]) -> Value {
             "magnitude": c.magnitude,
         })).collect::<Vec<_>>(),
     });
-    let exempt_modes: Vec<usize> = (0..exempt.len())
-        .filter(|&i| exempt[i])
-        .map(|i| i + 1)
-        .collect();
+    let exempt_modes = super::exempt_mode_numbers(exempt);
     if !exempt_modes.is_empty() {
         v["settling_s"]["exempt_modes"] = json!(exempt_modes);
     }

@@ -266,23 +266,11 @@ fn point_json(p: &Point) -> Value {
     })
 }
 
-/// The design's modes exempted from the settling requirement, 1-based: `settling_s.worst`
+/// `v` with `settling_exempt_modes` (1-based) when the design exempts any: `settling_s.worst`
 /// and `meets_requirement` leave them out (a gain sweep holds the swept mode to the
 /// requirement at every gain but 0).
-fn exempt_modes(g: &Generated) -> Vec<usize> {
-    g.design
-        .control
-        .settling_exempt()
-        .iter()
-        .enumerate()
-        .filter(|(_, e)| **e)
-        .map(|(i, _)| i + 1)
-        .collect()
-}
-
-/// `v` with `settling_exempt_modes` when the design exempts any.
 fn with_exempt(mut v: Value, g: &Generated) -> Value {
-    let exempt = exempt_modes(g);
+    let exempt = super::exempt_mode_numbers(&g.design.control.settling_exempt());
     if !exempt.is_empty() {
         v["settling_exempt_modes"] = json!(exempt);
     }

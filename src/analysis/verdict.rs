@@ -203,10 +203,7 @@ fn settling(
         .iter()
         .enumerate()
         .filter(|&(i, t)| !is_exempt(i) && !t.is_some_and(|t| t <= req))
-        .map(|(i, t)| match t {
-            Some(t) => format!("mode {} {t:.2} s", i + 1),
-            None => format!("mode {} not settled in 100 s", i + 1),
-        })
+        .map(|(i, t)| mode_time(i, *t))
         .chain(driven.iter().cloned())
         .chain(match s.target {
             Some(t) if t <= req => None,
@@ -267,14 +264,22 @@ fn driven_exempt(s: &Settling, exempt: &[bool], own_ring_down: &[Option<f64>]) -
                 Some(t) if t <= limit => None,
                 None if limit > crate::limits::SETTLING_WINDOW_S => None,
                 t => Some(format!(
-                    "mode {} {}, exempt but slower than the plant's own damping gives it \
-                     ({own:.2} s): the loops drive it",
-                    i + 1,
-                    t.map_or("not settled in 100 s".to_string(), |t| format!("{t:.2} s"))
+                    "{}, exempt but slower than the plant's own damping gives it ({own:.2} s): \
+                     the loops drive it",
+                    mode_time(i, t)
                 )),
             }
         })
         .collect()
+}
+
+/// Mode `i` (0-based) and its settling time as the finding names it: "mode 8 29.22 s", or
+/// "mode 8 not settled in 100 s".
+fn mode_time(i: usize, t: Option<f64>) -> String {
+    match t {
+        Some(t) => format!("mode {} {t:.2} s", i + 1),
+        None => format!("mode {} not settled in 100 s", i + 1),
+    }
 }
 
 /// "; exempted (…): mode 8 29.22 s" for the exempted modes, empty when there are none.
@@ -282,10 +287,7 @@ fn exempted_text(s: &Settling, exempt: &[bool]) -> String {
     let is_exempt = |i: usize| exempt.get(i).copied().unwrap_or(false);
     let exempted: Vec<String> = (0..s.modes.len())
         .filter(|&i| is_exempt(i))
-        .map(|i| match s.modes[i] {
-            Some(t) => format!("mode {} {t:.2} s", i + 1),
-            None => format!("mode {} not settled in 100 s", i + 1),
-        })
+        .map(|i| mode_time(i, s.modes[i]))
         .collect();
     if exempted.is_empty() {
         String::new()

@@ -20,7 +20,7 @@ use crate::zpk::SZpk;
 
 use crate::limits::{
     self, MAX_COORDINATES, MAX_MODULE_PREFIX_LEN, MAX_NAME_LEN, MAX_SAMPLE_RATE_HZ,
-    MAX_SECTIONS_PER_BANK, Range,
+    MAX_SECTIONS_PER_BANK, MAX_SETTLING_EXEMPT_CHARS, Range,
 };
 
 // The default module prefix is the upper-cased name: it always fits.
@@ -43,9 +43,6 @@ const KEYWORDS: &str = "\
 fn is_keyword(name: &str) -> bool {
     KEYWORDS.split_ascii_whitespace().any(|k| k == name)
 }
-
-/// Longest `control.modes[i].settling_exempt` reason, in characters.
-const MAX_SETTLING_EXEMPT_CHARS: usize = 300;
 
 /// Validate `raw` (read from `file`, whose bytes hash to `sha256`) into a [`Design`].
 pub(super) fn validate(raw: RawDesign, file: &str, sha256: String) -> Result<Design, DesignError> {
